@@ -1,0 +1,12 @@
+//! `wtw-hal-go1`: the Go1 side of wtw.
+//!
+//! - [`lcm`]: a Rust LCM layer for the Walk These Ways bridge (`lcm_position`). The codec and the
+//!   datagram parser are `no_std` and allocation-free (firmware can use them with
+//!   `default-features = false`); the udpm transport, fragment reassembly, event logs and JSON
+//!   need the default `std` feature.
+//! - `rc`, `runner` (std): the remote-control mapping and the 50 Hz runner state machine as plain
+//!   logic, separate from I/O, and the `wtw-go1` binary that wires them to LCM.
+#![cfg_attr(not(feature = "std"), no_std)]
+#![forbid(unsafe_code)]
+
+pub mod lcm;
