@@ -22,7 +22,10 @@ impl fmt::Display for DecodeError {
                 write!(f, "wrong length: expected {expected} bytes, got {actual}")
             }
             DecodeError::WrongFingerprint { expected, found } => {
-                write!(f, "wrong fingerprint: expected {expected:#018x}, found {found:#018x}")
+                write!(
+                    f,
+                    "wrong fingerprint: expected {expected:#018x}, found {found:#018x}"
+                )
             }
         }
     }
@@ -59,7 +62,11 @@ pub struct Writer<'a> {
 
 impl<'a> Writer<'a> {
     pub fn new(buf: &'a mut [u8]) -> Self {
-        Writer { buf, pos: 0, overflowed: false }
+        Writer {
+            buf,
+            pos: 0,
+            overflowed: false,
+        }
     }
 
     pub fn put(&mut self, bytes: &[u8]) {
@@ -94,7 +101,11 @@ pub struct Reader<'a> {
 
 impl<'a> Reader<'a> {
     pub fn new(buf: &'a [u8]) -> Self {
-        Reader { buf, pos: 0, failed: false }
+        Reader {
+            buf,
+            pos: 0,
+            failed: false,
+        }
     }
 
     pub fn take<const N: usize>(&mut self) -> [u8; N] {
@@ -185,7 +196,10 @@ pub trait LcmMessage: Sized + Copy + Default {
 /// Checks length, then fingerprint, before any field is read.
 pub fn check_header(buf: &[u8], expected_size: usize, expected_fp: u64) -> Result<(), DecodeError> {
     if buf.len() != expected_size {
-        return Err(DecodeError::WrongLength { expected: expected_size, actual: buf.len() });
+        return Err(DecodeError::WrongLength {
+            expected: expected_size,
+            actual: buf.len(),
+        });
     }
     let mut fp = [0u8; 8];
     if let Some(head) = buf.get(..8) {
@@ -193,7 +207,10 @@ pub fn check_header(buf: &[u8], expected_size: usize, expected_fp: u64) -> Resul
     }
     let found = u64::from_be_bytes(fp);
     if found != expected_fp {
-        return Err(DecodeError::WrongFingerprint { expected: expected_fp, found });
+        return Err(DecodeError::WrongFingerprint {
+            expected: expected_fp,
+            found,
+        });
     }
     Ok(())
 }
@@ -202,36 +219,72 @@ pub fn check_header(buf: &[u8], expected_size: usize, expected_fp: u64) -> Resul
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lcm_rust_type {
-    (int8_t) => { i8 };
-    (int16_t) => { i16 };
-    (int32_t) => { i32 };
-    (int64_t) => { i64 };
-    (float) => { f32 };
-    (double) => { f64 };
-    (byte) => { u8 };
-    (boolean) => { bool };
+    (int8_t) => {
+        i8
+    };
+    (int16_t) => {
+        i16
+    };
+    (int32_t) => {
+        i32
+    };
+    (int64_t) => {
+        i64
+    };
+    (float) => {
+        f32
+    };
+    (double) => {
+        f64
+    };
+    (byte) => {
+        u8
+    };
+    (boolean) => {
+        bool
+    };
 }
 
 /// Maps an `.lcm` primitive name to its [`Primitive`](crate::lcm::fingerprint::Primitive).
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lcm_primitive {
-    (int8_t) => { $crate::lcm::fingerprint::Primitive::Int8 };
-    (int16_t) => { $crate::lcm::fingerprint::Primitive::Int16 };
-    (int32_t) => { $crate::lcm::fingerprint::Primitive::Int32 };
-    (int64_t) => { $crate::lcm::fingerprint::Primitive::Int64 };
-    (float) => { $crate::lcm::fingerprint::Primitive::Float };
-    (double) => { $crate::lcm::fingerprint::Primitive::Double };
-    (byte) => { $crate::lcm::fingerprint::Primitive::Byte };
-    (boolean) => { $crate::lcm::fingerprint::Primitive::Boolean };
+    (int8_t) => {
+        $crate::lcm::fingerprint::Primitive::Int8
+    };
+    (int16_t) => {
+        $crate::lcm::fingerprint::Primitive::Int16
+    };
+    (int32_t) => {
+        $crate::lcm::fingerprint::Primitive::Int32
+    };
+    (int64_t) => {
+        $crate::lcm::fingerprint::Primitive::Int64
+    };
+    (float) => {
+        $crate::lcm::fingerprint::Primitive::Float
+    };
+    (double) => {
+        $crate::lcm::fingerprint::Primitive::Double
+    };
+    (byte) => {
+        $crate::lcm::fingerprint::Primitive::Byte
+    };
+    (boolean) => {
+        $crate::lcm::fingerprint::Primitive::Boolean
+    };
 }
 
 /// The Rust type of a field: scalar, or a one-dimensional fixed array.
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lcm_field_type {
-    ($ty:ident) => { $crate::lcm_rust_type!($ty) };
-    ($ty:ident [$dim:literal]) => { [$crate::lcm_rust_type!($ty); $dim] };
+    ($ty:ident) => {
+        $crate::lcm_rust_type!($ty)
+    };
+    ($ty:ident [$dim:literal]) => {
+        [$crate::lcm_rust_type!($ty); $dim]
+    };
 }
 
 /// Declares a flat LCM struct of primitive scalars and fixed one-dimensional arrays, written in

@@ -46,7 +46,9 @@ impl fmt::Display for DatagramError {
             DatagramError::Truncated => write!(f, "datagram shorter than its header"),
             DatagramError::UnknownMagic(m) => write!(f, "unknown magic {m:#010x}"),
             DatagramError::MissingNul => write!(f, "channel name not NUL-terminated"),
-            DatagramError::BadChannel => write!(f, "channel name empty, over 63 bytes or not UTF-8"),
+            DatagramError::BadChannel => {
+                write!(f, "channel name empty, over 63 bytes or not UTF-8")
+            }
             DatagramError::InconsistentFragment => write!(f, "inconsistent LC03 fragment header"),
         }
     }
@@ -73,7 +75,11 @@ pub struct Fragment<'a> {
 /// A parsed datagram.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Datagram<'a> {
-    Short { seqno: u32, channel: &'a str, payload: &'a [u8] },
+    Short {
+        seqno: u32,
+        channel: &'a str,
+        payload: &'a [u8],
+    },
     Fragment(Fragment<'a>),
 }
 
@@ -88,7 +94,9 @@ fn be_u16(b: &[u8], at: usize) -> Option<u16> {
 /// Splits `body` at its first NUL into a validated channel name and the rest.
 fn split_channel(body: &[u8]) -> Result<(&str, &[u8]), DatagramError> {
     // Look no further than 64 bytes: a longer name is invalid anyway, and this bounds the scan.
-    let window = body.get(..body.len().min(MAX_CHANNEL_LEN + 1)).unwrap_or(&[]);
+    let window = body
+        .get(..body.len().min(MAX_CHANNEL_LEN + 1))
+        .unwrap_or(&[]);
     let nul = match window.iter().position(|&b| b == 0) {
         Some(i) => i,
         None if body.len() > MAX_CHANNEL_LEN => return Err(DatagramError::BadChannel),
@@ -111,7 +119,11 @@ pub fn parse(datagram: &[u8]) -> Result<Datagram<'_>, DatagramError> {
             let seqno = be_u32(datagram, 4).ok_or(DatagramError::Truncated)?;
             let body = datagram.get(SHORT_HEADER_LEN..).unwrap_or(&[]);
             let (channel, payload) = split_channel(body)?;
-            Ok(Datagram::Short { seqno, channel, payload })
+            Ok(Datagram::Short {
+                seqno,
+                channel,
+                payload,
+            })
         }
         MAGIC_FRAGMENT => {
             if datagram.len() < FRAGMENT_HEADER_LEN {
@@ -195,8 +207,12 @@ fn check_channel(channel: &str) -> Result<(), BuildError> {
 }
 
 fn copy_into(out: &mut [u8], at: usize, bytes: &[u8]) -> Result<usize, BuildError> {
-    let end = at.checked_add(bytes.len()).ok_or(BuildError::BufferTooSmall)?;
-    out.get_mut(at..end).ok_or(BuildError::BufferTooSmall)?.copy_from_slice(bytes);
+    let end = at
+        .checked_add(bytes.len())
+        .ok_or(BuildError::BufferTooSmall)?;
+    out.get_mut(at..end)
+        .ok_or(BuildError::BufferTooSmall)?
+        .copy_from_slice(bytes);
     Ok(end)
 }
 
@@ -206,7 +222,12 @@ pub fn fits_short(channel: &str, payload_len: usize) -> bool {
 }
 
 /// Writes an LC02 datagram; returns its length.
-pub fn write_short(out: &mut [u8], seqno: u32, channel: &str, payload: &[u8]) -> Result<usize, BuildError> {
+pub fn write_short(
+    out: &mut [u8],
+    seqno: u32,
+    channel: &str,
+    payload: &[u8],
+) -> Result<usize, BuildError> {
     check_channel(channel)?;
     if !fits_short(channel, payload.len()) {
         return Err(BuildError::TooLargeForShort);
@@ -231,14 +252,26 @@ pub fn fragment_count(channel: &str, payload_len: usize) -> Result<u16, BuildErr
 
 /// Payload range carried by fragment `fragment_no`, following liblcm: fragment 0 carries
 /// 65487 − (channel+1) bytes, later ones up to 65487 each.
-pub fn fragment_range(channel: &str, payload_len: usize, fragment_no: u16) -> Result<(usize, usize), BuildError> {
+pub fn fragment_range(
+    channel: &str,
+    payload_len: usize,
+    fragment_no: u16,
+) -> Result<(usize, usize), BuildError> {
     let n = fragment_count(channel, payload_len)?;
     if fragment_no >= n {
         return Err(BuildError::NoSuchFragment);
     }
     let first = MAX_FRAGMENT_BODY - (channel.len() + 1);
-    let start = if fragment_no == 0 { 0 } else { first + (fragment_no as usize - 1) * MAX_FRAGMENT_BODY };
-    let cap = if fragment_no == 0 { first } else { MAX_FRAGMENT_BODY };
+    let start = if fragment_no == 0 {
+        0
+    } else {
+        first + (fragment_no as usize - 1) * MAX_FRAGMENT_BODY
+    };
+    let cap = if fragment_no == 0 {
+        first
+    } else {
+        MAX_FRAGMENT_BODY
+    };
     let end = payload_len.min(start + cap);
     Ok((start.min(payload_len), end))
 }
@@ -279,18 +312,34 @@ mod tests {
         assert_eq!(fragment_count("edge", 65_495), Ok(2));
         assert_eq!(fragment_range("edge", 65_495, 0), Ok((0, 65_482)));
         assert_eq!(fragment_range("edge", 65_495, 1), Ok((65_482, 65_495)));
-        assert_eq!(fragment_range("edge", 65_495, 2), Err(BuildError::NoSuchFragment));
+        assert_eq!(
+            fragment_range("edge", 65_495, 2),
+            Err(BuildError::NoSuchFragment)
+        );
     }
 
     #[test]
     fn short_round_trip_and_rejections() {
         let mut buf = [0u8; 64];
         let n = write_short(&mut buf, 7, "abc", b"xyz").unwrap();
-        assert_eq!(parse(&buf[..n]), Ok(Datagram::Short { seqno: 7, channel: "abc", payload: b"xyz" }));
+        assert_eq!(
+            parse(&buf[..n]),
+            Ok(Datagram::Short {
+                seqno: 7,
+                channel: "abc",
+                payload: b"xyz"
+            })
+        );
         assert_eq!(parse(&buf[..3]), Err(DatagramError::Truncated));
         assert_eq!(parse(&buf[..11]), Err(DatagramError::MissingNul));
-        assert_eq!(write_short(&mut buf, 0, "", b""), Err(BuildError::BadChannel));
-        assert_eq!(write_short(&mut buf[..10], 0, "abc", b"xyz"), Err(BuildError::BufferTooSmall));
+        assert_eq!(
+            write_short(&mut buf, 0, "", b""),
+            Err(BuildError::BadChannel)
+        );
+        assert_eq!(
+            write_short(&mut buf[..10], 0, "abc", b"xyz"),
+            Err(BuildError::BufferTooSmall)
+        );
         let long = [b'a'; 64];
         let mut d = [0u8; 80];
         d[..4].copy_from_slice(&MAGIC_SHORT.to_be_bytes());

@@ -185,9 +185,17 @@ mod tests {
     #[test]
     fn blob_fixture_fingerprints_match_lcm_gen() {
         // udp_fragments.json: struct blob100k_t { byte data[100000]; } -> 0x2c215361f9aae96e
-        let blob100k = [FieldDef { name: "data", ty: Primitive::Byte, dims: &["100000"] }];
+        let blob100k = [FieldDef {
+            name: "data",
+            ty: Primitive::Byte,
+            dims: &["100000"],
+        }];
         assert_eq!(fingerprint(&blob100k), 0x2c21_5361_f9aa_e96e);
-        let blob140k = [FieldDef { name: "data", ty: Primitive::Byte, dims: &["140000"] }];
+        let blob140k = [FieldDef {
+            name: "data",
+            ty: Primitive::Byte,
+            dims: &["140000"],
+        }];
         assert_eq!(fingerprint(&blob140k), 0x2c21_5359_f9aa_e96e);
     }
 }

@@ -13,13 +13,19 @@ pub enum JsonError {
     UnknownField(String),
     MissingField(&'static str),
     /// A value of the wrong kind, an array of the wrong length, or an integer out of range.
-    BadValue { field: String, why: &'static str },
+    BadValue {
+        field: String,
+        why: &'static str,
+    },
 }
 
 impl JsonError {
     pub(crate) fn in_field(self, field: &str) -> JsonError {
         match self {
-            JsonError::BadValue { why, .. } => JsonError::BadValue { field: field.to_string(), why },
+            JsonError::BadValue { why, .. } => JsonError::BadValue {
+                field: field.to_string(),
+                why,
+            },
             other => other,
         }
     }
@@ -39,7 +45,10 @@ impl fmt::Display for JsonError {
 impl std::error::Error for JsonError {}
 
 fn bad(why: &'static str) -> JsonError {
-    JsonError::BadValue { field: String::new(), why }
+    JsonError::BadValue {
+        field: String::new(),
+        why,
+    }
 }
 
 /// A message type with a JSON form.
@@ -69,7 +78,9 @@ pub fn float_to_json(x: f64) -> Value {
         Value::String("-0.0".into())
     } else {
         // Finite, so from_f64 cannot fail; fall back to null rather than panic.
-        serde_json::Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null)
+        serde_json::Number::from_f64(x)
+            .map(Value::Number)
+            .unwrap_or(Value::Null)
     }
 }
 
@@ -82,7 +93,9 @@ pub fn float_from_json(v: &Value) -> Result<f64, JsonError> {
             "inf" => Ok(f64::INFINITY),
             "-inf" => Ok(f64::NEG_INFINITY),
             "-0.0" => Ok(-0.0),
-            _ => Err(bad("expected a number, \"nan\", \"inf\", \"-inf\" or \"-0.0\"")),
+            _ => Err(bad(
+                "expected a number, \"nan\", \"inf\", \"-inf\" or \"-0.0\"",
+            )),
         },
         _ => Err(bad("expected a number")),
     }
@@ -186,9 +199,15 @@ pub fn bridge_message_from_json(
 ) -> Result<BridgeMessage, JsonError> {
     use crate::lcm::messages::*;
     Ok(match ty {
-        BridgeType::LegControlData => BridgeMessage::LegControlData(LegControlData::from_json(v, allow_missing)?),
-        BridgeType::StateEstimator => BridgeMessage::StateEstimator(StateEstimator::from_json(v, allow_missing)?),
+        BridgeType::LegControlData => {
+            BridgeMessage::LegControlData(LegControlData::from_json(v, allow_missing)?)
+        }
+        BridgeType::StateEstimator => {
+            BridgeMessage::StateEstimator(StateEstimator::from_json(v, allow_missing)?)
+        }
         BridgeType::RcCommand => BridgeMessage::RcCommand(RcCommand::from_json(v, allow_missing)?),
-        BridgeType::PdTauTargets => BridgeMessage::PdTauTargets(PdTauTargets::from_json(v, allow_missing)?),
+        BridgeType::PdTauTargets => {
+            BridgeMessage::PdTauTargets(PdTauTargets::from_json(v, allow_missing)?)
+        }
     })
 }

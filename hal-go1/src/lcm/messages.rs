@@ -166,10 +166,17 @@ pub enum BridgeMessage {
 }
 
 impl BridgeMessage {
-    pub fn decode(ty: BridgeType, payload: &[u8]) -> Result<BridgeMessage, crate::lcm::codec::DecodeError> {
+    pub fn decode(
+        ty: BridgeType,
+        payload: &[u8],
+    ) -> Result<BridgeMessage, crate::lcm::codec::DecodeError> {
         Ok(match ty {
-            BridgeType::LegControlData => BridgeMessage::LegControlData(LegControlData::decode(payload)?),
-            BridgeType::StateEstimator => BridgeMessage::StateEstimator(StateEstimator::decode(payload)?),
+            BridgeType::LegControlData => {
+                BridgeMessage::LegControlData(LegControlData::decode(payload)?)
+            }
+            BridgeType::StateEstimator => {
+                BridgeMessage::StateEstimator(StateEstimator::decode(payload)?)
+            }
             BridgeType::RcCommand => BridgeMessage::RcCommand(RcCommand::decode(payload)?),
             BridgeType::PdTauTargets => BridgeMessage::PdTauTargets(PdTauTargets::decode(payload)?),
         })

@@ -13,4 +13,6 @@ pub mod messages;
 pub mod json;
 
 pub use codec::{DecodeError, EncodeError, LcmMessage};
-pub use messages::{BridgeMessage, BridgeType, LegControlData, PdTauTargets, RcCommand, StateEstimator};
+pub use messages::{
+    BridgeMessage, BridgeType, LegControlData, PdTauTargets, RcCommand, StateEstimator,
+};

@@ -1,0 +1,103 @@
+//! A robot/policy pair as data: joint order, default pose, limits, gains, observation scales and
+//! trained command ranges. A second robot or a retrained policy is a second `const`, not a fork.
+
+use crate::types::{NUM_COMMANDS, NUM_JOINTS};
+
+/// Everything the observation builder, the action map and the safety layer need to know about
+/// one robot driven by one policy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotConfig {
+    /// `sim[i] = sdk[joint_map[i]]` and `sdk[k] = sim[joint_map[k]]` (the map is an involution).
+    pub joint_map: [usize; NUM_JOINTS],
+    /// Default joint angles in policy (sim) order [rad]: the pose for action 0.
+    pub default_pose: [f32; NUM_JOINTS],
+    /// Lower joint target limits in policy order [rad].
+    pub q_min: [f32; NUM_JOINTS],
+    /// Upper joint target limits in policy order [rad].
+    pub q_max: [f32; NUM_JOINTS],
+    /// PD stiffness sent with every target [N·m/rad].
+    pub kp: f32,
+    /// PD damping sent with every target [N·m·s/rad].
+    pub kd: f32,
+    /// Damping used in the safe state (kp = 0) [N·m·s/rad].
+    pub safe_kd: f32,
+    /// Raw network outputs are clipped to ±this before anything else.
+    pub action_clip: f32,
+    /// Joint offset per unit action [rad].
+    pub action_scale: f32,
+    /// Extra factor on hip offsets (policy indices 0, 3, 6, 9).
+    pub hip_scale: f32,
+    /// Scale of each command in the observation (`obs_scales`).
+    pub command_scales: [f32; NUM_COMMANDS],
+    /// Trained command range, low end; commands are clamped into it.
+    pub command_min: [f32; NUM_COMMANDS],
+    /// Trained command range, high end.
+    pub command_max: [f32; NUM_COMMANDS],
+    /// Observation scale of (q − default).
+    pub dof_pos_scale: f32,
+    /// Observation scale of qd.
+    pub dof_vel_scale: f32,
+    /// Control period [s].
+    pub dt: f32,
+}
+
+/// Go1 joint remap between SDK order (FR, FL, RR, RL) and policy order (FL, FR, RL, RR).
+pub const GO1_JOINT_MAP: [usize; NUM_JOINTS] = [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8];
+
+/// Joint limits: the intersection of the WTW URDF range and the Unitree SDK `PositionLimit`
+/// range, per (hip, thigh, calf) — `observation-and-action.md` § 8.
+const HIP: (f32, f32) = (-0.802851, 0.802851);
+const THIGH: (f32, f32) = (-0.663, 2.966);
+const CALF: (f32, f32) = (-2.696534, -0.916298);
+
+const fn per_leg(hip: f32, thigh: f32, calf: f32) -> [f32; NUM_JOINTS] {
+    [
+        hip, thigh, calf, hip, thigh, calf, hip, thigh, calf, hip, thigh, calf,
+    ]
+}
+
+/// The Go1 with the published Walk These Ways policy (pretrain-v0, `parameters.pkl`).
+pub const GO1_WTW: RobotConfig = RobotConfig {
+    joint_map: GO1_JOINT_MAP,
+    default_pose: [
+        0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5,
+    ],
+    q_min: per_leg(HIP.0, THIGH.0, CALF.0),
+    q_max: per_leg(HIP.1, THIGH.1, CALF.1),
+    kp: 20.0,
+    kd: 0.5,
+    safe_kd: 2.0,
+    action_clip: 10.0,
+    action_scale: 0.25,
+    hip_scale: 0.5,
+    command_scales: [
+        2.0, 2.0, 0.25, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.15, 0.3, 0.3, 1.0, 1.0, 1.0,
+    ],
+    //               vx    vy    wz    h     f    θ1   θ2   θ3   d    swing pitch roll width length aux
+    command_min: [
+        -5.0, -0.6, -5.0, -0.25, 2.0, 0.0, 0.0, 0.0, 0.5, 0.03, -0.4, 0.0, 0.10, 0.35, 0.0,
+    ],
+    command_max: [
+        5.0, 0.6, 5.0, 0.15, 4.0, 1.0, 1.0, 1.0, 0.5, 0.35, 0.4, 0.0, 0.45, 0.45, 0.01,
+    ],
+    dof_pos_scale: 1.0,
+    dof_vel_scale: 0.05,
+    dt: 0.02,
+};
+
+impl RobotConfig {
+    /// Policy-order values → SDK order.
+    pub fn to_sdk<T: Copy>(&self, sim: &[T; NUM_JOINTS]) -> [T; NUM_JOINTS] {
+        core::array::from_fn(|k| sim[self.joint_map[k] % NUM_JOINTS])
+    }
+
+    /// SDK-order values → policy order.
+    pub fn to_sim<T: Copy>(&self, sdk: &[T; NUM_JOINTS]) -> [T; NUM_JOINTS] {
+        core::array::from_fn(|i| sdk[self.joint_map[i] % NUM_JOINTS])
+    }
+
+    /// The default pose in SDK order.
+    pub fn default_pose_sdk(&self) -> [f32; NUM_JOINTS] {
+        self.to_sdk(&self.default_pose)
+    }
+}

@@ -1,0 +1,34 @@
+//! # wtw-core: the Walk These Ways controller, `no_std`, allocation-free, panic-free
+//!
+//! Everything between sensor values and joint targets for a Unitree Go1 running the
+//! gait-conditioned WTW policy (Margolis & Agrawal, CoRL 2022), following the reference code the
+//! published weights were trained with. The core owns no I/O: a robot runner, the MuJoCo
+//! harness and the benches all call the same [`controller::Controller::step`].
+//!
+//! Modules follow the data flow of one tick: [`types`] in, [`observation`] frame, [`history`],
+//! [`policy`] ([`mlp`] networks loaded from [`weights`]), [`action`] map, out; the
+//! [`gait`] clock and the [`config`] of a robot/policy pair alongside.
+#![no_std]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod action;
+pub mod config;
+pub mod controller;
+pub mod gait;
+pub mod history;
+pub mod mlp;
+pub mod observation;
+pub mod policy;
+pub mod types;
+pub mod weights;
+
+pub use config::{RobotConfig, GO1_WTW};
+pub use controller::{
+    ClockOrder, Controller, ControllerOptions, Fault, HistoryFill, StepReport, WtwController,
+};
+pub use gait::{GaitClock, GaitPreset, GaitTiming};
+pub use policy::{Policy, PolicyOutput, WtwPolicy};
+pub use types::{Command, JointTargets, SensorFrame};

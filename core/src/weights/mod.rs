@@ -1,0 +1,256 @@
+//! Weight sources: where a network's tensors come from, and the checks they pass first.
+//!
+//! Every format ends up as a [`TensorSource`]: an indexed list of named f32 tensors with shapes.
+//! Networks take tensors from it through a [`TensorCursor`], which checks each shape against the
+//! network's compile-time sizes and rejects non-finite weights.
+//!
+//! - [`blob`]: the project's own firmware format, read zero-copy from `include_bytes!` (no_std).
+//! - [`safetensors`] and [`torchscript`] (feature `std`): the trainer's and upstream's files,
+//!   copied into an [`owned::OwnedTensors`] while loading.
+
+pub mod blob;
+pub mod crc32;
+#[cfg(feature = "std")]
+pub mod owned;
+#[cfg(feature = "std")]
+pub mod safetensors;
+#[cfg(feature = "std")]
+pub mod torchscript;
+
+use core::fmt;
+
+/// Most dimensions a tensor may have.
+pub const MAX_RANK: usize = 4;
+
+/// A tensor's shape: `rank` dimensions, the rest zero.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Shape {
+    pub dims: [usize; MAX_RANK],
+    pub rank: usize,
+}
+
+impl Shape {
+    /// `None` when `dims` has more than [`MAX_RANK`] entries.
+    pub fn new(dims: &[usize]) -> Option<Shape> {
+        if dims.len() > MAX_RANK {
+            return None;
+        }
+        let mut s = Shape {
+            dims: [0; MAX_RANK],
+            rank: dims.len(),
+        };
+        s.dims[..dims.len()].copy_from_slice(dims);
+        Some(s)
+    }
+
+    pub fn as_slice(&self) -> &[usize] {
+        &self.dims[..self.rank.min(MAX_RANK)]
+    }
+
+    /// Element count, `None` on overflow.
+    pub fn numel(&self) -> Option<usize> {
+        self.as_slice()
+            .iter()
+            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "[")?;
+        for (i, d) in self.as_slice().iter().enumerate() {
+            if i > 0 {
+                write!(f, ", ")?;
+            }
+            write!(f, "{d}")?;
+        }
+        write!(f, "]")
+    }
+}
+
+/// Why weights were refused. Every reader returns one of these; none panics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightError {
+    /// The input ends before a structure it announces.
+    Truncated,
+    /// Wrong magic bytes: not a file of this format.
+    BadMagic,
+    UnsupportedVersion(u16),
+    /// Tensor data is not 4-byte aligned in memory (embed the blob with [`blob::Aligned`]).
+    Misaligned,
+    /// Stored CRC-32 does not match the content.
+    Checksum {
+        stored: u32,
+        computed: u32,
+    },
+    /// More tensors than a fixed-capacity reader holds.
+    TooManyTensors,
+    /// A tensor record is malformed (name, rank, offsets, size).
+    BadTensor {
+        index: usize,
+    },
+    /// A dtype other than f32.
+    UnsupportedDtype {
+        index: usize,
+    },
+    /// The network needs another tensor and the source has none left.
+    MissingTensor {
+        expected: Shape,
+    },
+    /// A tensor's shape differs from the network's compile-time size.
+    ShapeMismatch {
+        index: usize,
+        expected: Shape,
+        found: Shape,
+    },
+    /// Tensors left over after the network was built (deeper network than the type).
+    UnusedTensors {
+        first: usize,
+    },
+    /// NaN or ±Inf among the weights.
+    NonFinite {
+        index: usize,
+    },
+    /// This reader needs a little-endian host.
+    BigEndianHost,
+    /// A std reader's structural error (JSON, zip, pickle), described in words.
+    Format(&'static str),
+}
+
+impl fmt::Display for WeightError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WeightError::Truncated => write!(f, "weights file truncated"),
+            WeightError::BadMagic => write!(f, "not a weights file of this format (bad magic)"),
+            WeightError::UnsupportedVersion(v) => write!(f, "unsupported format version {v}"),
+            WeightError::Misaligned => write!(f, "tensor data not 4-byte aligned in memory"),
+            WeightError::Checksum { stored, computed } => {
+                write!(
+                    f,
+                    "checksum mismatch: stored {stored:#010x}, computed {computed:#010x}"
+                )
+            }
+            WeightError::TooManyTensors => write!(f, "too many tensors"),
+            WeightError::BadTensor { index } => write!(f, "tensor {index}: malformed record"),
+            WeightError::UnsupportedDtype { index } => {
+                write!(f, "tensor {index}: dtype is not f32")
+            }
+            WeightError::MissingTensor { expected } => {
+                write!(f, "missing a tensor of shape {expected}")
+            }
+            WeightError::ShapeMismatch {
+                index,
+                expected,
+                found,
+            } => {
+                write!(f, "tensor {index}: shape {found}, network needs {expected}")
+            }
+            WeightError::UnusedTensors { first } => {
+                write!(f, "tensor {first} and later are not used by the network")
+            }
+            WeightError::NonFinite { index } => write!(f, "tensor {index}: NaN or infinite weight"),
+            WeightError::BigEndianHost => write!(f, "this reader needs a little-endian host"),
+            WeightError::Format(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+/// One tensor as a network sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct TensorView<'a> {
+    pub name: &'a str,
+    pub shape: Shape,
+    pub data: &'a [f32],
+}
+
+/// An ordered list of tensors (layer by layer, weight before bias).
+pub trait TensorSource<'a> {
+    fn tensor_count(&self) -> usize;
+    fn tensor(&self, index: usize) -> Option<TensorView<'a>>;
+}
+
+/// Fixed tensors given directly (e.g. `static` arrays in firmware), in network order.
+pub struct SliceTensors<'a, const K: usize> {
+    pub tensors: [TensorView<'a>; K],
+}
+
+impl<'a, const K: usize> TensorSource<'a> for SliceTensors<'a, K> {
+    fn tensor_count(&self) -> usize {
+        K
+    }
+    fn tensor(&self, index: usize) -> Option<TensorView<'a>> {
+        self.tensors.get(index).copied()
+    }
+}
+
+/// Walks a source's tensors whose names start with `prefix`, in order.
+pub struct TensorCursor<'a, 's> {
+    source: &'s dyn TensorSource<'a>,
+    prefix: &'s str,
+    next: usize,
+}
+
+impl<'a, 's> TensorCursor<'a, 's> {
+    pub fn new(source: &'s dyn TensorSource<'a>, prefix: &'s str) -> Self {
+        TensorCursor {
+            source,
+            prefix,
+            next: 0,
+        }
+    }
+
+    fn next_matching(&mut self) -> Option<(usize, TensorView<'a>)> {
+        while self.next < self.source.tensor_count() {
+            let i = self.next;
+            self.next += 1;
+            if let Some(t) = self.source.tensor(i) {
+                if t.name.starts_with(self.prefix) {
+                    return Some((i, t));
+                }
+            }
+        }
+        None
+    }
+
+    /// The next tensor, which must have shape `dims` and only finite values.
+    pub fn take_f32(&mut self, dims: &[usize]) -> Result<&'a [f32], WeightError> {
+        let expected = Shape::new(dims).ok_or(WeightError::Format("tensor rank above 4"))?;
+        let (index, t) = self
+            .next_matching()
+            .ok_or(WeightError::MissingTensor { expected })?;
+        if t.shape != expected || t.data.len() != expected.numel().unwrap_or(usize::MAX) {
+            return Err(WeightError::ShapeMismatch {
+                index,
+                expected,
+                found: t.shape,
+            });
+        }
+        if t.data.iter().any(|v| !v.is_finite()) {
+            return Err(WeightError::NonFinite { index });
+        }
+        Ok(t.data)
+    }
+
+    /// Fails if tensors with the prefix remain: the file describes a bigger network.
+    pub fn finish(mut self) -> Result<(), WeightError> {
+        match self.next_matching() {
+            Some((first, _)) => Err(WeightError::UnusedTensors { first }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Builds network `N` from the tensors of `source` whose names start with `prefix`
+/// (e.g. `"adaptation."`, `"body."`, or `""` for all), checking every shape and that no
+/// tensor is left over.
+pub fn load_network<'a, N: crate::mlp::Load<'a>>(
+    source: &dyn TensorSource<'a>,
+    prefix: &str,
+    hidden: crate::mlp::Activation,
+    kernel: crate::mlp::Kernel,
+) -> Result<N, WeightError> {
+    let mut cursor = TensorCursor::new(source, prefix);
+    let net = N::load(&mut cursor, hidden, kernel)?;
+    cursor.finish()?;
+    Ok(net)
+}

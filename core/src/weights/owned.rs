@@ -1,0 +1,186 @@
+//! Tensors copied into memory by the std readers, and the entry point that reads any
+//! supported weights file.
+
+use super::{blob, safetensors, torchscript, Shape, TensorSource, TensorView, WeightError};
+use std::string::String;
+use std::vec::Vec;
+
+/// One owned tensor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OwnedTensor {
+    pub name: String,
+    pub shape: Shape,
+    pub data: Vec<f32>,
+}
+
+/// Tensors in network order, owned.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OwnedTensors {
+    pub tensors: Vec<OwnedTensor>,
+}
+
+/// Which file format a weights file is in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightFormat {
+    Blob,
+    Safetensors,
+    TorchScript,
+}
+
+impl OwnedTensors {
+    /// A [`TensorSource`] view for building networks.
+    pub fn source(&self) -> OwnedSource<'_> {
+        OwnedSource(self)
+    }
+
+    /// Guesses the format from the first bytes: "WTWB", a zip ("PK\3\4"), else safetensors.
+    pub fn detect(bytes: &[u8]) -> WeightFormat {
+        if bytes.starts_with(&blob::MAGIC) {
+            WeightFormat::Blob
+        } else if bytes.starts_with(b"PK\x03\x04") {
+            WeightFormat::TorchScript
+        } else {
+            WeightFormat::Safetensors
+        }
+    }
+
+    /// Reads weights in any supported format from memory.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, WeightError> {
+        match Self::detect(bytes) {
+            WeightFormat::Blob => Self::from_blob(bytes),
+            WeightFormat::TorchScript => torchscript::read(bytes),
+            WeightFormat::Safetensors => safetensors::read(bytes),
+        }
+    }
+
+    /// Reads a weights file (blob, safetensors or TorchScript zip).
+    pub fn from_file(path: &std::path::Path) -> Result<Self, std::string::String> {
+        let bytes = std::fs::read(path).map_err(|e| std::format!("{}: {e}", path.display()))?;
+        Self::from_bytes(&bytes).map_err(|e| std::format!("{}: {e}", path.display()))
+    }
+
+    /// Copies a blob (which may sit unaligned in a `Vec<u8>`) into owned tensors.
+    pub fn from_blob(bytes: &[u8]) -> Result<Self, WeightError> {
+        // Vec<u8> gives no alignment promise: parse from an aligned copy.
+        let mut words = std::vec![0u64; bytes.len().div_ceil(8)];
+        let aligned: &mut [u8] = {
+            // SAFETY: u64 → u8 reinterpretation of an owned buffer; lengths in bytes.
+            let (_, mid, _) = unsafe { words.align_to_mut::<u8>() };
+            mid
+        };
+        let aligned = &mut aligned[..bytes.len()];
+        aligned.copy_from_slice(bytes);
+        let parsed = blob::Blob::parse(aligned)?;
+        Ok(Self::copy_from(&parsed))
+    }
+
+    /// Copies any tensor source.
+    pub fn copy_from(src: &dyn TensorSource<'_>) -> Self {
+        let tensors = (0..src.tensor_count())
+            .filter_map(|i| src.tensor(i))
+            .map(|t| OwnedTensor {
+                name: t.name.into(),
+                shape: t.shape,
+                data: t.data.to_vec(),
+            })
+            .collect();
+        OwnedTensors { tensors }
+    }
+
+    /// Writes these tensors as a blob.
+    pub fn to_blob(&self) -> Result<Vec<u8>, WeightError> {
+        blob::to_vec(&self.source())
+    }
+
+    /// The same tensors with `prefix` put before every name (e.g. to merge an adaptation
+    /// module and a body into one blob as `adaptation.*` and `body.*`).
+    pub fn prefixed(&self, prefix: &str) -> Self {
+        let tensors = self
+            .tensors
+            .iter()
+            .map(|t| OwnedTensor {
+                name: std::format!("{prefix}{}", t.name),
+                ..t.clone()
+            })
+            .collect();
+        OwnedTensors { tensors }
+    }
+
+    /// Appends another set of tensors.
+    pub fn extend(&mut self, other: OwnedTensors) {
+        self.tensors.extend(other.tensors);
+    }
+
+    /// Orders tensors as layers run: by the numbers in their dotted names (so `body.10` follows
+    /// `body.2`), weight before bias. Safetensors headers carry no order of their own.
+    pub fn sort_natural(&mut self) {
+        self.tensors
+            .sort_by(|a, b| natural_key(&a.name).cmp(&natural_key(&b.name)));
+    }
+}
+
+/// Sort key: dotted components, numbers numerically, and `weight` before `bias`.
+fn natural_key(name: &str) -> Vec<(u8, u64, String)> {
+    name.split('.')
+        .map(|part| match part.parse::<u64>() {
+            Ok(n) => (0, n, String::new()),
+            Err(_) => match part {
+                "weight" => (1, 0, String::new()),
+                "bias" => (1, 1, String::new()),
+                _ => (2, 0, part.into()),
+            },
+        })
+        .collect()
+}
+
+/// Borrowing view of [`OwnedTensors`].
+#[derive(Clone, Copy)]
+pub struct OwnedSource<'a>(&'a OwnedTensors);
+
+impl<'a> TensorSource<'a> for OwnedSource<'a> {
+    fn tensor_count(&self) -> usize {
+        self.0.tensors.len()
+    }
+    fn tensor(&self, index: usize) -> Option<TensorView<'a>> {
+        self.0.tensors.get(index).map(|t| TensorView {
+            name: &t.name,
+            shape: t.shape,
+            data: &t.data,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn natural_order_puts_weight_first_and_numbers_numerically() {
+        let mk = |n: &str| OwnedTensor {
+            name: n.into(),
+            shape: Shape::default(),
+            data: Vec::new(),
+        };
+        let mut t = OwnedTensors {
+            tensors: [
+                "body.10.bias",
+                "body.2.weight",
+                "body.10.weight",
+                "body.2.bias",
+            ]
+            .map(mk)
+            .to_vec(),
+        };
+        t.sort_natural();
+        let names: Vec<_> = t.tensors.iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "body.2.weight",
+                "body.2.bias",
+                "body.10.weight",
+                "body.10.bias"
+            ]
+        );
+    }
+}
