@@ -19,7 +19,10 @@ fn load(name: &str) -> Value {
 
 fn unhex(s: &str) -> Vec<u8> {
     assert!(s.len() % 2 == 0);
-    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
 }
 
 fn parse_hex_u64(s: &str) -> u64 {
@@ -41,9 +44,15 @@ fn assert_fields_equal(ours: &Value, theirs: &Value, ctx: &str) {
                 assert_fields_equal(x, y, &format!("{ctx}[{i}]"));
             }
         }
-        (Value::Number(a), Value::Number(b)) if a.is_i64() && b.is_i64() => assert_eq!(a, b, "{ctx}"),
+        (Value::Number(a), Value::Number(b)) if a.is_i64() && b.is_i64() => {
+            assert_eq!(a, b, "{ctx}")
+        }
         (Value::Number(a), Value::Number(b)) => {
-            assert_eq!(a.as_f64().unwrap().to_bits(), b.as_f64().unwrap().to_bits(), "{ctx}: {a} vs {b}")
+            assert_eq!(
+                a.as_f64().unwrap().to_bits(),
+                b.as_f64().unwrap().to_bits(),
+                "{ctx}: {a} vs {b}"
+            )
         }
         (a, b) => assert_eq!(a, b, "{ctx}"),
     }
@@ -59,7 +68,11 @@ fn every_vector_decodes_and_reencodes_byte_identically() {
         let ty = BridgeType::from_type_name(vec["type"].as_str().unwrap()).expect("known type");
         assert_eq!(ty.channel(), vec["channel"].as_str().unwrap(), "{name}");
         let bytes = unhex(vec["hex"].as_str().unwrap());
-        assert_eq!(bytes.len(), vec["size"].as_u64().unwrap() as usize, "{name}");
+        assert_eq!(
+            bytes.len(),
+            vec["size"].as_u64().unwrap() as usize,
+            "{name}"
+        );
 
         // wire -> struct -> wire
         let msg = BridgeMessage::decode(ty, &bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -114,11 +127,17 @@ fn every_malformed_input_is_rejected() {
                 let base = ty_base_hash(ty);
                 assert_eq!(
                     err,
-                    DecodeError::WrongFingerprint { expected: ty.fingerprint(), found: base },
+                    DecodeError::WrongFingerprint {
+                        expected: ty.fingerprint(),
+                        found: base
+                    },
                     "{name}"
                 );
             }
-            _ => assert!(matches!(err, DecodeError::WrongLength { .. }), "{name}: {err:?}"),
+            _ => assert!(
+                matches!(err, DecodeError::WrongLength { .. }),
+                "{name}: {err:?}"
+            ),
         }
     }
 }
@@ -148,9 +167,21 @@ fn fingerprints_equal_lcm_gen_values_in_vectors_json() {
     assert_eq!(types.len(), 4);
     for (name, t) in types {
         let ty = BridgeType::from_type_name(name).unwrap();
-        assert_eq!(ty.fingerprint(), parse_hex_u64(t["fingerprint"].as_str().unwrap()), "{name}");
-        assert_eq!(ty_base_hash(ty), parse_hex_u64(t["base_hash"].as_str().unwrap()), "{name}");
-        assert_eq!(ty.encoded_size() as u64, t["encoded_size"].as_u64().unwrap(), "{name}");
+        assert_eq!(
+            ty.fingerprint(),
+            parse_hex_u64(t["fingerprint"].as_str().unwrap()),
+            "{name}"
+        );
+        assert_eq!(
+            ty_base_hash(ty),
+            parse_hex_u64(t["base_hash"].as_str().unwrap()),
+            "{name}"
+        );
+        assert_eq!(
+            ty.encoded_size() as u64,
+            t["encoded_size"].as_u64().unwrap(),
+            "{name}"
+        );
         assert_eq!(ty.channel(), t["channel"].as_str().unwrap());
         // The Rust field list is the .lcm field list.
         let fields = t["fields"].as_array().unwrap();
@@ -159,8 +190,19 @@ fn fingerprints_equal_lcm_gen_values_in_vectors_json() {
         for (o, f) in ours.iter().zip(fields) {
             assert_eq!(o.name, f["name"].as_str().unwrap());
             assert_eq!(o.ty.lcm_name(), f["type"].as_str().unwrap());
-            let dims: Vec<String> = f["dims"].as_array().unwrap().iter().map(|d| d.to_string()).collect();
-            assert_eq!(o.dims, dims.iter().map(String::as_str).collect::<Vec<_>>().as_slice());
+            let dims: Vec<String> = f["dims"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|d| d.to_string())
+                .collect();
+            assert_eq!(
+                o.dims,
+                dims.iter()
+                    .map(String::as_str)
+                    .collect::<Vec<_>>()
+                    .as_slice()
+            );
         }
     }
 }
@@ -180,8 +222,11 @@ fn fingerprints_match_the_readme_table() {
 
 /// A minimal `.lcm` reader for flat structs: `struct NAME { TYPE name[DIM]; ... }`.
 fn parse_lcm_schema(text: &str) -> (String, Vec<(String, String, Vec<String>)>) {
-    let no_comments: String =
-        text.lines().map(|l| l.split("//").next().unwrap_or("")).collect::<Vec<_>>().join("\n");
+    let no_comments: String = text
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n");
     let after_struct = no_comments.split("struct").nth(1).expect("struct keyword");
     let (name, body) = after_struct.split_once('{').unwrap();
     let body = body.split('}').next().unwrap();
@@ -190,7 +235,12 @@ fn parse_lcm_schema(text: &str) -> (String, Vec<(String, String, Vec<String>)>) 
         let (ty, rest) = decl.split_once(char::is_whitespace).unwrap();
         let rest = rest.trim();
         let (fname, dims) = match rest.split_once('[') {
-            Some((n, d)) => (n.trim(), d.split('[').map(|x| x.trim_end_matches(']').trim().to_string()).collect()),
+            Some((n, d)) => (
+                n.trim(),
+                d.split('[')
+                    .map(|x| x.trim_end_matches(']').trim().to_string())
+                    .collect(),
+            ),
             None => (rest, Vec::new()),
         };
         fields.push((ty.to_string(), fname.to_string(), dims));
@@ -205,13 +255,25 @@ fn fingerprints_equal_the_hash_of_the_lcm_schema_files() {
         let path = entry.unwrap().path();
         let (type_name, parsed) = parse_lcm_schema(&std::fs::read_to_string(&path).unwrap());
         let ty = BridgeType::from_type_name(&type_name).expect("a bridge type");
-        let dims_store: Vec<Vec<&str>> = parsed.iter().map(|(_, _, d)| d.iter().map(String::as_str).collect()).collect();
+        let dims_store: Vec<Vec<&str>> = parsed
+            .iter()
+            .map(|(_, _, d)| d.iter().map(String::as_str).collect())
+            .collect();
         let defs: Vec<FieldDef> = parsed
             .iter()
             .zip(&dims_store)
-            .map(|((t, n, _), d)| FieldDef { name: n, ty: Primitive::from_lcm_name(t).unwrap(), dims: d })
+            .map(|((t, n, _), d)| FieldDef {
+                name: n,
+                ty: Primitive::from_lcm_name(t).unwrap(),
+                dims: d,
+            })
             .collect();
-        assert_eq!(fingerprint::fingerprint(&defs), ty.fingerprint(), "{}", path.display());
+        assert_eq!(
+            fingerprint::fingerprint(&defs),
+            ty.fingerprint(),
+            "{}",
+            path.display()
+        );
         assert_eq!(fingerprint::encoded_size(&defs), Some(ty.encoded_size()));
         assert_eq!(defs.as_slice(), ty_fields(ty));
         seen += 1;
@@ -228,11 +290,17 @@ fn any_single_bit_flip_in_the_fingerprint_is_rejected_and_decode_never_panics() 
         for bit in 0..64 {
             let mut b = bytes.clone();
             b[bit / 8] ^= 1 << (bit % 8);
-            assert!(matches!(BridgeMessage::decode(ty, &b), Err(DecodeError::WrongFingerprint { .. })));
+            assert!(matches!(
+                BridgeMessage::decode(ty, &b),
+                Err(DecodeError::WrongFingerprint { .. })
+            ));
         }
         // Every prefix and every one-byte extension is a length error, never a panic.
         for n in 0..bytes.len() {
-            assert!(matches!(BridgeMessage::decode(ty, &bytes[..n]), Err(DecodeError::WrongLength { .. })));
+            assert!(matches!(
+                BridgeMessage::decode(ty, &bytes[..n]),
+                Err(DecodeError::WrongLength { .. })
+            ));
         }
         let mut longer = bytes.clone();
         longer.push(0);
@@ -242,12 +310,24 @@ fn any_single_bit_flip_in_the_fingerprint_is_rejected_and_decode_never_panics() 
 
 #[test]
 fn encode_refuses_a_short_buffer_and_uses_exactly_the_encoded_size() {
-    let msg = RcCommand { mode: 3, ..Default::default() };
+    let msg = RcCommand {
+        mode: 3,
+        ..Default::default()
+    };
     let mut small = [0u8; 45];
-    assert_eq!(msg.encode(&mut small), Err(EncodeError::BufferTooSmall { needed: 46, available: 45 }));
+    assert_eq!(
+        msg.encode(&mut small),
+        Err(EncodeError::BufferTooSmall {
+            needed: 46,
+            available: 45
+        })
+    );
     let mut big = [0xAAu8; 60];
     assert_eq!(msg.encode(&mut big), Ok(46));
-    assert!(big[46..].iter().all(|&b| b == 0xAA), "nothing written past the message");
+    assert!(
+        big[46..].iter().all(|&b| b == 0xAA),
+        "nothing written past the message"
+    );
     assert_eq!(RcCommand::decode(&big[..46]).unwrap(), msg);
 }
 
@@ -261,7 +341,8 @@ fn json_rejects_unknown_missing_and_out_of_range_fields() {
     assert!(bridge_message_from_json(rc, &json!({"left_stick": [1.0]}), true).is_err());
     assert!(bridge_message_from_json(rc, &json!({"left_stick": ["x", 1]}), true).is_err());
     assert!(bridge_message_from_json(rc, &json!([1, 2]), true).is_err());
-    let ok = bridge_message_from_json(rc, &json!({"mode": 2, "left_stick": ["nan", "-inf"]}), true).unwrap();
+    let ok = bridge_message_from_json(rc, &json!({"mode": 2, "left_stick": ["nan", "-inf"]}), true)
+        .unwrap();
     match ok {
         BridgeMessage::RcCommand(m) => {
             assert_eq!(m.mode, 2);

@@ -16,3 +16,12 @@ pub use codec::{DecodeError, EncodeError, LcmMessage};
 pub use messages::{
     BridgeMessage, BridgeType, LegControlData, PdTauTargets, RcCommand, StateEstimator,
 };
+
+#[cfg(feature = "std")]
+pub mod eventlog;
+#[cfg(feature = "std")]
+pub mod reassembly;
+#[cfg(feature = "std")]
+pub mod transport;
+#[cfg(feature = "std")]
+pub mod url;

@@ -47,7 +47,7 @@ pub struct ReassemblyStats {
 
 struct Slot<K> {
     in_use: bool,
-    source: K,
+    source: Option<K>,
     seqno: u32,
     msg_size: u32,
     fragments_in_msg: u16,
@@ -99,15 +99,16 @@ pub struct Reassembler<K> {
     ignored: [Option<(K, u32)>; IGNORED_MEMORY],
     ignored_next: usize,
     stats: ReassemblyStats,
+    last_completed: Option<usize>,
 }
 
-impl<K: Copy + Eq + Default> Reassembler<K> {
+impl<K: Copy + Eq> Reassembler<K> {
     pub fn new(limits: ReassemblyLimits) -> Self {
         let now = Instant::now();
         let slots = (0..limits.max_concurrent.max(1))
             .map(|_| Slot {
                 in_use: false,
-                source: K::default(),
+                source: None,
                 seqno: 0,
                 msg_size: 0,
                 fragments_in_msg: 0,
@@ -119,7 +120,7 @@ impl<K: Copy + Eq + Default> Reassembler<K> {
                 started: now,
             })
             .collect();
-        Reassembler { limits, slots, ignored: [None; IGNORED_MEMORY], ignored_next: 0, stats: ReassemblyStats::default() }
+        Reassembler { limits, slots, ignored: [None; IGNORED_MEMORY], ignored_next: 0, stats: ReassemblyStats::default(), last_completed: None }
     }
 
     pub fn stats(&self) -> ReassemblyStats {
@@ -225,6 +226,7 @@ impl<K: Copy + Eq + Default> Reassembler<K> {
             return None;
         }
         self.stats.completed += 1;
+        self.last_completed = Some(index);
         let slot = &self.slots[index];
         Some(Completed {
             seqno: slot.seqno,
@@ -233,8 +235,15 @@ impl<K: Copy + Eq + Default> Reassembler<K> {
         })
     }
 
+    /// The message most recently returned by `push`, while its slot has not been reused.
+    pub fn last_completed(&self) -> Option<(u32, &str, &[u8])> {
+        let slot = self.slots.get(self.last_completed?)?;
+        let channel = slot.channel.as_ref()?.as_str();
+        Some((slot.seqno, channel, &slot.data))
+    }
+
     fn find(&self, source: K, seqno: u32) -> Option<usize> {
-        self.slots.iter().position(|s| s.in_use && s.source == source && s.seqno == seqno)
+        self.slots.iter().position(|s| s.in_use && s.source == Some(source) && s.seqno == seqno)
     }
 
     /// A free slot, or the oldest one evicted.
@@ -251,9 +260,12 @@ impl<K: Copy + Eq + Default> Reassembler<K> {
                     .unwrap_or(0)
             }
         };
+        if self.last_completed == Some(index) {
+            self.last_completed = None;
+        }
         let slot = &mut self.slots[index];
         slot.in_use = true;
-        slot.source = source;
+        slot.source = Some(source);
         slot.seqno = frag.seqno;
         slot.msg_size = frag.msg_size;
         slot.fragments_in_msg = frag.fragments_in_msg;
