@@ -1,0 +1,244 @@
+//! The controller tick: reference order, clock lag, reset behaviour, safety latching.
+
+mod common;
+use common::*;
+use wtw_core::gait::{clock_input, GaitTiming};
+use wtw_core::mlp::Kernel;
+use wtw_core::observation::layout;
+use wtw_core::policy::WtwPolicy;
+use wtw_core::weights::owned::OwnedTensors;
+use wtw_core::{
+    ClockOrder, Command, Controller, ControllerOptions, Fault, HistoryFill, SensorFrame, GO1_WTW,
+};
+
+fn tensors() -> (OwnedTensors, OwnedTensors) {
+    (adaptation(), standin_body())
+}
+
+fn controller<'a>(
+    t: &'a (OwnedTensors, OwnedTensors),
+    options: ControllerOptions,
+) -> Controller<WtwPolicy<'a>, 30> {
+    let p = WtwPolicy::load(
+        &t.0.source(),
+        "adaptation.",
+        &t.1.source(),
+        "body.",
+        Kernel::detect(),
+    )
+    .unwrap();
+    Controller::new(p, GO1_WTW, options).unwrap()
+}
+
+fn standing(t: i64) -> SensorFrame {
+    SensorFrame {
+        timestamp_us: t * 20_000,
+        ..SensorFrame::at_rest(GO1_WTW.default_pose_sdk())
+    }
+}
+
+#[test]
+fn reset_returns_the_action_for_the_all_zero_history() {
+    let t = tensors();
+    let mut c = controller(&t, ControllerOptions::default());
+    let targets = c.reset();
+    // The reference "zeros" case: the first action after reset in the reference deploy.
+    let zeros = &json("wtw-standin-body/reference_vectors_full_step.json")["cases"][8];
+    assert_eq!(zeros["name"], "zeros");
+    let want = floats(&zeros["actions_f64"]);
+    assert_close("a_1", c.actions(), &want);
+    assert_close(
+        "latent",
+        c.last_report().policy.latent(),
+        &[7.8227083, 0.8373272],
+    );
+    // q_des = default + 0.25·a (hips 0.125·a), in SDK order.
+    let cfg = GO1_WTW;
+    for i in 0..12 {
+        let scale = if i % 3 == 0 { 0.125 } else { 0.25 };
+        let q = cfg.default_pose[i] as f64 + scale * want[i];
+        let sdk = cfg.joint_map[i];
+        assert!((targets.q_des[sdk] as f64 - q).abs() < 1e-5, "joint {i}");
+    }
+}
+
+#[test]
+fn frames_carry_sensors_commands_actions_and_the_lagged_clock() {
+    let t = tensors();
+    let mut deploy = controller(&t, ControllerOptions::default());
+    let mut sim = controller(
+        &t,
+        ControllerOptions {
+            clock_order: ClockOrder::Sim,
+            ..ControllerOptions::default()
+        },
+    );
+    deploy.reset();
+    sim.reset();
+    let cmd = Command {
+        vx: 0.7,
+        ..Command::IDLE_TROT
+    };
+    let timing = GaitTiming {
+        phase: 0.5,
+        offset: 0.0,
+        bound: 0.0,
+        duration: 0.5,
+    };
+    let mut sent_before = *deploy.actions();
+    for k in 1..=5i64 {
+        let mut s = standing(k);
+        s.q[0] += 0.01 * k as f32; // SDK FR hip → policy index 3
+        s.qd[4] = 1.0; // SDK FL thigh → policy index 1
+        s.rpy = [0.05, -0.1, 0.3];
+        deploy.step(&s, &cmd);
+        sim.step(&s, &cmd);
+        let h = deploy.history();
+        let frame = &h[h.len() - 70..];
+        let g = wtw_core::observation::projected_gravity(s.rpy);
+        assert_eq!(&frame[layout::GRAVITY], &g.map(|v| v as f32));
+        assert_eq!(frame[3], (0.7f64 * 2.0) as f32);
+        assert_eq!(
+            frame[18 + 3],
+            ((-0.1f32 + 0.01 * k as f32) as f64 - (-0.1f64 as f32) as f64) as f32
+        );
+        assert_eq!(frame[30 + 1], (1.0f64 * 0.05) as f32);
+        // a_t in the frame is the action sent before this tick.
+        assert_eq!(&frame[layout::ACTIONS], &sent_before);
+        // Deploy: the clock values are those of index g_{k−1}; sim: of g_k.
+        let g_prev = ((k - 1) as f64 * 0.06).fract();
+        let g_now = (k as f64 * 0.06).fract();
+        let expect_deploy = if k == 1 {
+            [0.0; 4]
+        } else {
+            timing.warped_foot_indices(g_prev).map(clock_input)
+        };
+        let expect_sim = timing.warped_foot_indices(g_now).map(clock_input);
+        for f in 0..4 {
+            assert!(
+                (frame[66 + f] - expect_deploy[f]).abs() < 1e-6,
+                "deploy k={k} foot {f}"
+            );
+            let hs = sim.history();
+            assert!(
+                (hs[hs.len() - 4 + f] - expect_sim[f]).abs() < 1e-6,
+                "sim k={k} foot {f}"
+            );
+        }
+        sent_before = *deploy.actions();
+    }
+}
+
+#[test]
+fn repeat_first_frame_fills_the_whole_history() {
+    let t = tensors();
+    let mut c = controller(
+        &t,
+        ControllerOptions {
+            history_fill: HistoryFill::RepeatFirstFrame,
+            ..ControllerOptions::default()
+        },
+    );
+    c.reset();
+    c.step(&standing(1), &Command::IDLE_TROT);
+    let h = c.history();
+    for k in 0..30 {
+        assert_eq!(&h[70 * k..70 * k + 70], &h[2030..2100], "frame {k}");
+    }
+    assert!(h[2030..2100].iter().any(|&v| v != 0.0));
+}
+
+#[test]
+fn faults_latch_damping_until_reset() {
+    let t = tensors();
+    let mut c = controller(&t, ControllerOptions::default());
+    c.reset();
+    assert!(!c.step(&standing(1), &Command::IDLE_TROT).is_damping());
+    let mut bad = standing(2);
+    bad.qd[7] = f32::NAN;
+    assert!(c.step(&bad, &Command::IDLE_TROT).is_damping());
+    assert_eq!(c.fault(), Some(Fault::NonFiniteSensors));
+    assert!(
+        c.step(&standing(3), &Command::IDLE_TROT).is_damping(),
+        "latched"
+    );
+    c.reset();
+    assert_eq!(c.fault(), None);
+    assert!(!c.step(&standing(4), &Command::IDLE_TROT).is_damping());
+
+    // Tilt beyond the limit.
+    let mut tipped = standing(5);
+    tipped.rpy[1] = 1.2;
+    assert!(c.step(&tipped, &Command::IDLE_TROT).is_damping());
+    assert_eq!(c.fault(), Some(Fault::Tilt));
+
+    // Stale: the same timestamp for 3 ticks.
+    c.reset();
+    let s = standing(6);
+    assert!(!c.step(&s, &Command::IDLE_TROT).is_damping());
+    assert!(!c.step(&s, &Command::IDLE_TROT).is_damping());
+    assert!(!c.step(&s, &Command::IDLE_TROT).is_damping());
+    assert!(c.step(&s, &Command::IDLE_TROT).is_damping());
+    assert_eq!(c.fault(), Some(Fault::StaleSensors));
+
+    // A NaN command.
+    c.reset();
+    let cmd = Command {
+        yaw_rate: f32::INFINITY,
+        ..Command::IDLE_TROT
+    };
+    assert!(c.step(&standing(7), &cmd).is_damping());
+    assert_eq!(c.fault(), Some(Fault::NonFiniteCommand));
+}
+
+#[test]
+fn out_of_range_commands_are_clamped_and_reported() {
+    let t = tensors();
+    let mut c = controller(&t, ControllerOptions::default());
+    c.reset();
+    let cmd = Command {
+        body_height: 0.3,
+        frequency: 9.0,
+        ..Command::IDLE_TROT
+    };
+    c.step(&standing(1), &cmd);
+    let m = c.last_report().clamped_commands;
+    assert!(m.contains(3) && m.contains(4) && !m.contains(0));
+    let h = c.history();
+    assert_eq!(h[2030 + 6], (0.15f64 * 2.0) as f32);
+    assert_eq!(h[2030 + 7], 4.0);
+}
+
+#[test]
+fn deploy_reset_keeps_the_gait_clock_and_sim_reset_zeroes_it() {
+    let t = tensors();
+    for (reset_gait, expect_zero) in [(false, false), (true, true)] {
+        let mut c = controller(
+            &t,
+            ControllerOptions {
+                reset_gait_on_reset: reset_gait,
+                ..ControllerOptions::default()
+            },
+        );
+        c.reset();
+        for k in 1..=3 {
+            c.step(&standing(k), &Command::IDLE_TROT);
+        }
+        c.reset();
+        assert_eq!(c.gait_clock().index() == 0.0, expect_zero);
+    }
+}
+
+#[test]
+fn a_policy_for_another_history_length_is_refused() {
+    let t = tensors();
+    let p = WtwPolicy::load(
+        &t.0.source(),
+        "adaptation.",
+        &t.1.source(),
+        "body.",
+        Kernel::detect(),
+    )
+    .unwrap();
+    assert!(Controller::<_, 29>::new(p, GO1_WTW, ControllerOptions::default()).is_err());
+}
