@@ -57,7 +57,11 @@ pub struct Lcm {
     filter: Option<Vec<String>>,
     stats: ReceiveStats,
     last_source: SocketAddr,
+    recv_buffer_size: usize,
 }
+
+/// SO_RCVBUF requested when the URL gives no `recv_buf_size`.
+pub const DEFAULT_RECV_BUF_SIZE: usize = 2 << 20;
 
 fn unspecified() -> SocketAddr {
     SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, 0))
@@ -83,7 +87,14 @@ impl Lcm {
             filter: None,
             stats: ReceiveStats::default(),
             last_source: unspecified(),
+            recv_buffer_size: 0,
         })
+    }
+
+    /// The receive buffer the kernel granted (Linux reports twice the bytes usable); 0 before
+    /// `subscribe`.
+    pub fn recv_buffer_size(&self) -> usize {
+        self.recv_buffer_size
     }
 
     pub fn url(&self) -> UdpmUrl {
@@ -109,9 +120,10 @@ impl Lcm {
         let sock = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP))?;
         sock.set_reuse_address(true)?;
         sock.set_reuse_port(true)?;
-        if let Some(n) = self.url.recv_buf_size {
-            sock.set_recv_buffer_size(n)?;
-        }
+        // The kernel default (~208 kB) holds only three full LC03 fragments; a camera frame
+        // burst would then push out bridge state. The kernel caps this at net.core.rmem_max.
+        sock.set_recv_buffer_size(self.url.recv_buf_size.unwrap_or(DEFAULT_RECV_BUF_SIZE))?;
+        self.recv_buffer_size = sock.recv_buffer_size().unwrap_or(0);
         sock.bind(&SockAddr::from(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, self.url.port)))?;
         sock.join_multicast_v4(&self.url.group, &Ipv4Addr::UNSPECIFIED)?;
         self.recv_socket = Some(sock.into());

@@ -1,0 +1,107 @@
+//! Runs socket tests inside a private network namespace (`unshare -n`) where only `lo` exists and
+//! 239.0.0.0/8 is routed to it, so multicast test traffic never leaves this machine.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::Command;
+
+pub const TEST_URL: &str = "udpm://239.255.76.67:7667?ttl=0";
+
+pub fn data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/lcm")
+}
+
+pub fn unhex(s: &str) -> Vec<u8> {
+    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+}
+
+pub fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+fn in_ci() -> bool {
+    std::env::var("CI").map(|v| v == "true" || v == "1").unwrap_or(false)
+}
+
+/// True when the caller is already inside the namespace and should run the test body. Otherwise
+/// re-runs this one test inside a fresh namespace, asserts it passed, and returns false. Where
+/// namespaces are unavailable (not root) the test is skipped with a message, except under CI.
+pub fn enter_netns(test_name: &str) -> bool {
+    if std::env::var_os("WTW_IN_NETNS").is_some() {
+        return true;
+    }
+    let usable = Command::new("unshare").args(["-n", "true"]).status().map(|s| s.success()).unwrap_or(false);
+    if !usable {
+        let msg = format!("SKIPPED {test_name}: `unshare -n` is not permitted here (needs root or user namespaces)");
+        if in_ci() {
+            panic!("{msg}; CI must run this test");
+        }
+        eprintln!("{msg}");
+        return false;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let script = r#"ip link set lo up && ip route add 239.0.0.0/8 dev lo && exec "$0" --exact "$1" --nocapture --test-threads=1"#;
+    let out = Command::new("unshare")
+        .args(["-n", "sh", "-c", script])
+        .arg(&exe)
+        .arg(test_name)
+        .env("WTW_IN_NETNS", "1")
+        .env("LCM_DEFAULT_URL", TEST_URL)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    print!("{stdout}");
+    eprint!("{stderr}");
+    assert!(out.status.success(), "{test_name} failed inside the namespace");
+    assert!(stdout.contains("1 passed"), "{test_name} did not run inside the namespace");
+    false
+}
+
+/// The real LCM's tools, if installed (scripts/setup-lcm.sh).
+pub struct RealLcm {
+    /// A Python with `import lcm` working (PyPI lcm 1.5.3).
+    pub python: Option<PathBuf>,
+    /// Debian's /usr/bin/lcm-logplayer (liblcm-bin).
+    pub logplayer: Option<PathBuf>,
+    /// lcm-logger (Debian or the PyPI wheel's ELF binary).
+    pub logger: Option<PathBuf>,
+}
+
+fn python_has_lcm(p: &PathBuf) -> bool {
+    Command::new(p).args(["-c", "import lcm"]).output().map(|o| o.status.success()).unwrap_or(false)
+}
+
+fn which(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH")?.to_str()?.split(':').map(|d| PathBuf::from(d).join(name)).find(|p| p.is_file())
+}
+
+impl RealLcm {
+    pub fn find() -> RealLcm {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut pythons: Vec<PathBuf> = Vec::new();
+        if let Some(p) = std::env::var_os("WTW_LCM_PYTHON") {
+            pythons.push(p.into());
+        }
+        if let Some(v) = std::env::var_os("WTW_LCM_VENV") {
+            pythons.push(PathBuf::from(v).join("bin/python"));
+        }
+        pythons.push(root.join("target/lcm-venv/bin/python"));
+        pythons.push(PathBuf::from("python3"));
+        let python = pythons.into_iter().find(python_has_lcm);
+        RealLcm { python, logplayer: which("lcm-logplayer"), logger: which("lcm-logger") }
+    }
+
+    /// Skips (with a message) when a needed tool is missing, or fails under CI.
+    pub fn require(&self, what: &str, have: bool) -> bool {
+        if have {
+            return true;
+        }
+        let msg = format!("SKIPPED: the real LCM ({what}) is not installed; run scripts/setup-lcm.sh");
+        if in_ci() {
+            panic!("{msg}; CI must run the interop tests");
+        }
+        eprintln!("{msg}");
+        false
+    }
+}
