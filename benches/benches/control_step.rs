@@ -1,0 +1,66 @@
+//! Latency of one 50 Hz tick and its parts, single thread, batch 1.
+//!
+//! - `control_step/f32`: the whole `Controller::step` (frame, history, adaptation, body, targets);
+//! - `adaptation/f32`, `body/f32`: each network alone on the standing history;
+//! - `weight_stream_floor`: reading the same 7.3 MB of weights once (a vectorised sum), the
+//!   memory floor of any implementation on this machine.
+//!
+//! Compare with a peer measured in the same run: `python3 scripts/peer_step.py` (see docs/core.md).
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use wtw_benches::{standing_history, wtw_tensors};
+use wtw_core::mlp::{Kernel, Network};
+use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
+
+fn benches(c: &mut Criterion) {
+    let (a, b) = wtw_tensors();
+    let policy = WtwPolicy::load(&a.source(), "adaptation.", &b.source(), "body.", Kernel::detect()).unwrap();
+    let history = standing_history();
+    eprintln!("kernel: {:?}", Kernel::detect());
+
+    let mut g = c.benchmark_group("control_step");
+    let mut ctl = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions { stale_ticks: None, ..ControllerOptions::default() }).unwrap();
+    ctl.reset();
+    let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
+    let mut t = 0i64;
+    g.bench_function("f32", |bench| {
+        bench.iter(|| {
+            t += 20_000;
+            sensors.timestamp_us = t;
+            black_box(ctl.step(black_box(&sensors), black_box(&Command::IDLE_TROT)))
+        })
+    });
+    g.finish();
+
+    let policy = ctl.policy();
+    let h: &[f32; 2100] = history.as_slice().try_into().unwrap();
+    let mut latent = [0.0f32; 2];
+    c.benchmark_group("adaptation").bench_function("f32", |bench| {
+        bench.iter(|| {
+            policy.adaptation.forward(black_box(h), &mut latent).unwrap();
+            black_box(latent)
+        })
+    });
+    let mut actions = [0.0f32; 12];
+    c.benchmark_group("body").bench_function("f32", |bench| {
+        bench.iter(|| {
+            policy.body.forward_split(black_box(h), black_box(&latent), &mut actions).unwrap();
+            black_box(actions)
+        })
+    });
+
+    // The same bytes, read once each: every weight and bias tensor of both networks.
+    let tensors: Vec<&[f32]> = a.tensors.iter().chain(&b.tensors).map(|t| t.data.as_slice()).collect();
+    let bytes: usize = tensors.iter().map(|t| 4 * t.len()).sum();
+    eprintln!("weights streamed per step: {bytes} bytes");
+    let kernel = Kernel::detect();
+    c.bench_function("weight_stream_floor", |bench| {
+        bench.iter(|| {
+            let s: f32 = tensors.iter().map(|t| kernel.sum(black_box(t))).sum();
+            black_box(s)
+        })
+    });
+}
+
+criterion_group!(name = control; config = Criterion::default().sample_size(200); targets = benches);
+criterion_main!(control);

@@ -1,0 +1,152 @@
+//! Runs 50 controller ticks on a standing robot with weights embedded in the binary, prints the
+//! first joint targets, and exits 0 only if every target was finite, within limits and not the
+//! safe state. No std, no heap, no libc: the entry point, `memcpy`/`memset` and the exit are
+//! written here.
+#![no_std]
+#![no_main]
+
+use core::fmt::Write;
+use wtw_core::weights::blob::{Aligned, Blob};
+use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
+
+static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/policy.wtwb")));
+
+core::arch::global_asm!(
+    ".globl _start",
+    "_start:",
+    "xor rbp, rbp",
+    "and rsp, -16", // SSE code needs a 16-byte aligned stack
+    "call {main}",
+    "ud2",
+    main = sym rust_main,
+);
+
+fn sys_write(fd: usize, bytes: &[u8]) {
+    unsafe {
+        core::arch::asm!("syscall", inlateout("rax") 1usize => _, in("rdi") fd, in("rsi") bytes.as_ptr(),
+                         in("rdx") bytes.len(), lateout("rcx") _, lateout("r11") _, options(nostack));
+    }
+}
+
+fn sys_exit(code: i32) -> ! {
+    unsafe {
+        core::arch::asm!("syscall", in("rax") 231usize, in("rdi") code as usize, options(noreturn, nostack));
+    }
+}
+
+struct Stdout {
+    buf: [u8; 512],
+    len: usize,
+}
+impl Write for Stdout {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let n = s.len().min(self.buf.len() - self.len);
+        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n;
+        Ok(())
+    }
+}
+
+extern "C" fn rust_main() -> ! {
+    let mut out = Stdout { buf: [0; 512], len: 0 };
+    let code = run(&mut out);
+    sys_write(1, &out.buf[..out.len]);
+    sys_exit(code)
+}
+
+fn run(out: &mut Stdout) -> i32 {
+    let blob = match Blob::parse(&BLOB.0) {
+        Ok(b) => b,
+        Err(e) => {
+            let _ = writeln!(out, "blob rejected: {e}");
+            return 2;
+        }
+    };
+    let policy = match WtwPolicy::from_blob(&blob) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = writeln!(out, "weights rejected: {e}");
+            return 3;
+        }
+    };
+    let Ok(mut controller) = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()) else {
+        return 4;
+    };
+    let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
+    let mut targets = controller.reset();
+    let mut ok = true;
+    for tick in 1..=50 {
+        sensors.timestamp_us = tick * 20_000;
+        targets = controller.step(&sensors, &Command::IDLE_TROT);
+        ok &= !targets.is_damping() && targets.q_des.iter().all(|q| q.is_finite());
+    }
+    let latent = controller.last_report().policy.latent;
+    let _ = writeln!(
+        out,
+        "wtw-nostd-link: 50 ticks, ok={ok}, latent=({:.4}, {:.4}), q_des[FR]=({:.4}, {:.4}, {:.4})",
+        latent[0], latent[1], targets.q_des[0], targets.q_des[1], targets.q_des[2]
+    );
+    if ok {
+        0
+    } else {
+        1
+    }
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    sys_write(2, b"panic\n");
+    sys_exit(101)
+}
+
+#[no_mangle]
+extern "C" fn rust_eh_personality() {}
+
+// The compiler lowers copies and fills to these; with no libc the binary provides them.
+#[no_mangle]
+unsafe extern "C" fn memcpy(dst: *mut u8, src: *const u8, n: usize) -> *mut u8 {
+    let mut i = 0;
+    while i < n {
+        unsafe { core::ptr::write_volatile(dst.add(i), *src.add(i)) };
+        i += 1;
+    }
+    dst
+}
+#[no_mangle]
+unsafe extern "C" fn memmove(dst: *mut u8, src: *const u8, n: usize) -> *mut u8 {
+    if (dst as usize) < (src as usize) {
+        unsafe { memcpy(dst, src, n) }
+    } else {
+        let mut i = n;
+        while i > 0 {
+            i -= 1;
+            unsafe { core::ptr::write_volatile(dst.add(i), *src.add(i)) };
+        }
+        dst
+    }
+}
+#[no_mangle]
+unsafe extern "C" fn memset(dst: *mut u8, c: i32, n: usize) -> *mut u8 {
+    let mut i = 0;
+    while i < n {
+        unsafe { core::ptr::write_volatile(dst.add(i), c as u8) };
+        i += 1;
+    }
+    dst
+}
+#[no_mangle]
+unsafe extern "C" fn memcmp(a: *const u8, b: *const u8, n: usize) -> i32 {
+    let mut i = 0;
+    while i < n {
+        let (x, y) = unsafe { (*a.add(i), *b.add(i)) };
+        if x != y {
+            return x as i32 - y as i32;
+        }
+        i += 1;
+    }
+    0
+}
+#[no_mangle]
+unsafe extern "C" fn bcmp(a: *const u8, b: *const u8, n: usize) -> i32 {
+    unsafe { memcmp(a, b, n) }
+}

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Builds examples/nostd-link as a static, libc-free executable, checks it has no undefined
+# symbols (nothing from libc or std), and runs it. Exit status is the example's.
+set -euo pipefail
+cd "$(dirname "$0")/../examples/nostd-link"
+target=x86_64-unknown-linux-gnu
+# Naming --target keeps these flags away from build scripts (the blob packer runs on the host).
+RUSTFLAGS='-C link-arg=-nostartfiles -C link-arg=-static -C link-arg=-nostdlib -C relocation-model=static -C target-cpu=x86-64' \
+  cargo build --release --target "$target" --target-dir ../../target/nostd-link
+bin=../../target/nostd-link/$target/release/wtw-nostd-link
+undefined=$(nm -u "$bin" || true)
+if [ -n "$undefined" ]; then
+  echo "nostd-link: undefined symbols (something pulled in libc/std):"; echo "$undefined"; exit 1
+fi
+file "$bin" 2>/dev/null || true
+size "$bin" 2>/dev/null || true
+"$bin"
