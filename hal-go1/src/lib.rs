@@ -4,9 +4,12 @@
 //!   datagram parser are `no_std` and allocation-free (firmware can use them with
 //!   `default-features = false`); the udpm transport, fragment reassembly, event logs and JSON
 //!   need the default `std` feature.
-//! - `rc`, `runner` (std): the remote-control mapping and the 50 Hz runner state machine as plain
-//!   logic, separate from I/O, and the `wtw-go1` binary that wires them to LCM.
+//! - [`rc`], [`runner`]: the remote-control mapping and the 50 Hz runner state machine as plain
+//!   logic (also `no_std`), separate from I/O; `run_loop` (std) and the `wtw-go1` binary wire
+//!   them to LCM.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 
 pub mod lcm;
+pub mod rc;
+pub mod runner;
