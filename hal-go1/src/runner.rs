@@ -128,7 +128,7 @@ impl RunnerConfig {
             low[leg * 3 + 2] -= 0.7;
         }
         RunnerConfig {
-            period_us: (f64::from(cfg.dt) * 1e6).round() as i64,
+            period_us: (f64::from(cfg.dt) * 1e6 + 0.5) as i64, // dt > 0: +0.5 then truncation rounds (no libm in no_std)
             watchdog_periods: 3,
             hold_kp: cfg.kp,
             hold_kd: cfg.kd,
