@@ -1,4 +1,16 @@
 //! wtw-sim: where the core controller is checked from outside — numerics (`infer`), and the
 //! MuJoCo Go1 simulation that drives the very same `wtw_core::Controller`.
+//!
+//! Data flow of a run: [`scenario`] (commands, pushes, terrain) → [`runner`] → per tick
+//! [`sim::SensorSource::read_sensors`] → `Controller::step` → [`sim::TargetSink::write_targets`]
+//! → [`sim`] physics (PD or [`actuator`] network every 5 ms) → [`metrics`], [`plot`].
 
+pub mod actuator;
 pub mod infer;
+pub mod metrics;
+pub mod model;
+pub mod policy;
+pub mod rng;
+pub mod runner;
+pub mod scenario;
+pub mod sim;

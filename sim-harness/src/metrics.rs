@@ -1,0 +1,167 @@
+//! The paper's evaluation metrics, from the training reward terms (`spec/training.md` § 2),
+//! each normalised so that 1 is perfect tracking:
+//!
+//! - r_vx: mean of exp(−[(vx_cmd − vx)² + (vy_cmd − vy)²]/0.25) (tracking_lin_vel, body frame);
+//! - r_wz: mean of exp(−(ωz_cmd − ωz)²/0.25) (tracking_ang_vel);
+//! - r_cf: Σ(1 − C)·exp(−‖F‖²/100) / Σ(1 − C) over feet and ticks (swing feet carry no force;
+//!   the code's tracking_contacts_shaped_force, sign-corrected and normalised);
+//! - r_cv: ΣC·exp(−‖v‖²/10) / ΣC, with the 3-D foot speed (stance feet do not move);
+//! - survival: the fraction of the scheduled time before a fall;
+//! - mean mechanical power: the time mean of Σ_j max(τ_j·q̇_j, 0) [W].
+//!
+//! C is the controller's desired contact (the gait clock's smoothed schedule), so a policy that
+//! ignores its gait input scores low on r_cf/r_cv even when it stands well.
+
+use serde::Serialize;
+
+pub const SIGMA_VEL: f64 = 0.25;
+pub const SIGMA_FORCE: f64 = 100.0;
+pub const SIGMA_FOOT_VEL: f64 = 10.0;
+
+/// One control tick's worth of what the metrics need.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TickSample {
+    pub cmd_vx: f64,
+    pub cmd_vy: f64,
+    pub cmd_wz: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub wz: f64,
+    pub base_height: f64,
+    /// Desired contact per foot (any fixed foot order, the same as the next two).
+    pub desired_contact: [f64; 4],
+    pub foot_force: [f64; 4],
+    pub foot_speed: [f64; 4],
+    pub mech_power: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct MetricsAccumulator {
+    n: u64,
+    vel: f64,
+    yaw: f64,
+    cf_num: f64,
+    cf_den: f64,
+    cv_num: f64,
+    cv_den: f64,
+    power: f64,
+    height: f64,
+    vx: f64,
+    wz: f64,
+}
+
+/// The summary of one run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Metrics {
+    pub survival: f64,
+    pub r_vx: f64,
+    pub r_wz: f64,
+    pub r_cf: f64,
+    pub r_cv: f64,
+    pub mean_power_w: f64,
+    pub mean_base_height_m: f64,
+    pub mean_vx: f64,
+    pub mean_yaw_rate: f64,
+    pub ticks: u64,
+}
+
+impl MetricsAccumulator {
+    pub fn add(&mut self, s: &TickSample) {
+        self.n += 1;
+        let ev = (s.cmd_vx - s.vx).powi(2) + (s.cmd_vy - s.vy).powi(2);
+        self.vel += (-ev / SIGMA_VEL).exp();
+        self.yaw += (-(s.cmd_wz - s.wz).powi(2) / SIGMA_VEL).exp();
+        for k in 0..4 {
+            let c = s.desired_contact[k].clamp(0.0, 1.0);
+            self.cf_num += (1.0 - c) * (-s.foot_force[k].powi(2) / SIGMA_FORCE).exp();
+            self.cf_den += 1.0 - c;
+            self.cv_num += c * (-s.foot_speed[k].powi(2) / SIGMA_FOOT_VEL).exp();
+            self.cv_den += c;
+        }
+        self.power += s.mech_power;
+        self.height += s.base_height;
+        self.vx += s.vx;
+        self.wz += s.wz;
+    }
+
+    /// `survival` is supplied by the runner (it knows when the robot fell).
+    pub fn finish(&self, survival: f64) -> Metrics {
+        let n = self.n.max(1) as f64;
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 1.0 };
+        Metrics {
+            survival,
+            r_vx: self.vel / n,
+            r_wz: self.yaw / n,
+            r_cf: ratio(self.cf_num, self.cf_den),
+            r_cv: ratio(self.cv_num, self.cv_den),
+            mean_power_w: self.power / n,
+            mean_base_height_m: self.height / n,
+            mean_vx: self.vx / n,
+            mean_yaw_rate: self.wz / n,
+            ticks: self.n,
+        }
+    }
+}
+
+/// p50/p99/max of a set of durations [µs].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl Percentiles {
+    pub fn of(values: &[f64]) -> Self {
+        if values.is_empty() {
+            return Percentiles::default();
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        Percentiles {
+            p50: at(0.5),
+            p99: at(0.99),
+            max: v[v.len() - 1],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn perfect_tracking_scores_one_and_errors_score_less() {
+        let mut perfect = MetricsAccumulator::default();
+        let s = TickSample {
+            cmd_vx: 0.5,
+            vx: 0.5,
+            desired_contact: [1.0, 0.0, 1.0, 0.0],
+            foot_force: [80.0, 0.0, 80.0, 0.0],
+            ..TickSample::default()
+        };
+        perfect.add(&s);
+        let m = perfect.finish(1.0);
+        assert_eq!((m.r_vx, m.r_wz, m.r_cf, m.r_cv), (1.0, 1.0, 1.0, 1.0));
+
+        let mut bad = MetricsAccumulator::default();
+        bad.add(&TickSample {
+            vx: 0.0,
+            foot_force: [0.0, 80.0, 0.0, 80.0],
+            foot_speed: [3.0, 0.0, 3.0, 0.0],
+            ..s
+        });
+        let m = bad.finish(1.0);
+        assert!((m.r_vx - (-1.0f64).exp()).abs() < 1e-12);
+        assert!(m.r_cf < 1e-10 && m.r_cv < 0.5);
+    }
+
+    #[test]
+    fn percentiles_pick_order_statistics() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        let p = Percentiles::of(&v);
+        assert_eq!((p.p50, p.max), (51.0, 100.0));
+        assert_eq!(p.p99, 99.0);
+    }
+}

@@ -1,0 +1,126 @@
+//! The simulated Go1: its Isaac-Gym-like MJCF (embedded, so the binary runs anywhere) and the
+//! terrain a scenario puts under it.
+
+use serde::{Deserialize, Serialize};
+
+/// `tests/data/robots/go1/go1_isaac.xml`, derived from Menagerie + the WTW URDF by
+/// `derive_go1_isaac.py` (every change is listed there).
+pub const GO1_ISAAC_MJCF: &str = include_str!("../../tests/data/robots/go1/go1_isaac.xml");
+
+/// Where the terrain goes in the robot file.
+const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
+
+/// Physics step of the model [s] (Isaac Gym's `sim.dt`).
+pub const PHYSICS_DT: f64 = 0.005;
+/// Physics steps per policy step (Isaac Gym's `control.decimation`): 50 Hz control.
+pub const DECIMATION: usize = 4;
+/// Initial trunk height [m] (WTW `init_state.pos`).
+pub const INITIAL_HEIGHT: f64 = 0.34;
+
+/// Ground under the robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Terrain {
+    /// Sliding friction of the floor (and platforms); feet have 1, MuJoCo takes the max.
+    #[serde(default = "one")]
+    pub friction: f64,
+    /// Random platforms (the paper's out-of-distribution terrain), if any.
+    #[serde(default)]
+    pub platforms: Option<Platforms>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for Terrain {
+    fn default() -> Self {
+        Terrain {
+            friction: 1.0,
+            platforms: None,
+        }
+    }
+}
+
+/// A grid of square boxes with random heights in [0, max_height], starting ahead of the robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Platforms {
+    /// Tallest platform [m] (paper: 0.16).
+    pub max_height: f64,
+    /// Side of one platform [m].
+    #[serde(default = "default_platform_size")]
+    pub size: f64,
+    /// Platforms cover x ∈ [start_x, start_x + length], |y| ≤ width/2 [m].
+    #[serde(default = "default_start_x")]
+    pub start_x: f64,
+    #[serde(default = "default_length")]
+    pub length: f64,
+    #[serde(default = "default_width")]
+    pub width: f64,
+}
+
+fn default_platform_size() -> f64 {
+    0.5
+}
+fn default_start_x() -> f64 {
+    0.6
+}
+fn default_length() -> f64 {
+    12.0
+}
+fn default_width() -> f64 {
+    4.0
+}
+
+/// The full MJCF text: the Go1 on `terrain`. Platform heights come from `seed`, so a seed gives
+/// the same course every time.
+pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
+    if !(terrain.friction.is_finite() && terrain.friction > 0.0) {
+        return Err(format!(
+            "terrain friction must be > 0, got {}",
+            terrain.friction
+        ));
+    }
+    let mu = terrain.friction;
+    let mut geoms = format!(
+        "<geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n"
+    );
+    if let Some(p) = &terrain.platforms {
+        let valid = [p.max_height, p.size, p.start_x, p.length, p.width]
+            .iter()
+            .all(|v| v.is_finite())
+            && p.max_height >= 0.0
+            && p.max_height <= 0.5
+            && p.size >= 0.1
+            && p.length > 0.0
+            && p.width > 0.0
+            && (p.length / p.size) * (p.width / p.size) <= 20_000.0;
+        if !valid {
+            return Err(format!("terrain platforms out of range: {p:?}"));
+        }
+        let mut rng = crate::rng::SplitMix64::new(seed ^ 0x7e44_a1b0_5eed);
+        let nx = (p.length / p.size).ceil() as usize;
+        let ny = (p.width / p.size).ceil() as usize;
+        let half = p.size / 2.0;
+        for i in 0..nx {
+            for j in 0..ny {
+                let h = rng.uniform() * p.max_height;
+                if h < 1e-4 {
+                    continue;
+                }
+                let x = p.start_x + half + i as f64 * p.size;
+                let y = -p.width / 2.0 + half + j as f64 * p.size;
+                geoms.push_str(&format!(
+                    "<geom name=\"platform_{i}_{j}\" type=\"box\" pos=\"{x:.4} {y:.4} {:.5}\" size=\"{half:.4} {half:.4} {:.5}\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n",
+                    h / 2.0,
+                    h / 2.0
+                ));
+            }
+        }
+    }
+    if !GO1_ISAAC_MJCF.contains(TERRAIN_MARKER) {
+        return Err("the embedded Go1 MJCF lacks its terrain marker".into());
+    }
+    Ok(GO1_ISAAC_MJCF.replacen(TERRAIN_MARKER, &geoms, 1))
+}

@@ -1,0 +1,285 @@
+//! One closed-loop run: scenario → commands, `wtw_core::Controller` ↔ simulated Go1 through the
+//! [`SensorSource`]/[`TargetSink`] pair, metrics, timing, and (optionally) a trace for plots.
+
+use crate::actuator::ActuatorModel;
+use crate::metrics::{Metrics, MetricsAccumulator, Percentiles, TickSample};
+use crate::model::{DECIMATION, PHYSICS_DT};
+use crate::rng::SplitMix64;
+use crate::scenario::{CommandPatch, Scenario};
+use crate::sim::{rpy_from_quat, Go1Sim, SensorSource, SimOptions, TargetSink};
+use serde::Serialize;
+use std::time::Instant;
+use wtw_core::observation::clamp_command;
+use wtw_core::policy::Policy;
+use wtw_core::types::{Command, NUM_JOINTS};
+use wtw_core::{Controller, ControllerOptions, GO1_WTW};
+
+/// Control period [s] (50 Hz).
+pub const CONTROL_DT: f64 = PHYSICS_DT * DECIMATION as f64;
+/// The real-time deadline of one tick [µs].
+pub const DEADLINE_US: f64 = CONTROL_DT * 1e6;
+/// A foot counts as in contact above this force [N] (the training code's 1 N test).
+pub const CONTACT_FORCE_N: f64 = 1.0;
+/// Roll or pitch beyond this [rad] is a fall (as the controller's tilt trip).
+pub const FALL_TILT: f64 = 1.0;
+
+/// Everything a run needs besides the policy.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub scenario: Scenario,
+    /// Length [s]; `None` = the scenario's.
+    pub seconds: Option<f64>,
+    pub seed: u64,
+    /// Applied on top of the scenario's command at every tick (CLI overrides).
+    pub overrides: CommandPatch,
+    pub actuator: ActuatorModel,
+    /// Overrides the scenario's latency settings when set.
+    pub action_delay_s: Option<f64>,
+    pub drop_probability: Option<f64>,
+    pub record_trace: bool,
+    pub progress: bool,
+    pub controller: ControllerOptions,
+}
+
+impl RunConfig {
+    pub fn new(scenario: Scenario) -> Self {
+        RunConfig {
+            scenario,
+            seconds: None,
+            seed: 0,
+            overrides: CommandPatch::default(),
+            actuator: ActuatorModel::Pd,
+            action_delay_s: None,
+            drop_probability: None,
+            record_trace: false,
+            progress: false,
+            controller: ControllerOptions::default(),
+        }
+    }
+}
+
+/// Per-tick record for plots and determinism checks. Foot and joint arrays in SDK order.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TraceTick {
+    pub t: f64,
+    pub cmd: [f32; 15],
+    pub vx: f64,
+    pub vy: f64,
+    pub wz: f64,
+    pub base_pos: [f64; 3],
+    pub desired_contact: [f64; 4],
+    pub measured_contact: [bool; 4],
+    pub torque: [f64; NUM_JOINTS],
+    pub q: [f64; NUM_JOINTS],
+    pub q_des: [f32; NUM_JOINTS],
+}
+
+/// Timing of the controller's side of each tick (physics excluded: on a robot that is the world).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timing {
+    /// `Controller::step` alone [µs].
+    pub controller_us: Percentiles,
+    /// Read sensors + step + write targets [µs].
+    pub tick_us: Percentiles,
+    /// One control period of physics (4 MuJoCo steps + torques) [µs].
+    pub physics_us: Percentiles,
+    /// Ticks whose controller side took longer than the 20 ms period.
+    pub deadline_misses: u64,
+    /// Ticks whose targets were dropped on purpose (latency injection).
+    pub dropped_ticks: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunResult {
+    pub scenario: String,
+    pub seconds: f64,
+    pub seed: u64,
+    pub metrics: Metrics,
+    pub timing: Timing,
+    /// When the robot fell [s], if it did.
+    pub fell_at: Option<f64>,
+    /// The controller's latched fault, if any.
+    pub fault: Option<String>,
+    /// Ticks on which the controller clamped a command to its trained range.
+    pub clamped_ticks: u64,
+    #[serde(skip)]
+    pub trace: Vec<TraceTick>,
+}
+
+/// SDK foot order (FR, FL, RR, RL) from the controller's policy order (FL, FR, RL, RR).
+fn sdk_feet(policy_order: [f64; 4]) -> [f64; 4] {
+    [
+        policy_order[1],
+        policy_order[0],
+        policy_order[3],
+        policy_order[2],
+    ]
+}
+
+/// Runs `policy` through the scenario.
+pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
+    let scenario = &cfg.scenario;
+    let seconds = cfg.seconds.unwrap_or(scenario.seconds);
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
+        return Err(format!("seconds must be in (0, 3600], got {seconds}"));
+    }
+    let delay = cfg
+        .action_delay_s
+        .unwrap_or(scenario.latency.action_delay_s);
+    let drop_p = cfg
+        .drop_probability
+        .unwrap_or(scenario.latency.drop_probability);
+    if !(0.0..=1.0).contains(&drop_p) {
+        return Err("drop probability must be in [0, 1]".into());
+    }
+    let mut sim = Go1Sim::new(
+        &scenario.terrain,
+        SimOptions {
+            actuator: cfg.actuator,
+            action_delay_s: delay,
+            noise: scenario.noise,
+            seed: cfg.seed,
+            ..SimOptions::default()
+        },
+    )?;
+    let mut controller = Controller::<P, 30>::new(policy, GO1_WTW, cfg.controller)
+        .map_err(|e| format!("controller: {e:?}"))?;
+    let mut drops = SplitMix64::new(cfg.seed ^ 0xd20b_7ee5);
+
+    let ticks = (seconds / CONTROL_DT).round() as u64;
+    let bar = progress_bar(cfg.progress && seconds >= 5.0, ticks);
+    let mut acc = MetricsAccumulator::default();
+    let mut trace = Vec::new();
+    let (mut ctl_us, mut tick_us, mut phys_us) = (
+        Vec::with_capacity(ticks as usize),
+        Vec::with_capacity(ticks as usize),
+        Vec::with_capacity(ticks as usize),
+    );
+    let mut timing = Timing::default();
+    let mut clamped_ticks = 0;
+    let mut fell_at = None;
+
+    let first = controller.reset();
+    sim.write_targets(&first)?;
+    let mut cmd = effective_command(scenario, &cfg.overrides, 0.0)?;
+    let mut desired = [1.0; 4];
+
+    for k in 0..ticks {
+        sim.set_push(scenario.push_at(sim.time()));
+        let t0 = Instant::now();
+        sim.control_period();
+        phys_us.push(t0.elapsed().as_secs_f64() * 1e6);
+        let truth = sim.truth();
+
+        let clamped = clamp_command(&GO1_WTW, &cmd).map(|c| c.0).unwrap_or(cmd);
+        let measured = truth.foot_force.map(|f| f > CONTACT_FORCE_N);
+        let sample = TickSample {
+            cmd_vx: clamped.vx as f64,
+            cmd_vy: clamped.vy as f64,
+            cmd_wz: clamped.yaw_rate as f64,
+            vx: truth.base_lin_vel_body[0],
+            vy: truth.base_lin_vel_body[1],
+            wz: truth.base_ang_vel_body[2],
+            base_height: truth.base_pos[2],
+            desired_contact: desired,
+            foot_force: truth.foot_force,
+            foot_speed: truth.foot_speed,
+            mech_power: truth.mech_power,
+        };
+        acc.add(&sample);
+        if cfg.record_trace {
+            let qpos = sim.qpos();
+            trace.push(TraceTick {
+                t: truth.time,
+                cmd: clamped.to_array(),
+                vx: sample.vx,
+                vy: sample.vy,
+                wz: sample.wz,
+                base_pos: truth.base_pos,
+                desired_contact: desired,
+                measured_contact: measured,
+                torque: truth.torque,
+                q: std::array::from_fn(|j| qpos[7 + j]),
+                q_des: sim.applied_targets().q_des,
+            });
+        }
+        let qpos = sim.qpos();
+        let rpy = rpy_from_quat([qpos[3], qpos[4], qpos[5], qpos[6]]);
+        if truth.trunk_contact || rpy[0].abs() > FALL_TILT || rpy[1].abs() > FALL_TILT {
+            fell_at = Some(truth.time);
+            break;
+        }
+        if let Some(b) = &bar {
+            b.set_position(k + 1);
+        }
+
+        // The controller's side of the tick.
+        cmd = effective_command(scenario, &cfg.overrides, sim.time())?;
+        let t1 = Instant::now();
+        let sensors = sim.read_sensors()?;
+        let t2 = Instant::now();
+        let targets = controller.step(&sensors, &cmd);
+        let step_us = t2.elapsed().as_secs_f64() * 1e6;
+        let dropped = drop_p > 0.0 && drops.uniform() < drop_p;
+        if dropped {
+            timing.dropped_ticks += 1;
+        } else {
+            sim.write_targets(&targets)?;
+        }
+        let whole_us = t1.elapsed().as_secs_f64() * 1e6;
+        ctl_us.push(step_us);
+        tick_us.push(whole_us);
+        if whole_us > DEADLINE_US {
+            timing.deadline_misses += 1;
+        }
+        let report = controller.last_report();
+        if report.clamped_commands.any() {
+            clamped_ticks += 1;
+        }
+        desired = sdk_feet(report.desired_contacts);
+        if controller.fault().is_some() {
+            // A latched fault puts the robot down (damping): the run ends there.
+            fell_at = Some(sim.time());
+            break;
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    timing.controller_us = Percentiles::of(&ctl_us);
+    timing.tick_us = Percentiles::of(&tick_us);
+    timing.physics_us = Percentiles::of(&phys_us);
+    let survival = match fell_at {
+        Some(t) => (t / seconds).min(1.0),
+        None => 1.0,
+    };
+    Ok(RunResult {
+        scenario: scenario.name.clone(),
+        seconds,
+        seed: cfg.seed,
+        metrics: acc.finish(survival),
+        timing,
+        fell_at,
+        fault: controller.fault().map(|f| format!("{f:?}")),
+        clamped_ticks,
+        trace,
+    })
+}
+
+fn effective_command(s: &Scenario, overrides: &CommandPatch, t: f64) -> Result<Command, String> {
+    overrides.apply(&s.command_at(t)?)
+}
+
+fn progress_bar(show: bool, ticks: u64) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(ticks);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} sim {bar:40} {pos}/{len} ticks ({per_sec}, eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    Some(bar)
+}

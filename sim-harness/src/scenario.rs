@@ -1,0 +1,265 @@
+//! Scenarios as data: a base command, timed changes (with linear ramps), pushes, terrain and
+//! latency injection, read from JSON files users can write (`sim-harness/scenarios/*.json`).
+//! The built-in ones are those files, embedded.
+
+use crate::model::Terrain;
+use crate::sim::SensorNoise;
+use serde::{Deserialize, Serialize};
+use wtw_core::gait::GaitPreset;
+use wtw_core::types::{Command, NUM_COMMANDS};
+
+/// Command fields a scenario (or a CLI override) may set. Unset fields keep their value.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandPatch {
+    /// trot | pronk | bound | pace: sets θ1, θ2, θ3 (and duration 0.5).
+    pub gait: Option<String>,
+    pub vx: Option<f32>,
+    pub vy: Option<f32>,
+    pub yaw: Option<f32>,
+    /// Body height offset from 0.30 m [m].
+    pub height: Option<f32>,
+    pub freq: Option<f32>,
+    pub phase: Option<f32>,
+    pub offset: Option<f32>,
+    pub bound: Option<f32>,
+    pub duration: Option<f32>,
+    pub footswing: Option<f32>,
+    pub pitch: Option<f32>,
+    pub roll: Option<f32>,
+    pub stance_width: Option<f32>,
+    pub stance_length: Option<f32>,
+}
+
+impl CommandPatch {
+    /// `base` with this patch's fields set.
+    pub fn apply(&self, base: &Command) -> Result<Command, String> {
+        let mut c = *base;
+        if let Some(g) = &self.gait {
+            let preset = GaitPreset::from_name(g)
+                .ok_or_else(|| format!("unknown gait {g:?} (trot | pronk | bound | pace)"))?;
+            c = c.with_gait(preset);
+        }
+        let set = |dst: &mut f32, v: Option<f32>| {
+            if let Some(v) = v {
+                *dst = v;
+            }
+        };
+        set(&mut c.vx, self.vx);
+        set(&mut c.vy, self.vy);
+        set(&mut c.yaw_rate, self.yaw);
+        set(&mut c.body_height, self.height);
+        set(&mut c.frequency, self.freq);
+        set(&mut c.phase, self.phase);
+        set(&mut c.offset, self.offset);
+        set(&mut c.bound, self.bound);
+        set(&mut c.duration, self.duration);
+        set(&mut c.footswing_height, self.footswing);
+        set(&mut c.pitch, self.pitch);
+        set(&mut c.roll, self.roll);
+        set(&mut c.stance_width, self.stance_width);
+        set(&mut c.stance_length, self.stance_length);
+        if c.to_array().iter().any(|v| !v.is_finite()) {
+            return Err("a command value is not finite".into());
+        }
+        Ok(c)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self == &CommandPatch::default()
+    }
+}
+
+/// From `at` on, move linearly to `set` over `ramp` seconds (0 = a step).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    pub at: f64,
+    #[serde(default)]
+    pub ramp: f64,
+    pub set: CommandPatch,
+}
+
+/// A force on the trunk's centre of mass, world frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    pub at: f64,
+    pub duration: f64,
+    /// [N], world frame.
+    pub force: [f64; 3],
+}
+
+/// Latency and loss between controller and robot.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Latency {
+    /// Delay from target written to target applied [s] (0–0.03 typical).
+    pub action_delay_s: f64,
+    /// Probability that a tick's targets never reach the robot (it keeps the last ones).
+    pub drop_probability: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Default length [s] (the CLI's --seconds overrides it).
+    pub seconds: f64,
+    /// The command at t = 0, on top of the reference idle command (3 Hz trot in place).
+    #[serde(default)]
+    pub base: CommandPatch,
+    #[serde(default)]
+    pub segments: Vec<Segment>,
+    #[serde(default)]
+    pub pushes: Vec<Push>,
+    #[serde(default)]
+    pub terrain: Terrain,
+    #[serde(default)]
+    pub latency: Latency,
+    #[serde(default)]
+    pub noise: SensorNoise,
+}
+
+/// Built-in scenarios: (name, JSON). Each is also a file in `sim-harness/scenarios/`.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("stand", include_str!("../scenarios/stand.json")),
+    ("trot", include_str!("../scenarios/trot.json")),
+    ("pronk", include_str!("../scenarios/pronk.json")),
+    ("bound", include_str!("../scenarios/bound.json")),
+    ("pace", include_str!("../scenarios/pace.json")),
+    ("switch", include_str!("../scenarios/switch.json")),
+    ("leap", include_str!("../scenarios/leap.json")),
+    ("dance", include_str!("../scenarios/dance.json")),
+    ("push", include_str!("../scenarios/push.json")),
+    ("platforms", include_str!("../scenarios/platforms.json")),
+    ("slippery", include_str!("../scenarios/slippery.json")),
+    ("latency", include_str!("../scenarios/latency.json")),
+];
+
+impl Scenario {
+    /// A built-in name, or a path to a JSON scenario file.
+    pub fn load(name_or_path: &str) -> Result<Self, String> {
+        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Self::from_json(text);
+        }
+        let path = std::path::Path::new(name_or_path);
+        if path.exists() {
+            let text =
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            return Self::from_json(&text).map_err(|e| format!("{}: {e}", path.display()));
+        }
+        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+        Err(format!(
+            "no scenario {name_or_path:?}: built-ins are {}, or give a JSON file path",
+            names.join(", ")
+        ))
+    }
+
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        let s: Scenario = serde_json::from_str(text).map_err(|e| format!("scenario JSON: {e}"))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if !(self.seconds.is_finite() && self.seconds > 0.0) {
+            return Err(format!("{}: seconds must be > 0", self.name));
+        }
+        self.base.apply(&Command::IDLE_TROT)?;
+        let mut last = f64::NEG_INFINITY;
+        for s in &self.segments {
+            if !(s.at.is_finite() && s.ramp.is_finite() && s.ramp >= 0.0 && s.at >= last) {
+                return Err(format!(
+                    "{}: segments need finite, increasing `at` and ramp ≥ 0",
+                    self.name
+                ));
+            }
+            last = s.at;
+            s.set.apply(&Command::IDLE_TROT)?;
+        }
+        for p in &self.pushes {
+            if !(p.at.is_finite() && p.duration.is_finite() && p.duration >= 0.0)
+                || p.force.iter().any(|f| !f.is_finite())
+            {
+                return Err(format!("{}: bad push {p:?}", self.name));
+            }
+        }
+        let l = &self.latency;
+        if !(0.0..=1.0).contains(&l.drop_probability) {
+            return Err(format!("{}: drop_probability must be in [0, 1]", self.name));
+        }
+        Ok(())
+    }
+
+    /// The command at time t [s] (before CLI overrides).
+    pub fn command_at(&self, t: f64) -> Result<Command, String> {
+        let mut current = self.base.apply(&Command::IDLE_TROT)?;
+        for s in &self.segments {
+            if t < s.at {
+                break;
+            }
+            let target = s.set.apply(&current)?;
+            if s.ramp > 0.0 && t < s.at + s.ramp {
+                let a = ((t - s.at) / s.ramp) as f32;
+                let (x, y) = (current.to_array(), target.to_array());
+                let mixed: [f32; NUM_COMMANDS] = std::array::from_fn(|i| x[i] + a * (y[i] - x[i]));
+                return Ok(Command::from_array(mixed));
+            }
+            current = target;
+        }
+        Ok(current)
+    }
+
+    /// The push force at time t.
+    pub fn push_at(&self, t: f64) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        for p in &self.pushes {
+            if t >= p.at && t < p.at + p.duration {
+                for k in 0..3 {
+                    f[k] += p.force[k];
+                }
+            }
+        }
+        f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_parses() {
+        for (name, text) in BUILTIN {
+            let s = Scenario::from_json(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&s.name, name);
+        }
+    }
+
+    #[test]
+    fn ramps_interpolate_and_steps_jump() {
+        let s = Scenario::from_json(
+            r#"{"name":"t","seconds":4,"base":{"vx":0.0},
+                "segments":[{"at":1,"ramp":2,"set":{"vx":2.0}},{"at":3.5,"set":{"gait":"pronk"}}]}"#,
+        )
+        .unwrap();
+        assert_eq!(s.command_at(0.5).unwrap().vx, 0.0);
+        assert!((s.command_at(2.0).unwrap().vx - 1.0).abs() < 1e-6);
+        assert_eq!(s.command_at(3.2).unwrap().vx, 2.0);
+        assert_eq!(s.command_at(3.2).unwrap().phase, 0.5);
+        assert_eq!(s.command_at(3.6).unwrap().phase, 0.0);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        assert!(Scenario::from_json("{").is_err());
+        assert!(Scenario::from_json(r#"{"name":"x","seconds":-1}"#).is_err());
+        assert!(
+            Scenario::from_json(r#"{"name":"x","seconds":1,"base":{"gait":"gallop"}}"#).is_err()
+        );
+        assert!(Scenario::load("no-such-scenario").is_err());
+    }
+}

@@ -1,0 +1,445 @@
+//! The physics side of the simulated Go1: MuJoCo state in, bridge-shaped sensors out; joint
+//! targets in (through an action-delay line), torques every physics step. Nothing here knows
+//! about observations or actions — those belong to `wtw_core::Controller`.
+
+use crate::actuator::{ActuatorModel, Actuators};
+use crate::model::{self, Terrain, DECIMATION, INITIAL_HEIGHT, PHYSICS_DT};
+use crate::rng::SplitMix64;
+use mujoco_rs::prelude::*;
+use std::collections::VecDeque;
+use wtw_core::types::{JointTargets, SensorFrame, NUM_FEET, NUM_JOINTS};
+
+/// The robot's side of a control tick, as the Go1 runner sees its robot: read one sensor frame,
+/// write one set of targets. The LCM runner, this simulator, a virtual Go1 over LCM and scripted
+/// test doubles all implement it.
+pub trait SensorSource {
+    fn read_sensors(&mut self) -> Result<SensorFrame, String>;
+}
+
+/// See [`SensorSource`].
+pub trait TargetSink {
+    fn write_targets(&mut self, targets: &JointTargets) -> Result<(), String>;
+}
+
+/// Measurement noise added to the sensors (standard deviations; 0 = exact).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorNoise {
+    /// rpy [rad].
+    pub rpy: f64,
+    /// gyro [rad/s].
+    pub gyro: f64,
+    /// joint angles [rad].
+    pub q: f64,
+    /// joint velocities [rad/s].
+    pub qd: f64,
+}
+
+/// How the simulated robot behaves, apart from the terrain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimOptions {
+    pub actuator: ActuatorModel,
+    /// Torque clip [N·m] (WTW URDF effort).
+    pub torque_limit: f64,
+    /// Targets take effect this long after they are written [s] (rounded to physics steps).
+    pub action_delay_s: f64,
+    pub noise: SensorNoise,
+    pub seed: u64,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            actuator: ActuatorModel::Pd,
+            torque_limit: 33.5,
+            action_delay_s: 0.0,
+            noise: SensorNoise::default(),
+            seed: 0,
+        }
+    }
+}
+
+/// Ground-truth state for metrics and plots (not something the controller sees).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TruthSample {
+    pub time: f64,
+    pub base_pos: [f64; 3],
+    /// Base linear velocity, body frame [m/s].
+    pub base_lin_vel_body: [f64; 3],
+    /// Base angular velocity, body frame [rad/s].
+    pub base_ang_vel_body: [f64; 3],
+    /// Contact force magnitude per foot, SDK order [N].
+    pub foot_force: [f64; NUM_FEET],
+    /// 3-D foot speed per foot, SDK order [m/s].
+    pub foot_speed: [f64; NUM_FEET],
+    /// Torques applied in the last physics step, SDK order.
+    pub torque: [f64; NUM_JOINTS],
+    /// Mean over the last control period of Σ_j max(τ_j·q̇_j, 0) [W].
+    pub mech_power: f64,
+    /// The trunk touched something other than the robot.
+    pub trunk_contact: bool,
+}
+
+/// The simulated Go1.
+pub struct Go1Sim {
+    data: MjData<Box<MjModel>>,
+    options: SimOptions,
+    actuators: Actuators,
+    /// Targets waiting to take effect: (physics step at which they apply, targets).
+    delay_line: VecDeque<(u64, JointTargets)>,
+    applied: JointTargets,
+    step_count: u64,
+    delay_steps: u64,
+    rng: SplitMix64,
+    last_torque: [f64; NUM_JOINTS],
+    power_acc: f64,
+    power_steps: u32,
+    ids: Ids,
+}
+
+#[derive(Clone, Debug)]
+struct Ids {
+    trunk_body: usize,
+    trunk_geoms: Vec<usize>,
+    robot_geoms_start: usize,
+    foot_geoms: [usize; NUM_FEET],
+    quat_adr: usize,
+    gyro_adr: usize,
+    accel_adr: usize,
+    touch_adr: [usize; NUM_FEET],
+}
+
+const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+
+impl Go1Sim {
+    /// Builds the Go1 on `terrain`, standing still in the WTW default pose at 0.34 m.
+    pub fn new(terrain: &Terrain, options: SimOptions) -> Result<Self, String> {
+        if !(options.action_delay_s.is_finite() && (0.0..=0.1).contains(&options.action_delay_s)) {
+            return Err(format!(
+                "action delay must be in [0, 0.1] s, got {}",
+                options.action_delay_s
+            ));
+        }
+        if !(options.torque_limit.is_finite() && options.torque_limit > 0.0) {
+            return Err("torque limit must be > 0".into());
+        }
+        let xml = model::go1_scene(terrain, options.seed)?;
+        let model =
+            MjModel::from_xml_string(&xml).map_err(|e| format!("loading the Go1 MJCF: {e}"))?;
+        if model.ffi().nu as usize != NUM_JOINTS || model.ffi().nq != 19 {
+            return Err("the Go1 MJCF must have 12 actuators and a free joint".into());
+        }
+        let ids = Ids::find(&model)?;
+        let data = MjData::try_new(Box::new(model)).map_err(|e| format!("MjData: {e}"))?;
+        let delay_steps = (options.action_delay_s / PHYSICS_DT).round() as u64;
+        let mut sim = Go1Sim {
+            data,
+            actuators: Actuators::new(options.actuator, options.torque_limit)?,
+            rng: SplitMix64::new(options.seed),
+            options,
+            delay_line: VecDeque::new(),
+            applied: default_targets(),
+            step_count: 0,
+            delay_steps,
+            last_torque: [0.0; NUM_JOINTS],
+            power_acc: 0.0,
+            power_steps: 0,
+            ids,
+        };
+        sim.reset();
+        Ok(sim)
+    }
+
+    /// Back to the initial state: default pose, at rest, targets = default pose under PD.
+    pub fn reset(&mut self) {
+        self.data.reset();
+        let q0 = wtw_core::GO1_WTW.default_pose_sdk();
+        let qpos = self.data.qpos_mut();
+        qpos[..7].copy_from_slice(&[0.0, 0.0, INITIAL_HEIGHT, 1.0, 0.0, 0.0, 0.0]);
+        for (dst, &q) in qpos[7..19].iter_mut().zip(q0.iter()) {
+            *dst = q as f64;
+        }
+        self.data.forward();
+        self.actuators.reset();
+        self.delay_line.clear();
+        self.applied = default_targets();
+        self.step_count = 0;
+        self.rng = SplitMix64::new(self.options.seed);
+        self.last_torque = [0.0; NUM_JOINTS];
+        self.power_acc = 0.0;
+        self.power_steps = 0;
+    }
+
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+    pub fn time(&self) -> f64 {
+        self.data.time()
+    }
+    /// The targets the actuators are tracking now (after the delay line).
+    pub fn applied_targets(&self) -> &JointTargets {
+        &self.applied
+    }
+    /// Generalised position (MuJoCo qpos: base xyz, quat wxyz, 12 joints in SDK order).
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+    pub fn qvel(&self) -> &[f64] {
+        self.data.qvel()
+    }
+
+    /// Moves the base to `pos` (world, m) at rest, keeping the joints: for tests that need the
+    /// robot off the ground.
+    pub fn place_base(&mut self, pos: [f64; 3]) {
+        let qpos = self.data.qpos_mut();
+        qpos[..3].copy_from_slice(&pos);
+        self.data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+        self.data.forward();
+    }
+
+    /// Total mass of the robot [kg].
+    pub fn robot_mass(&self) -> f64 {
+        self.data
+            .model()
+            .body_mass()
+            .iter()
+            .skip(self.ids.trunk_body)
+            .sum()
+    }
+
+    /// Applies a force [N] at the trunk's centre of mass (world frame) until cleared.
+    pub fn set_push(&mut self, force: [f64; 3]) {
+        let b = self.ids.trunk_body;
+        if let Some(f) = self.data.xfrc_applied_mut().get_mut(b) {
+            *f = [force[0], force[1], force[2], 0.0, 0.0, 0.0];
+        }
+    }
+
+    /// One physics step: update the delayed targets, compute torques from the current joint
+    /// state, step MuJoCo.
+    pub fn physics_step(&mut self) {
+        while let Some((due, _)) = self.delay_line.front() {
+            if *due > self.step_count {
+                break;
+            }
+            if let Some((_, t)) = self.delay_line.pop_front() {
+                self.applied = t;
+            }
+        }
+        let (q, qd) = self.joint_state();
+        let tau = self.actuators.torques(&self.applied, &q, &qd);
+        self.data.ctrl_mut().copy_from_slice(&tau);
+        self.data.step();
+        // Power with the velocity after the step (the torque acted over it).
+        let (_, qd_after) = self.joint_state();
+        let p: f64 = (0..NUM_JOINTS)
+            .map(|j| (tau[j] * qd_after[j]).max(0.0))
+            .sum();
+        self.power_acc += p;
+        self.power_steps += 1;
+        self.last_torque = tau;
+        self.step_count += 1;
+    }
+
+    /// One control period: `DECIMATION` physics steps.
+    pub fn control_period(&mut self) {
+        for _ in 0..DECIMATION {
+            self.physics_step();
+        }
+    }
+
+    fn joint_state(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        (
+            std::array::from_fn(|j| qpos[7 + j]),
+            std::array::from_fn(|j| qvel[6 + j]),
+        )
+    }
+
+    /// The truth at this instant; resets the power average.
+    pub fn truth(&mut self) -> TruthSample {
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+        let v_world = [qvel[0], qvel[1], qvel[2]];
+        let mut s = TruthSample {
+            time: self.data.time(),
+            base_pos: [qpos[0], qpos[1], qpos[2]],
+            base_lin_vel_body: rotate_inverse(quat, v_world),
+            base_ang_vel_body: [qvel[3], qvel[4], qvel[5]],
+            torque: self.last_torque,
+            mech_power: if self.power_steps > 0 {
+                self.power_acc / self.power_steps as f64
+            } else {
+                0.0
+            },
+            ..TruthSample::default()
+        };
+        self.power_acc = 0.0;
+        self.power_steps = 0;
+        for (k, &g) in self.ids.foot_geoms.iter().enumerate() {
+            if let Ok(v) = self
+                .data
+                .try_object_velocity(MjtObjBase::mjOBJ_GEOM, g, false)
+            {
+                s.foot_speed[k] = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt();
+            }
+        }
+        let contacts = self.data.contact();
+        for (i, c) in contacts.iter().enumerate() {
+            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+            for (k, &foot) in self.ids.foot_geoms.iter().enumerate() {
+                if g1 == foot || g2 == foot {
+                    if let Ok(f) = self.data.try_contact_force(i) {
+                        s.foot_force[k] += (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                    }
+                }
+            }
+            let external = |g: usize| g < self.ids.robot_geoms_start;
+            let trunk = |g: usize| self.ids.trunk_geoms.contains(&g);
+            if (trunk(g1) && external(g2)) || (trunk(g2) && external(g1)) {
+                s.trunk_contact = true;
+            }
+        }
+        s
+    }
+
+    fn noise(&mut self, std: f64) -> f64 {
+        if std > 0.0 {
+            std * self.rng.gaussian()
+        } else {
+            0.0
+        }
+    }
+}
+
+impl SensorSource for Go1Sim {
+    /// The bridge's view: IMU rpy/quat/gyro/accel, joints in SDK order, foot forces, a
+    /// timestamp from the sim clock [µs].
+    fn read_sensors(&mut self) -> Result<SensorFrame, String> {
+        let sd = self.data.sensordata();
+        let ids = &self.ids;
+        let quat = [
+            sd[ids.quat_adr],
+            sd[ids.quat_adr + 1],
+            sd[ids.quat_adr + 2],
+            sd[ids.quat_adr + 3],
+        ];
+        let gyro = [sd[ids.gyro_adr], sd[ids.gyro_adr + 1], sd[ids.gyro_adr + 2]];
+        let accel = [
+            sd[ids.accel_adr],
+            sd[ids.accel_adr + 1],
+            sd[ids.accel_adr + 2],
+        ];
+        let touch: [f64; NUM_FEET] = std::array::from_fn(|k| sd[ids.touch_adr[k]]);
+        let (q, qd) = self.joint_state();
+        let rpy = rpy_from_quat(quat);
+        let noise = self.options.noise;
+        let mut frame = SensorFrame::at_rest([0.0; NUM_JOINTS]);
+        for k in 0..3 {
+            frame.rpy[k] = (rpy[k] + self.noise(noise.rpy)) as f32;
+            frame.gyro[k] = (gyro[k] + self.noise(noise.gyro)) as f32;
+            frame.accel[k] = accel[k] as f32;
+        }
+        frame.quat = quat.map(|x| x as f32);
+        for j in 0..NUM_JOINTS {
+            frame.q[j] = (q[j] + self.noise(noise.q)) as f32;
+            frame.qd[j] = (qd[j] + self.noise(noise.qd)) as f32;
+            frame.tau_est[j] = self.last_torque[j] as f32;
+        }
+        frame.foot_force = touch.map(|x| x as f32);
+        frame.timestamp_us = (self.data.time() * 1e6).round() as i64;
+        Ok(frame)
+    }
+}
+
+impl TargetSink for Go1Sim {
+    /// Queues the targets; they reach the actuators after the action delay.
+    fn write_targets(&mut self, targets: &JointTargets) -> Result<(), String> {
+        let due = self.step_count + self.delay_steps;
+        self.delay_line.push_back((due, *targets));
+        Ok(())
+    }
+}
+
+/// The default pose under the reference gains: what the robot holds before the first tick.
+fn default_targets() -> JointTargets {
+    let cfg = &wtw_core::GO1_WTW;
+    JointTargets {
+        q_des: cfg.default_pose_sdk(),
+        qd_des: [0.0; NUM_JOINTS],
+        kp: [cfg.kp; NUM_JOINTS],
+        kd: [cfg.kd; NUM_JOINTS],
+        tau_ff: [0.0; NUM_JOINTS],
+    }
+}
+
+impl Ids {
+    fn find(model: &MjModel) -> Result<Self, String> {
+        let id = |t: MjtObjBase, name: &str| {
+            model
+                .name_to_id(t, name)
+                .ok_or_else(|| format!("the Go1 MJCF has no {t:?} named {name:?}"))
+        };
+        let trunk_body = id(MjtObjBase::mjOBJ_BODY, "trunk")?;
+        let geom_body = model.geom_bodyid();
+        let trunk_geoms: Vec<usize> = (0..geom_body.len())
+            .filter(|&g| geom_body[g] as usize == trunk_body)
+            .collect();
+        let robot_geoms_start = (0..geom_body.len())
+            .find(|&g| geom_body[g] as usize >= trunk_body)
+            .unwrap_or(geom_body.len());
+        let mut foot_geoms = [0; NUM_FEET];
+        let mut touch_adr = [0; NUM_FEET];
+        let adr = model.sensor_adr();
+        for (k, foot) in FEET.iter().enumerate() {
+            foot_geoms[k] = id(MjtObjBase::mjOBJ_GEOM, foot)?;
+            touch_adr[k] = adr[id(MjtObjBase::mjOBJ_SENSOR, &format!("{foot}_touch"))?] as usize;
+        }
+        Ok(Ids {
+            trunk_body,
+            trunk_geoms,
+            robot_geoms_start,
+            foot_geoms,
+            quat_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_quat")?] as usize,
+            gyro_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_gyro")?] as usize,
+            accel_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_accel")?] as usize,
+            touch_adr,
+        })
+    }
+}
+
+/// v expressed in the frame of unit quaternion q (w, x, y, z): Rᵀ·v.
+pub fn rotate_inverse(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    // R columns; Rᵀ·v = (r1·v, r2·v, r3·v) with r_i the columns of R.
+    let r = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    std::array::from_fn(|i| r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2])
+}
+
+/// Roll, pitch, yaw with R = Rz(yaw)·Ry(pitch)·Rx(roll), the convention the Go1 IMU estimate
+/// and the WTW deploy use.
+pub fn rpy_from_quat(q: [f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [roll, pitch, yaw]
+}

@@ -1,0 +1,169 @@
+//! The harness end to end: MuJoCo Go1 + the core controller.
+
+use std::time::Instant;
+use wtw_core::types::{JointTargets, NUM_JOINTS};
+use wtw_sim::model::{Terrain, DECIMATION};
+use wtw_sim::policy::Go1Policy;
+use wtw_sim::runner::{run, RunConfig};
+use wtw_sim::scenario::Scenario;
+use wtw_sim::sim::{Go1Sim, SensorSource, SimOptions, TargetSink};
+
+fn stand_config(seconds: f64) -> RunConfig {
+    let mut cfg = RunConfig::new(Scenario::load("stand").unwrap());
+    cfg.seconds = Some(seconds);
+    cfg.record_trace = true;
+    cfg
+}
+
+/// The zero-action controller (default pose under PD) stands for 20 s at a steady height.
+#[test]
+fn zero_action_controller_stands_20_s() {
+    let r = run(Go1Policy::Zero, &stand_config(20.0)).unwrap();
+    assert_eq!(r.metrics.survival, 1.0, "{r:?}");
+    assert!(r.fault.is_none());
+    let heights: Vec<f64> = r
+        .trace
+        .iter()
+        .filter(|t| t.t >= 2.0)
+        .map(|t| t.base_pos[2])
+        .collect();
+    let (lo, hi) = heights
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &h| (a.min(h), b.max(h)));
+    let last = r.trace.last().unwrap();
+    eprintln!(
+        "stand 20 s: mean base height {:.4} m, range after 2 s [{lo:.4}, {hi:.4}] m, final xy ({:.4}, {:.4}) m",
+        r.metrics.mean_base_height_m, last.base_pos[0], last.base_pos[1]
+    );
+    // Steady: under 5 mm of variation once settled, and a plausible standing height.
+    assert!(hi - lo < 0.005, "height varies {lo}..{hi}");
+    assert!(lo > 0.2 && hi < 0.34, "height {lo}..{hi}");
+    // Standing still: no drift.
+    assert!(last.base_pos[0].abs() < 0.05 && last.base_pos[1].abs() < 0.05);
+}
+
+fn standin_weights() -> wtw_sim::policy::PolicySpec {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/data");
+    let body = format!("{data}/wtw-standin-body/wtw_standin_body.safetensors");
+    let adaptation = format!("{data}/wtw-pretrain-v0/wtw_adaptation_module.safetensors");
+    wtw_sim::policy::PolicySpec::parse(&body, Some(std::path::Path::new(&adaptation))).unwrap()
+}
+
+/// Same seed → identical trajectory, even with sensor noise and dropped ticks, with real
+/// networks in the loop (the random stand-in body, so actions depend on the sensors).
+#[test]
+fn same_seed_gives_identical_trajectory() {
+    let weights = standin_weights();
+    let policy = weights.policy().unwrap();
+    let mut cfg = stand_config(1.0);
+    cfg.scenario.noise.q = 0.01;
+    cfg.scenario.noise.gyro = 0.05;
+    cfg.drop_probability = Some(0.1);
+    cfg.seed = 7;
+    let a = run(policy, &cfg).unwrap();
+    let b = run(policy, &cfg).unwrap();
+    assert!(a.trace.len() > 10);
+    assert_eq!(a.trace.len(), b.trace.len());
+    for (x, y) in a.trace.iter().zip(&b.trace) {
+        assert_eq!(x.base_pos, y.base_pos);
+        assert_eq!(x.q, y.q);
+    }
+    cfg.seed = 8;
+    let c = run(policy, &cfg).unwrap();
+    assert!(
+        a.trace.iter().zip(&c.trace).any(|(x, y)| x.q != y.q),
+        "the seed must matter"
+    );
+}
+
+/// A target on one SDK joint moves exactly that joint: the sim's actuator and sensor indices
+/// are the SDK order the controller and the bridge use.
+#[test]
+fn single_joint_target_moves_that_joint_in_sdk_order() {
+    let pose = wtw_core::GO1_WTW.default_pose_sdk();
+    for joint in 0..NUM_JOINTS {
+        let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+        // In the air (weight carried by an upward force on the trunk), so legs do not push on
+        // each other through the ground. Hold the default pose, then move one joint 0.3 rad.
+        sim.place_base([0.0, 0.0, 1.0]);
+        sim.set_push([0.0, 0.0, sim.robot_mass() * 9.81]);
+        let mut targets = JointTargets {
+            q_des: pose,
+            qd_des: [0.0; NUM_JOINTS],
+            kp: [20.0; NUM_JOINTS],
+            kd: [0.5; NUM_JOINTS],
+            tau_ff: [0.0; NUM_JOINTS],
+        };
+        sim.write_targets(&targets).unwrap();
+        for _ in 0..10 {
+            sim.control_period();
+        }
+        let before = sim.read_sensors().unwrap();
+        // The calf may only bend further (its range ends at −0.916), so move it down.
+        let delta = if joint % 3 == 2 { -0.3 } else { 0.3 };
+        targets.q_des[joint] += delta;
+        sim.write_targets(&targets).unwrap();
+        for _ in 0..15 {
+            sim.control_period();
+        }
+        let after = sim.read_sensors().unwrap();
+        let moved: Vec<f32> = (0..NUM_JOINTS).map(|j| after.q[j] - before.q[j]).collect();
+        let (argmax, _) = moved
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .unwrap();
+        assert_eq!(argmax, joint, "joint {joint}: moved {moved:?}");
+        assert!(
+            moved[joint] * delta as f32 > 0.0,
+            "joint {joint} moved the wrong way"
+        );
+        for (j, m) in moved.iter().enumerate() {
+            if j != joint {
+                assert!(
+                    m.abs() < 0.5 * moved[joint].abs(),
+                    "joint {joint}: {moved:?}"
+                );
+            }
+        }
+    }
+}
+
+/// Harness overhead per physics step vs raw MuJoCo stepping (reported, not asserted: timings
+/// on a shared machine are not a pass/fail criterion).
+#[test]
+fn report_harness_overhead_vs_raw_mujoco() {
+    use mujoco_rs::prelude::*;
+    let steps = 4000usize;
+    let xml = wtw_sim::model::go1_scene(&Terrain::default(), 0).unwrap();
+    let model = MjModel::from_xml_string(&xml).unwrap();
+    let mut data = model.make_data();
+    let q0 = wtw_core::GO1_WTW.default_pose_sdk();
+    data.qpos_mut()[2] = 0.34;
+    for j in 0..NUM_JOINTS {
+        data.qpos_mut()[7 + j] = q0[j] as f64;
+    }
+    // Raw: the same PD law in a bare loop, no controller, no sensors.
+    let t = Instant::now();
+    for _ in 0..steps {
+        let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
+        let ctrl = data.ctrl_mut();
+        for j in 0..NUM_JOINTS {
+            ctrl[j] = (20.0 * (q0[j] as f64 - qpos[7 + j]) - 0.5 * qvel[6 + j]).clamp(-33.5, 33.5);
+        }
+        data.step();
+    }
+    let raw_us = t.elapsed().as_secs_f64() * 1e6 / steps as f64;
+
+    let mut cfg = stand_config(steps as f64 * 0.005);
+    cfg.record_trace = false;
+    let t = Instant::now();
+    let r = run(Go1Policy::Zero, &cfg).unwrap();
+    let harness_us = t.elapsed().as_secs_f64() * 1e6 / (r.metrics.ticks as f64 * DECIMATION as f64);
+    eprintln!(
+        "per physics step: raw MuJoCo+PD {raw_us:.2} µs, full harness (zero policy, sensors, metrics) {harness_us:.2} µs, overhead {:+.1} %; controller p50 {:.1} µs",
+        100.0 * (harness_us / raw_us - 1.0),
+        r.timing.controller_us.p50
+    );
+    assert!(raw_us > 0.0 && harness_us > 0.0);
+}
