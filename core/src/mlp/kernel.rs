@@ -27,6 +27,23 @@ impl Kernel {
         Kernel::Portable
     }
 
+    /// Sum of `v`, reading it once at full vector width: the memory floor of a matrix-vector
+    /// product over the same bytes (used by the `weight_stream_floor` benchmark).
+    pub fn sum(self, v: &[f32]) -> f32 {
+        match self {
+            Kernel::Portable => portable_sum(v),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2Fma => {
+                if x86::avx2_fma_available() {
+                    // SAFETY: AVX2 is available (checked; cached).
+                    unsafe { x86::sum(v) }
+                } else {
+                    portable_sum(v)
+                }
+            }
+        }
+    }
+
     /// `y[j] = bias[j] + Σ_i rows[j·n + i]·x[i]` for `x = head ‖ tail`, `n = head.len() + tail.len()`.
     ///
     /// Callers guarantee `rows.len() == y.len()·n` and `bias.len() == y.len()`; the layer type
@@ -69,6 +86,18 @@ pub fn dot_portable(a: &[f32], b: &[f32]) -> f32 {
         s += x * y;
     }
     s
+}
+
+fn portable_sum(v: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 16];
+    let chunks = v.chunks_exact(16);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..16 {
+            acc[k] += c[k];
+        }
+    }
+    acc.iter().sum::<f32>() + rest.iter().sum::<f32>()
 }
 
 fn portable_matvec(
@@ -215,6 +244,30 @@ mod x86 {
         let mut s = hsum(_mm256_add_ps(a, b));
         while i < n {
             s += *r.add(i) * *xp.add(i);
+            i += 1;
+        }
+        s
+    }
+
+    /// SAFETY: AVX2 must be available.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn sum(v: &[f32]) -> f32 {
+        let n = v.len();
+        let p = v.as_ptr();
+        let mut acc = [_mm256_setzero_ps(); 4];
+        let mut i = 0;
+        while i + 32 <= n {
+            for (k, a) in acc.iter_mut().enumerate() {
+                *a = _mm256_add_ps(*a, _mm256_loadu_ps(p.add(i + 8 * k)));
+            }
+            i += 32;
+        }
+        let mut s = hsum(_mm256_add_ps(
+            _mm256_add_ps(acc[0], acc[1]),
+            _mm256_add_ps(acc[2], acc[3]),
+        ));
+        while i < n {
+            s += *p.add(i);
             i += 1;
         }
         s

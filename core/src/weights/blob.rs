@@ -8,7 +8,7 @@
 //! 4       2     version (u16 LE) = 1
 //! 6       2     tensor count n (u16 LE), at most MAX_TENSORS
 //! 8       4     data offset (u32 LE, multiple of 64, ≥ 32 + 80·n)
-//! 12      4     CRC-32 (IEEE) of bytes [16, file length)
+//! 12      4     CRC-32 (IEEE) of bytes [0, 12) then [16, file length): everything else
 //! 16      8     file length (u64 LE)
 //! 24      8     reserved, zero
 //! 32      80·n  tensor records:
@@ -112,9 +112,7 @@ impl<'a> Blob<'a> {
         {
             return Err(WeightError::Format("blob: bad data offset"));
         }
-        let mut crc = Crc32::new();
-        crc.update(&bytes[16..]);
-        let computed = crc.finish();
+        let computed = checksum(bytes);
         if computed != stored_crc {
             return Err(WeightError::Checksum {
                 stored: stored_crc,
@@ -186,6 +184,14 @@ impl<'a> TensorSource<'a> for Blob<'a> {
     }
 }
 
+/// CRC-32 of the whole file except the checksum field itself (`bytes.len() ≥ 16`).
+fn checksum(bytes: &[u8]) -> u32 {
+    let mut crc = Crc32::new();
+    crc.update(&bytes[..12]);
+    crc.update(&bytes[16..]);
+    crc.finish()
+}
+
 fn round_up(x: usize) -> usize {
     x.div_ceil(ALIGN) * ALIGN
 }
@@ -243,9 +249,7 @@ pub fn write(tensors: &dyn TensorSource<'_>, out: &mut [u8]) -> Result<usize, We
         }
         offset = round_up(offset + 4 * t.data.len());
     }
-    let mut crc = Crc32::new();
-    crc.update(&out[16..]);
-    let c = crc.finish();
+    let c = checksum(out);
     out[12..16].copy_from_slice(&c.to_le_bytes());
     Ok(len)
 }

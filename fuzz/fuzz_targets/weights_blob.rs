@@ -1,0 +1,24 @@
+//! The WTWB blob reader (zero-copy, no_std) on arbitrary bytes: an error or a valid blob whose
+//! tensors all fit, never a panic. Valid blobs are also offered to the WTW policy loader.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+use wtw_core::weights::blob::Blob;
+use wtw_core::weights::TensorSource;
+
+fuzz_target!(|data: &[u8]| {
+    // Aligned copy, as firmware embeds blobs.
+    let mut words = vec![0u64; data.len().div_ceil(8)];
+    let buf = unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr() as *mut u8, data.len()) };
+    buf.copy_from_slice(data);
+    if let Ok(blob) = Blob::parse(buf) {
+        for i in 0..blob.tensor_count() {
+            let t = blob.tensor(i).unwrap();
+            assert_eq!(Some(t.data.len()), t.shape.numel());
+        }
+        let _ = wtw_core::WtwPolicy::from_blob(&blob);
+        let _ = wtw_core::weights::owned::OwnedTensors::from_blob(data);
+    }
+    // The unaligned path (std copy) must agree about validity.
+    let owned = wtw_core::weights::owned::OwnedTensors::from_blob(data);
+    assert_eq!(owned.is_ok(), Blob::parse(buf).is_ok());
+});
