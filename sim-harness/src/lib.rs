@@ -6,9 +6,11 @@
 //! → [`sim`] physics (PD or [`actuator`] network every 5 ms) → [`metrics`], [`plot`].
 
 pub mod actuator;
+pub mod eval;
 pub mod infer;
 pub mod metrics;
 pub mod model;
+pub mod plot;
 pub mod policy;
 pub mod rng;
 pub mod runner;

@@ -1,8 +1,12 @@
 //! `wtw-sim`: the simulation harness's command line.
 
-use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use wtw_sim::actuator::ActuatorModel;
+use wtw_sim::policy::PolicySpec;
+use wtw_sim::runner::{RunConfig, RunResult};
+use wtw_sim::scenario::{CommandPatch, Scenario};
 
 #[derive(Parser)]
 #[command(
@@ -28,6 +32,86 @@ enum Cmd {
         #[arg(long)]
         input: PathBuf,
     },
+    /// Run one scenario closed loop: the core controller drives the MuJoCo Go1.
+    Run(RunArgs),
+    /// The paper's evaluation sweep (robustness, power, velocity heat maps) for one policy.
+    Eval(EvalArgs),
+    /// List the built-in scenarios.
+    Scenarios,
+}
+
+#[derive(Args)]
+struct PolicyArgs {
+    /// `zero` (every action 0: the default pose under PD; stands, does not walk), or a WTW
+    /// weights file (blob/safetensors/.jit): a body, or a whole policy with adaptation.* and body.*.
+    #[arg(long, default_value = "zero")]
+    policy: String,
+    /// Adaptation module for a body-only --policy file.
+    #[arg(long)]
+    adaptation: Option<PathBuf>,
+    /// Actuator model: pd (the drivers' PD law) or net (the WTW actuator network).
+    #[arg(long, default_value = "pd")]
+    actuator: String,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    policy: PolicyArgs,
+    /// Built-in scenario name (see `wtw-sim scenarios`) or a scenario JSON file.
+    #[arg(long, default_value = "stand")]
+    scenario: String,
+    /// Length [s] (default: the scenario's).
+    #[arg(long)]
+    seconds: Option<f64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print the result as one JSON object on the last line of stdout.
+    #[arg(long)]
+    json: bool,
+    /// Write contacts.png, velocity.png and torques.png into this folder.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Action delay [ms] (overrides the scenario).
+    #[arg(long)]
+    action_delay_ms: Option<f64>,
+    /// Probability a tick's targets are dropped (overrides the scenario).
+    #[arg(long)]
+    drop_prob: Option<f64>,
+    #[arg(long)]
+    vx: Option<f32>,
+    #[arg(long)]
+    vy: Option<f32>,
+    #[arg(long)]
+    yaw: Option<f32>,
+    /// trot | pronk | bound | pace
+    #[arg(long)]
+    gait: Option<String>,
+    #[arg(long)]
+    freq: Option<f32>,
+    #[arg(long)]
+    footswing: Option<f32>,
+    /// Body height offset from 0.30 m [m].
+    #[arg(long)]
+    height: Option<f32>,
+    #[arg(long)]
+    pitch: Option<f32>,
+    #[arg(long)]
+    stance_width: Option<f32>,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    policy: PolicyArgs,
+    /// Output folder for eval.md, *.csv and heat-map PNGs.
+    #[arg(long, default_value = "out/eval")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Length of each run [s].
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
 }
 
 fn main() -> ExitCode {
@@ -38,6 +122,17 @@ fn main() -> ExitCode {
             body,
             input,
         } => infer(&adaptation, &body, &input),
+        Cmd::Run(args) => run(&args),
+        Cmd::Eval(args) => eval(&args),
+        Cmd::Scenarios => {
+            for (name, text) in wtw_sim::scenario::BUILTIN {
+                let d = Scenario::from_json(text)
+                    .map(|s| s.description)
+                    .unwrap_or_default();
+                println!("{name:10} {d}");
+            }
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -59,5 +154,148 @@ fn infer(adaptation: &PathBuf, body: &PathBuf, input: &PathBuf) -> Result<(), St
     for line in wtw_sim::infer::run(&a, &b, &text)? {
         println!("{line}");
     }
+    Ok(())
+}
+
+fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
+    let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?;
+    Ok((spec, ActuatorModel::parse(&args.actuator)?))
+}
+
+fn run(args: &RunArgs) -> Result<(), String> {
+    let (spec, actuator) = load_policy(&args.policy)?;
+    let scenario = Scenario::load(&args.scenario)?;
+    let mut cfg = RunConfig::new(scenario);
+    cfg.seconds = args.seconds;
+    cfg.seed = args.seed;
+    cfg.actuator = actuator;
+    cfg.action_delay_s = args.action_delay_ms.map(|ms| ms / 1000.0);
+    cfg.drop_probability = args.drop_prob;
+    cfg.record_trace = args.plot.is_some();
+    cfg.progress = true;
+    cfg.overrides = CommandPatch {
+        gait: args.gait.clone(),
+        vx: args.vx,
+        vy: args.vy,
+        yaw: args.yaw,
+        height: args.height,
+        freq: args.freq,
+        footswing: args.footswing,
+        pitch: args.pitch,
+        stance_width: args.stance_width,
+        ..CommandPatch::default()
+    };
+    let result = wtw_sim::runner::run(spec.policy()?, &cfg)?;
+    print_table(&spec, &result, actuator);
+    if let Some(dir) = &args.plot {
+        let title = format!(
+            "{} ({}, seed {})",
+            result.scenario,
+            spec.label(),
+            result.seed
+        );
+        match wtw_sim::plot::write_run_plots(dir, &title, &result.trace) {
+            Ok(files) => println!("plots: {}", files.join(", ")),
+            Err(e) => eprintln!("wtw-sim: {e}"),
+        }
+    }
+    if args.json {
+        println!("{}", result_json(&spec, &result, actuator));
+    }
+    Ok(())
+}
+
+fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
+    let m = &r.metrics;
+    let t = &r.timing;
+    println!("{}", spec.disclaimer());
+    println!(
+        "scenario {} | {:.1} s | seed {} | policy {} | actuator {:?}",
+        r.scenario,
+        r.seconds,
+        r.seed,
+        spec.label(),
+        actuator
+    );
+    println!("+----------------------+------------+");
+    let row = |k: &str, v: String| println!("| {k:<20} | {v:>10} |");
+    row("survival", format!("{:.3}", m.survival));
+    row("r_vx", format!("{:.3}", m.r_vx));
+    row("r_wz", format!("{:.3}", m.r_wz));
+    row("r_cf", format!("{:.3}", m.r_cf));
+    row("r_cv", format!("{:.3}", m.r_cv));
+    row("mean power [W]", format!("{:.1}", m.mean_power_w));
+    row(
+        "mean base height [m]",
+        format!("{:.4}", m.mean_base_height_m),
+    );
+    row("mean vx [m/s]", format!("{:.3}", m.mean_vx));
+    row("mean yaw rate [r/s]", format!("{:.3}", m.mean_yaw_rate));
+    row("controller p50 [µs]", format!("{:.1}", t.controller_us.p50));
+    row("controller p99 [µs]", format!("{:.1}", t.controller_us.p99));
+    row("controller max [µs]", format!("{:.1}", t.controller_us.max));
+    row("tick p99 [µs]", format!("{:.1}", t.tick_us.p99));
+    row("physics/tick p50 [µs]", format!("{:.1}", t.physics_us.p50));
+    row("deadline misses", format!("{}", t.deadline_misses));
+    row("dropped ticks", format!("{}", t.dropped_ticks));
+    row("clamped-cmd ticks", format!("{}", r.clamped_ticks));
+    println!("+----------------------+------------+");
+    if let Some(at) = r.fell_at {
+        println!(
+            "fell at {at:.2} s{}",
+            r.fault
+                .as_deref()
+                .map(|f| format!(" (controller fault {f})"))
+                .unwrap_or_default()
+        );
+    }
+}
+
+fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> serde_json::Value {
+    let m = &r.metrics;
+    let t = &r.timing;
+    serde_json::json!({
+        "robot": "go1",
+        "scenario": r.scenario,
+        "policy": spec.label(),
+        "actuator": format!("{actuator:?}").to_lowercase(),
+        "seconds": r.seconds,
+        "seed": r.seed,
+        "survival": m.survival,
+        "r_vx": m.r_vx,
+        "r_wz": m.r_wz,
+        "r_cf": m.r_cf,
+        "r_cv": m.r_cv,
+        "mean_power_w": m.mean_power_w,
+        "mean_base_height_m": m.mean_base_height_m,
+        "mean_vx": m.mean_vx,
+        "mean_yaw_rate": m.mean_yaw_rate,
+        "controller_us_p50": t.controller_us.p50,
+        "controller_us_p99": t.controller_us.p99,
+        "controller_us_max": t.controller_us.max,
+        "tick_us_p99": t.tick_us.p99,
+        "physics_us_p50": t.physics_us.p50,
+        "deadline_misses": t.deadline_misses,
+        "dropped_ticks": t.dropped_ticks,
+        "clamped_ticks": r.clamped_ticks,
+        "fell_at": r.fell_at,
+        "fault": r.fault,
+    })
+}
+
+fn eval(args: &EvalArgs) -> Result<(), String> {
+    let (spec, actuator) = load_policy(&args.policy)?;
+    let cfg = wtw_sim::eval::EvalConfig {
+        seeds: args.seeds,
+        seconds: args.seconds,
+        actuator,
+        ..Default::default()
+    };
+    let note = format!("policy `{}` — {}", spec.label(), spec.disclaimer());
+    let md = wtw_sim::eval::run_eval(spec.policy()?, &note, &cfg, Path::new(&args.out), &|s| {
+        eprintln!("eval: {s}")
+    })?;
+    println!("{md}");
+    println!("written to {}", args.out.display());
     Ok(())
 }

@@ -1,0 +1,243 @@
+//! `wtw-sim eval`: the paper's evaluation for any policy — the robustness table (per gait, flat
+//! and random platforms, mean ± std over seeds), the power table (per gait, speed, frequency and
+//! body height) and velocity-tracking heat maps over (vx, yaw-rate) commands. Markdown, CSV, PNG.
+
+use crate::actuator::ActuatorModel;
+use crate::metrics::Metrics;
+use crate::model::{Platforms, Terrain};
+use crate::policy::Go1Policy;
+use crate::runner::{run, RunConfig};
+use crate::scenario::{CommandPatch, Scenario};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Sweep sizes; the defaults follow the paper's tables at a size that runs in minutes.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    pub seeds: u64,
+    pub seconds: f64,
+    pub gaits: Vec<String>,
+    pub speeds: Vec<f32>,
+    pub frequencies: Vec<f32>,
+    pub heights: Vec<f32>,
+    pub heat_vx: Vec<f32>,
+    pub heat_yaw: Vec<f32>,
+    pub actuator: ActuatorModel,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            seeds: 3,
+            seconds: 10.0,
+            gaits: ["trot", "pronk", "pace", "bound"]
+                .map(String::from)
+                .to_vec(),
+            speeds: vec![0.5, 1.0, 1.5, 2.0],
+            frequencies: vec![2.0, 3.0, 4.0],
+            heights: vec![-0.1, 0.0, 0.1],
+            heat_vx: vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0],
+            heat_yaw: vec![-2.0, -1.0, 0.0, 1.0, 2.0],
+            actuator: ActuatorModel::Pd,
+        }
+    }
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+fn one_run(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    terrain: &Terrain,
+    patch: CommandPatch,
+    seed: u64,
+) -> Result<Metrics, String> {
+    let scenario = Scenario {
+        name: "eval".into(),
+        description: String::new(),
+        seconds: cfg.seconds,
+        base: patch,
+        segments: vec![],
+        pushes: vec![],
+        terrain: terrain.clone(),
+        latency: Default::default(),
+        noise: Default::default(),
+    };
+    let mut rc = RunConfig::new(scenario);
+    rc.seed = seed;
+    rc.actuator = cfg.actuator;
+    Ok(run(policy, &rc)?.metrics)
+}
+
+/// Runs the sweep and writes `eval.md`, `robustness.csv`, `power.csv`, `heatmap.csv` and
+/// `heatmap_r_vx.png` / `heatmap_r_wz.png` into `out`. Returns the Markdown.
+pub fn run_eval(
+    policy: Go1Policy<'_>,
+    policy_note: &str,
+    cfg: &EvalConfig,
+    out: &Path,
+    progress: &dyn Fn(&str),
+) -> Result<String, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut md = String::new();
+    let _ = writeln!(md, "# wtw-sim eval\n\n{policy_note}\n");
+    let _ = writeln!(
+        md,
+        "{} s per run, {} seed(s), actuator {:?}. Metrics as in docs/sim-harness.md (1 = perfect).\n",
+        cfg.seconds, cfg.seeds, cfg.actuator
+    );
+
+    // Robustness table.
+    let terrains = [
+        ("flat", Terrain::default()),
+        (
+            "platforms 16 cm",
+            Terrain {
+                friction: 1.0,
+                platforms: Some(Platforms {
+                    max_height: 0.16,
+                    size: 0.5,
+                    start_x: 0.6,
+                    length: 12.0,
+                    width: 4.0,
+                }),
+            },
+        ),
+    ];
+    let mut csv = String::from("terrain,gait,metric,mean,std\n");
+    let _ = writeln!(md, "## Robustness (vx 0.5 m/s, 3 Hz)\n");
+    let _ = writeln!(
+        md,
+        "| terrain | gait | r_vx | r_wz | r_cf | r_cv | survival |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for (tname, terrain) in &terrains {
+        for gait in &cfg.gaits {
+            progress(&format!("robustness: {tname}, {gait}"));
+            let mut per_metric: [Vec<f64>; 5] = Default::default();
+            for seed in 0..cfg.seeds {
+                let patch = CommandPatch {
+                    gait: Some(gait.clone()),
+                    vx: Some(0.5),
+                    freq: Some(3.0),
+                    ..CommandPatch::default()
+                };
+                let m = one_run(policy, cfg, terrain, patch, seed)?;
+                for (k, v) in [m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.survival]
+                    .into_iter()
+                    .enumerate()
+                {
+                    per_metric[k].push(v);
+                }
+            }
+            let _ = write!(md, "| {tname} | {gait} |");
+            for (k, name) in ["r_vx", "r_wz", "r_cf", "r_cv", "survival"]
+                .iter()
+                .enumerate()
+            {
+                let (m, s) = mean_std(&per_metric[k]);
+                let _ = write!(md, " {m:.3} ± {s:.3} |");
+                let _ = writeln!(csv, "{tname},{gait},{name},{m:.6},{s:.6}");
+            }
+            let _ = writeln!(md);
+        }
+    }
+    write(out, "robustness.csv", &csv)?;
+
+    // Power table: one axis varied at a time about (vx 0.5... , 3 Hz, height 0).
+    let mut csv = String::from("gait,vx,freq,height,mean_power_w,survival,mean_vx\n");
+    let _ = writeln!(md, "\n## Mechanical power [W] (flat, seed 0)\n");
+    let _ = writeln!(
+        md,
+        "| gait | vx | f [Hz] | height [m] | power [W] | survival | measured vx |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for gait in &cfg.gaits {
+        let mut points: Vec<(f32, f32, f32)> = cfg.speeds.iter().map(|&v| (v, 3.0, 0.0)).collect();
+        points.extend(cfg.frequencies.iter().map(|&f| (1.0, f, 0.0)));
+        points.extend(cfg.heights.iter().map(|&h| (1.0, 3.0, h)));
+        progress(&format!("power: {gait}"));
+        for (vx, f, h) in points {
+            let patch = CommandPatch {
+                gait: Some(gait.clone()),
+                vx: Some(vx),
+                freq: Some(f),
+                height: Some(h),
+                ..CommandPatch::default()
+            };
+            let m = one_run(policy, cfg, &Terrain::default(), patch, 0)?;
+            let _ = writeln!(
+                md,
+                "| {gait} | {vx} | {f} | {h} | {:.1} | {:.2} | {:.2} |",
+                m.mean_power_w, m.survival, m.mean_vx
+            );
+            let _ = writeln!(
+                csv,
+                "{gait},{vx},{f},{h},{:.4},{:.4},{:.4}",
+                m.mean_power_w, m.survival, m.mean_vx
+            );
+        }
+    }
+    write(out, "power.csv", &csv)?;
+
+    // Heat maps over (vx, yaw rate), trot at 3 Hz.
+    progress("heat map (trot)");
+    let mut csv = String::from("vx,yaw,r_vx,r_wz,survival\n");
+    let mut r_vx = vec![vec![0.0; cfg.heat_yaw.len()]; cfg.heat_vx.len()];
+    let mut r_wz = r_vx.clone();
+    for (i, &vx) in cfg.heat_vx.iter().enumerate() {
+        for (j, &yaw) in cfg.heat_yaw.iter().enumerate() {
+            let patch = CommandPatch {
+                gait: Some("trot".into()),
+                vx: Some(vx),
+                yaw: Some(yaw),
+                freq: Some(3.0),
+                ..CommandPatch::default()
+            };
+            let m = one_run(policy, cfg, &Terrain::default(), patch, 0)?;
+            r_vx[i][j] = m.r_vx;
+            r_wz[i][j] = m.r_wz;
+            let _ = writeln!(
+                csv,
+                "{vx},{yaw},{:.5},{:.5},{:.4}",
+                m.r_vx, m.r_wz, m.survival
+            );
+        }
+    }
+    write(out, "heatmap.csv", &csv)?;
+    let xs: Vec<f64> = cfg.heat_vx.iter().map(|&v| v as f64).collect();
+    let ys: Vec<f64> = cfg.heat_yaw.iter().map(|&v| v as f64).collect();
+    let _ = writeln!(md, "\n## Velocity tracking heat maps (trot, 3 Hz)\n\nheatmap.csv, heatmap_r_vx.png, heatmap_r_wz.png\n");
+    let mut plots_ok = true;
+    for (name, values) in [("r_vx", &r_vx), ("r_wz", &r_wz)] {
+        let path = out.join(format!("heatmap_{name}.png"));
+        if let Err(e) = crate::plot::write_heatmap(
+            &path,
+            &format!("{name} over commands (trot)"),
+            "vx command [m/s]",
+            "yaw-rate command [rad/s]",
+            &xs,
+            &ys,
+            values,
+        ) {
+            let _ = writeln!(md, "(heat map PNG not written: {e})");
+            plots_ok = false;
+            break;
+        }
+    }
+    if plots_ok {
+        let _ = writeln!(md, "![r_vx](heatmap_r_vx.png) ![r_wz](heatmap_r_wz.png)");
+    }
+    write(out, "eval.md", &md)?;
+    Ok(md)
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> Result<(), String> {
+    let p = dir.join(name);
+    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+}
