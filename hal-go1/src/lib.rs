@@ -13,3 +13,6 @@
 pub mod lcm;
 pub mod rc;
 pub mod runner;
+pub mod core_law;
+#[cfg(feature = "std")]
+pub mod run_loop;

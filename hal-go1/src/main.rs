@@ -1,1 +1,304 @@
-fn main() {}
+//! `wtw-go1`: LCM tools for the Walk These Ways Go1 bridge, and the runner that flies the core
+//! controller through the unmodified `lcm_position` bridge.
+
+use clap::{value_parser, Arg, ArgAction, ArgMatches, Command as Cli};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+use wtw_hal_go1::lcm::eventlog::{now_utime, LogReader, LogWriter};
+use wtw_hal_go1::lcm::json::{bridge_message_from_json, bridge_message_to_json};
+use wtw_hal_go1::lcm::transport::Lcm;
+use wtw_hal_go1::lcm::url::UdpmUrl;
+use wtw_hal_go1::lcm::{BridgeMessage, BridgeType};
+
+mod doctor;
+
+fn url_arg() -> Arg {
+    Arg::new("url")
+        .long("url")
+        .value_name("URL")
+        .help("LCM URL [default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=255 as the Python deploy]")
+}
+
+fn cli() -> Cli {
+    let seconds = || Arg::new("seconds").long("seconds").value_name("S").value_parser(value_parser!(f64)).help("stop after S seconds");
+    let count = || Arg::new("count").long("count").value_name("N").value_parser(value_parser!(u64)).help("stop after N messages");
+    Cli::new("wtw-go1")
+        .about("LCM tools for the Walk These Ways Go1 bridge (lcm_position), and the wtw runner")
+        .subcommand_required(true)
+        .subcommand(
+            Cli::new("echo")
+                .about("Print each message on a channel as one JSON line (field names as in the .lcm types)")
+                .arg(Arg::new("channel").long("channel").required(true).value_name("C"))
+                .arg(count())
+                .arg(seconds())
+                .arg(url_arg())
+                .arg(Arg::new("meta").long("meta").action(ArgAction::SetTrue).help("wrap as {channel, seqno, type, fields}")),
+        )
+        .subcommand(
+            Cli::new("send")
+                .about("Publish one message; its type follows from the channel; omitted fields are 0")
+                .arg(Arg::new("channel").long("channel").required(true).value_name("C"))
+                .arg(Arg::new("json").long("json").required(true).value_name("JSON"))
+                .arg(url_arg()),
+        )
+        .subcommand(
+            Cli::new("record")
+                .about("Record LCM traffic to a log in lcm-logger's format")
+                .arg(Arg::new("output").required(true).value_name("FILE"))
+                .arg(Arg::new("channels").long("channels").value_name("A,B").help("only these channels"))
+                .arg(count())
+                .arg(seconds())
+                .arg(url_arg()),
+        )
+        .subcommand(
+            Cli::new("replay")
+                .about("Publish a log's events with their recorded timing")
+                .arg(Arg::new("input").required(true).value_name("FILE"))
+                .arg(Arg::new("speed").long("speed").value_name("X").default_value("1.0").value_parser(value_parser!(f64)))
+                .arg(Arg::new("channels").long("channels").value_name("A,B").help("only these channels"))
+                .arg(url_arg()),
+        )
+        .subcommand(
+            Cli::new("doctor")
+                .about("Check what most often breaks LCM deployments, with a verdict per check")
+                .arg(seconds().default_value("2"))
+                .arg(url_arg()),
+        )
+        .subcommand(
+            Cli::new("run")
+                .about("Run the WTW controller at 50 Hz against the bridge (RC: R2 calibrate/start/pause, L2 log, L1/R1 modes, A/B/X/Y gaits)")
+                .arg(Arg::new("policy").long("policy").required(true).value_name("FILE")
+                    .help("body weights (safetensors, blob or TorchScript); may also hold adaptation.* tensors"))
+                .arg(Arg::new("adaptation").long("adaptation").value_name("FILE").help("adaptation-module weights, if not in --policy"))
+                .arg(url_arg())
+                .arg(seconds())
+                .arg(Arg::new("max-ticks").long("max-ticks").value_name("N").value_parser(value_parser!(u64)))
+                .arg(Arg::new("log").long("log").value_name("FILE").help("log every bridge message and every target sent (LCM log)"))
+                .arg(Arg::new("log-dir").long("log-dir").value_name("DIR").help("where L2 starts new logs"))
+                .arg(Arg::new("history-fill").long("history-fill").value_name("zeros|repeat").default_value("zeros")
+                    .help("history after a reset: reference zeros, or the first frame repeated (F4)"))
+                .arg(Arg::new("clock-order").long("clock-order").value_name("deploy|sim").default_value("deploy")
+                    .help("gait clock relative to the frame: reference deploy lag, or training order (F14)"))
+                .arg(Arg::new("tilt-limit").long("tilt-limit").value_name("RAD").value_parser(value_parser!(f32)))
+                .arg(Arg::new("lateral-scale").long("lateral-scale").value_name("M/S").value_parser(value_parser!(f32))
+                    .help("vy at full stick in lat_vel mode [default 0.36, the reference's, flaw F3]"))
+                .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
+                .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
+        )
+}
+
+fn main() -> ExitCode {
+    let m = cli().get_matches();
+    let result = match m.subcommand() {
+        Some(("echo", a)) => echo(a),
+        Some(("send", a)) => send(a),
+        Some(("record", a)) => record(a),
+        Some(("replay", a)) => replay(a),
+        Some(("doctor", a)) => doctor::doctor(a),
+        Some(("run", a)) => run(a),
+        _ => Err("unknown subcommand".into()),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("wtw-go1: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+type Res = Result<ExitCode, Box<dyn std::error::Error>>;
+
+pub(crate) fn url_of(a: &ArgMatches) -> Result<UdpmUrl, Box<dyn std::error::Error>> {
+    Ok(match a.get_one::<String>("url") {
+        Some(u) => UdpmUrl::parse(u)?,
+        None => UdpmUrl::from_env_or_default()?,
+    })
+}
+
+fn deadline_of(a: &ArgMatches) -> Option<Instant> {
+    a.get_one::<f64>("seconds").map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)))
+}
+
+fn channel_list(a: &ArgMatches) -> Option<Vec<String>> {
+    a.get_one::<String>("channels").map(|c| c.split(',').filter(|s| !s.is_empty()).map(String::from).collect())
+}
+
+fn echo(a: &ArgMatches) -> Res {
+    let channel = a.get_one::<String>("channel").cloned().unwrap_or_default();
+    let count = a.get_one::<u64>("count").copied();
+    let meta = a.get_flag("meta");
+    let deadline = deadline_of(a);
+    let mut lcm = Lcm::new(url_of(a)?)?;
+    lcm.set_channel_filter(Some(&[channel.as_str()]));
+    lcm.subscribe()?;
+    let stdout = io::stdout();
+    let mut out = stdout.lock();
+    let mut n = 0u64;
+    while count.is_none_or(|c| n < c) {
+        let Some(m) = lcm.recv_until(deadline)? else { break };
+        let ty = BridgeType::for_channel(m.channel).or_else(|| BridgeType::for_fingerprint(m.payload));
+        let fields = match ty.map(|t| BridgeMessage::decode(t, m.payload)) {
+            Some(Ok(msg)) => bridge_message_to_json(&msg),
+            Some(Err(e)) => {
+                eprintln!("wtw-go1 echo: {} message {}: {e}", m.channel, m.seqno);
+                continue;
+            }
+            None => serde_json::json!({ "undecoded_bytes": m.payload.len() }),
+        };
+        let line = if meta {
+            serde_json::json!({ "channel": m.channel, "seqno": m.seqno, "type": ty.map(|t| t.type_name()), "fields": fields })
+        } else {
+            fields
+        };
+        if writeln!(out, "{line}").is_err() {
+            break; // stdout closed (e.g. piped into head)
+        }
+        let _ = out.flush();
+        n += 1;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn send(a: &ArgMatches) -> Res {
+    let channel = a.get_one::<String>("channel").cloned().unwrap_or_default();
+    let json: serde_json::Value = serde_json::from_str(a.get_one::<String>("json").map(String::as_str).unwrap_or(""))?;
+    let ty = BridgeType::for_channel(&channel)
+        .ok_or_else(|| format!("unknown channel {channel:?}: the type follows from the bridge channel (leg_control_data, state_estimator_data, rc_command, pd_plustau_targets)"))?;
+    let msg = bridge_message_from_json(ty, &json, true)?;
+    let mut buf = [0u8; 1024];
+    let n = msg.encode(&mut buf)?;
+    let mut lcm = Lcm::new(url_of(a)?)?;
+    lcm.publish(&channel, &buf[..n])?;
+    eprintln!("wtw-go1 send: {} ({} bytes) on {channel}", ty.type_name(), n);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn record(a: &ArgMatches) -> Res {
+    let path = PathBuf::from(a.get_one::<String>("output").cloned().unwrap_or_default());
+    let channels = channel_list(a);
+    let count = a.get_one::<u64>("count").copied();
+    let deadline = deadline_of(a);
+    let mut lcm = Lcm::new(url_of(a)?)?;
+    if let Some(c) = &channels {
+        let refs: Vec<&str> = c.iter().map(String::as_str).collect();
+        lcm.set_channel_filter(Some(&refs));
+    }
+    lcm.subscribe()?;
+    let mut w = LogWriter::new(BufWriter::new(std::fs::File::create(&path)?));
+    while count.is_none_or(|c| (w.events_written() as u64) < c) {
+        let Some(m) = lcm.recv_until(deadline)? else { break };
+        w.write_event(now_utime(), m.channel, m.payload)?;
+        if w.events_written() % 500 == 0 {
+            w.flush()?;
+        }
+    }
+    w.flush()?;
+    eprintln!("wtw-go1 record: {} events to {}", w.events_written(), path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn replay(a: &ArgMatches) -> Res {
+    let path = PathBuf::from(a.get_one::<String>("input").cloned().unwrap_or_default());
+    let speed = a.get_one::<f64>("speed").copied().unwrap_or(1.0);
+    if !(speed > 0.0 && speed.is_finite()) {
+        return Err("--speed must be a positive number".into());
+    }
+    let channels = channel_list(a);
+    let reader = LogReader::new(io::BufReader::new(std::fs::File::open(&path)?));
+    let mut lcm = Lcm::new(url_of(a)?)?;
+    let start = Instant::now();
+    let mut first_utime = None;
+    let mut n = 0u64;
+    for ev in reader {
+        let ev = ev?;
+        if channels.as_ref().is_some_and(|c| !c.contains(&ev.channel)) {
+            continue;
+        }
+        let t0 = *first_utime.get_or_insert(ev.utime);
+        let offset = Duration::from_secs_f64(((ev.utime - t0).max(0) as f64 / 1e6) / speed);
+        let when = start + offset;
+        let now = Instant::now();
+        if when > now {
+            std::thread::sleep(when - now);
+        }
+        lcm.publish(&ev.channel, &ev.data)?;
+        n += 1;
+    }
+    eprintln!("wtw-go1 replay: {n} events from {}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run(a: &ArgMatches) -> Res {
+    use wtw_core::controller::{ClockOrder, Controller, ControllerOptions, HistoryFill};
+    use wtw_core::mlp::Kernel;
+    use wtw_core::policy::WtwPolicy;
+    use wtw_core::weights::owned::OwnedTensors;
+    use wtw_hal_go1::rc::RcConfig;
+    use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
+    use wtw_hal_go1::runner::{Runner, RunnerConfig};
+
+    let load = |p: &str| OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"));
+    let body = load(a.get_one::<String>("policy").map(String::as_str).unwrap_or(""))?;
+    let adaptation = match a.get_one::<String>("adaptation") {
+        Some(p) => load(p)?,
+        None => body.clone(),
+    };
+    let prefix = |t: &OwnedTensors, want: &'static str| {
+        if t.tensors.iter().any(|x| x.name.starts_with(want)) {
+            want
+        } else {
+            ""
+        }
+    };
+    let policy = WtwPolicy::load(
+        &adaptation.source(),
+        prefix(&adaptation, "adaptation."),
+        &body.source(),
+        prefix(&body, "body."),
+        Kernel::detect(),
+    )
+    .map_err(|e| format!("building the policy: {e}"))?;
+    let mut options = ControllerOptions::default();
+    options.history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
+        Some("repeat") => HistoryFill::RepeatFirstFrame,
+        Some("zeros") | None => HistoryFill::Zeros,
+        Some(other) => return Err(format!("--history-fill {other:?}: expected zeros or repeat").into()),
+    };
+    options.clock_order = match a.get_one::<String>("clock-order").map(String::as_str) {
+        Some("sim") => ClockOrder::Sim,
+        Some("deploy") | None => ClockOrder::Deploy,
+        Some(other) => return Err(format!("--clock-order {other:?}: expected deploy or sim").into()),
+    };
+    if let Some(t) = a.get_one::<f32>("tilt-limit") {
+        options.tilt_limit = *t;
+    }
+    let robot = wtw_core::GO1_WTW;
+    let controller = Controller::<_, 30>::new(policy, robot, options).map_err(|e| format!("controller: {e:?}"))?;
+    let mut rc = RcConfig::default();
+    if let Some(s) = a.get_one::<f32>("lateral-scale") {
+        rc.lateral_scale = *s;
+    }
+    let mut runner = Runner::new(RunnerConfig::from_robot(&robot), rc, controller);
+    let url = url_of(a)?;
+    let mut reader = LcmSensorReader::new(url)?;
+    let mut writer = LcmTargetWriter::new(url)?;
+    let cfg = LoopConfig {
+        max_ticks: a.get_one::<u64>("max-ticks").copied(),
+        run_for: a.get_one::<f64>("seconds").map(|s| Duration::from_secs_f64(s.max(0.0))),
+        status: !a.get_flag("no-status"),
+        session_log: a.get_one::<String>("log").map(PathBuf::from),
+        l2_log_dir: a.get_one::<String>("log-dir").map(PathBuf::from),
+        ..LoopConfig::default()
+    };
+    eprintln!("[wtw-go1] run on {url}: waiting for bridge state (leg_control_data, state_estimator_data, rc_command)");
+    let report = run_loop(&mut reader, &mut writer, &mut runner, &cfg)?;
+    let summary = report.summary_json();
+    eprintln!("[wtw-go1] {summary}");
+    if let Some(p) = a.get_one::<String>("report-json") {
+        std::fs::write(p, format!("{summary}\n"))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -58,6 +58,7 @@ pub struct Lcm {
     stats: ReceiveStats,
     last_source: SocketAddr,
     recv_buffer_size: usize,
+    deliver_self_test: bool,
 }
 
 /// SO_RCVBUF requested when the URL gives no `recv_buf_size`.
@@ -88,6 +89,7 @@ impl Lcm {
             stats: ReceiveStats::default(),
             last_source: unspecified(),
             recv_buffer_size: 0,
+            deliver_self_test: false,
         })
     }
 
@@ -95,6 +97,11 @@ impl Lcm {
     /// `subscribe`.
     pub fn recv_buffer_size(&self) -> usize {
         self.recv_buffer_size
+    }
+
+    /// Delivers `LCM_SELF_TEST` datagrams instead of skipping them (for `doctor`).
+    pub fn set_deliver_self_test(&mut self, deliver: bool) {
+        self.deliver_self_test = deliver;
     }
 
     pub fn url(&self) -> UdpmUrl {
@@ -226,8 +233,11 @@ impl Lcm {
             match datagram::parse(&self.recv_buf[..n]) {
                 Err(_) => self.stats.malformed += 1,
                 Ok(Datagram::Short { seqno, channel, payload }) => {
-                    if channel == SELF_TEST_CHANNEL {
+                    if channel == SELF_TEST_CHANNEL && !self.deliver_self_test {
                         self.stats.self_tests += 1;
+                    } else if channel == SELF_TEST_CHANNEL {
+                        self.stats.self_tests += 1;
+                        break Ready::Short { channel_len: channel.len(), len: payload.len(), seqno };
                     } else if !Self::wanted(&self.filter, channel) {
                         self.stats.unwanted += 1;
                     } else {
