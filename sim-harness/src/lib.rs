@@ -8,6 +8,7 @@
 pub mod actuator;
 pub mod eval;
 pub mod infer;
+pub mod legged_gym;
 pub mod metrics;
 pub mod model;
 pub mod plot;

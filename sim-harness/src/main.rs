@@ -56,6 +56,17 @@ struct PolicyArgs {
 
 #[derive(Args)]
 struct RunArgs {
+    /// go1 (the WTW controller from wtw-core), go2 (Unitree's legged_gym policy, the outside
+    /// check of the harness), or a robot JSON file (see sim-harness/robots/go2.json).
+    #[arg(long, default_value = "go1")]
+    robot: String,
+    /// legged_gym robots: frame of the base-velocity observation. world = the reference
+    /// deploy_go2.py (straight-line anchors); body = as trained (use for turning).
+    #[arg(long, default_value = "world")]
+    linvel_frame: String,
+    /// legged_gym robots: the command starts at this time [s] (0 before).
+    #[arg(long, default_value_t = 0.0)]
+    command_from: f64,
     #[command(flatten)]
     policy: PolicyArgs,
     /// Built-in scenario name (see `wtw-sim scenarios`) or a scenario JSON file.
@@ -163,6 +174,9 @@ fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String>
 }
 
 fn run(args: &RunArgs) -> Result<(), String> {
+    if args.robot != "go1" {
+        return run_legged_gym(args);
+    }
     let (spec, actuator) = load_policy(&args.policy)?;
     let scenario = Scenario::load(&args.scenario)?;
     let mut cfg = RunConfig::new(scenario);
@@ -297,5 +311,57 @@ fn eval(args: &EvalArgs) -> Result<(), String> {
     })?;
     println!("{md}");
     println!("written to {}", args.out.display());
+    Ok(())
+}
+
+/// `--robot go2` (or a robot file): the legged_gym closed loop with the reference's settings.
+fn run_legged_gym(args: &RunArgs) -> Result<(), String> {
+    if args.scenario != "walk" && args.scenario != "stand" {
+        return Err(format!(
+            "robot {}: scenarios are walk (constant --vx/--vy/--yaw) and stand",
+            args.robot
+        ));
+    }
+    if args.policy.policy != "zero" || args.plot.is_some() {
+        return Err("--policy and --plot apply to go1; a robot file names its own policy".into());
+    }
+    let robot = wtw_sim::legged_gym::LeggedGymRobot::load(&args.robot)?;
+    let frame = wtw_sim::legged_gym::LinVelFrame::parse(&args.linvel_frame)?;
+    let command = if args.scenario == "stand" {
+        [0.0; 3]
+    } else {
+        [
+            args.vx.unwrap_or(0.5),
+            args.vy.unwrap_or(0.0),
+            args.yaw.unwrap_or(0.0),
+        ]
+    };
+    let seconds = args.seconds.unwrap_or(20.0);
+    let r = robot.run_walk(command, seconds, frame, args.command_from, 2.0)?;
+    println!("{}", robot.file.description);
+    println!(
+        "robot {} | cmd ({}, {}, {}) | {seconds} s | lin-vel obs {:?} | means over t in [2, {seconds}] s",
+        r.robot, command[0], command[1], command[2], frame
+    );
+    println!("+----------------------+------------+");
+    let row = |k: &str, v: String| println!("| {k:<20} | {v:>10} |");
+    row("walks", format!("{}", r.walks));
+    row("mean vx [m/s]", format!("{:.3}", r.mean_vx));
+    row("mean vy [m/s]", format!("{:.3}", r.mean_vy));
+    row("mean yaw rate [r/s]", format!("{:.3}", r.mean_yaw_rate));
+    row("mean base z [m]", format!("{:.4}", r.mean_base_height_m));
+    row(
+        "min z, t < 2 s [m]",
+        format!("{:.3}", r.min_z_before_window),
+    );
+    row("min z, t >= 2 s [m]", format!("{:.3}", r.min_z_in_window));
+    row("distance x [m]", format!("{:.2}", r.distance_x));
+    row("policy p50 [µs]", format!("{:.1}", r.policy_us_p50));
+    row("policy p99 [µs]", format!("{:.1}", r.policy_us_p99));
+    println!("+----------------------+------------+");
+    if args.json {
+        let v = serde_json::to_value(&r).map_err(|e| e.to_string())?;
+        println!("{v}");
+    }
     Ok(())
 }
