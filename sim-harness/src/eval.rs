@@ -161,6 +161,12 @@ pub fn run_eval(
         let mut points: Vec<(f32, f32, f32)> = cfg.speeds.iter().map(|&v| (v, 3.0, 0.0)).collect();
         points.extend(cfg.frequencies.iter().map(|&f| (1.0, f, 0.0)));
         points.extend(cfg.heights.iter().map(|&h| (1.0, 3.0, h)));
+        let mut seen = Vec::new();
+        points.retain(|p| {
+            let fresh = !seen.contains(p);
+            seen.push(*p);
+            fresh
+        });
         progress(&format!("power: {gait}"));
         for (vx, f, h) in points {
             let patch = CommandPatch {

@@ -1,6 +1,14 @@
 //! `wtw-sim`: the simulation harness's command line.
 
 use clap::{Args, Parser, Subcommand};
+
+/// println! that does not panic when stdout is closed early (e.g. piped into `head`).
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use wtw_sim::actuator::ActuatorModel;
@@ -140,7 +148,7 @@ fn main() -> ExitCode {
                 let d = Scenario::from_json(text)
                     .map(|s| s.description)
                     .unwrap_or_default();
-                println!("{name:10} {d}");
+                outln!("{name:10} {d}");
             }
             Ok(())
         }
@@ -163,7 +171,7 @@ fn infer(adaptation: &PathBuf, body: &PathBuf, input: &PathBuf) -> Result<(), St
         std::fs::read_to_string(input).map_err(|e| format!("{}: {e}", input.display()))?
     };
     for line in wtw_sim::infer::run(&a, &b, &text)? {
-        println!("{line}");
+        outln!("{line}");
     }
     Ok(())
 }
@@ -209,12 +217,12 @@ fn run(args: &RunArgs) -> Result<(), String> {
             result.seed
         );
         match wtw_sim::plot::write_run_plots(dir, &title, &result.trace) {
-            Ok(files) => println!("plots: {}", files.join(", ")),
+            Ok(files) => outln!("plots: {}", files.join(", ")),
             Err(e) => eprintln!("wtw-sim: {e}"),
         }
     }
     if args.json {
-        println!("{}", result_json(&spec, &result, actuator));
+        outln!("{}", result_json(&spec, &result, actuator));
     }
     Ok(())
 }
@@ -222,8 +230,8 @@ fn run(args: &RunArgs) -> Result<(), String> {
 fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
     let m = &r.metrics;
     let t = &r.timing;
-    println!("{}", spec.disclaimer());
-    println!(
+    outln!("{}", spec.disclaimer());
+    outln!(
         "scenario {} | {:.1} s | seed {} | policy {} | actuator {:?}",
         r.scenario,
         r.seconds,
@@ -231,8 +239,8 @@ fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
         spec.label(),
         actuator
     );
-    println!("+----------------------+------------+");
-    let row = |k: &str, v: String| println!("| {k:<20} | {v:>10} |");
+    outln!("+----------------------+------------+");
+    let row = |k: &str, v: String| outln!("| {k:<20} | {v:>10} |");
     row("survival", format!("{:.3}", m.survival));
     row("r_vx", format!("{:.3}", m.r_vx));
     row("r_wz", format!("{:.3}", m.r_wz));
@@ -253,9 +261,9 @@ fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
     row("deadline misses", format!("{}", t.deadline_misses));
     row("dropped ticks", format!("{}", t.dropped_ticks));
     row("clamped-cmd ticks", format!("{}", r.clamped_ticks));
-    println!("+----------------------+------------+");
+    outln!("+----------------------+------------+");
     if let Some(at) = r.fell_at {
-        println!(
+        outln!(
             "fell at {at:.2} s{}",
             r.fault
                 .as_deref()
@@ -309,8 +317,8 @@ fn eval(args: &EvalArgs) -> Result<(), String> {
     let md = wtw_sim::eval::run_eval(spec.policy()?, &note, &cfg, Path::new(&args.out), &|s| {
         eprintln!("eval: {s}")
     })?;
-    println!("{md}");
-    println!("written to {}", args.out.display());
+    outln!("{md}");
+    outln!("written to {}", args.out.display());
     Ok(())
 }
 
@@ -338,13 +346,13 @@ fn run_legged_gym(args: &RunArgs) -> Result<(), String> {
     };
     let seconds = args.seconds.unwrap_or(20.0);
     let r = robot.run_walk(command, seconds, frame, args.command_from, 2.0)?;
-    println!("{}", robot.file.description);
-    println!(
+    outln!("{}", robot.file.description);
+    outln!(
         "robot {} | cmd ({}, {}, {}) | {seconds} s | lin-vel obs {:?} | means over t in [2, {seconds}] s",
         r.robot, command[0], command[1], command[2], frame
     );
-    println!("+----------------------+------------+");
-    let row = |k: &str, v: String| println!("| {k:<20} | {v:>10} |");
+    outln!("+----------------------+------------+");
+    let row = |k: &str, v: String| outln!("| {k:<20} | {v:>10} |");
     row("walks", format!("{}", r.walks));
     row("mean vx [m/s]", format!("{:.3}", r.mean_vx));
     row("mean vy [m/s]", format!("{:.3}", r.mean_vy));
@@ -358,10 +366,10 @@ fn run_legged_gym(args: &RunArgs) -> Result<(), String> {
     row("distance x [m]", format!("{:.2}", r.distance_x));
     row("policy p50 [µs]", format!("{:.1}", r.policy_us_p50));
     row("policy p99 [µs]", format!("{:.1}", r.policy_us_p99));
-    println!("+----------------------+------------+");
+    outln!("+----------------------+------------+");
     if args.json {
         let v = serde_json::to_value(&r).map_err(|e| e.to_string())?;
-        println!("{v}");
+        outln!("{v}");
     }
     Ok(())
 }
