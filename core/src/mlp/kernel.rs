@@ -224,6 +224,36 @@ mod x86 {
         out
     }
 
+    /// Eight dot products of `x` with rows r0..r7: eight weight streams in flight at once, which
+    /// is what keeps a memory-bound matrix-vector product near the machine's read bandwidth.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn dot8(r: [*const f32; 8], x: &[f32]) -> [f32; 8] {
+        let n = x.len();
+        let xp = x.as_ptr();
+        let mut acc = [_mm256_setzero_ps(); 8];
+        let mut i = 0;
+        while i + 8 <= n {
+            let xv = _mm256_loadu_ps(xp.add(i));
+            for k in 0..8 {
+                acc[k] = _mm256_fmadd_ps(_mm256_loadu_ps(r[k].add(i)), xv, acc[k]);
+            }
+            i += 8;
+        }
+        let mut out = [0.0f32; 8];
+        for k in 0..8 {
+            out[k] = hsum(acc[k]);
+        }
+        while i < n {
+            let xi = *xp.add(i);
+            for (k, o) in out.iter_mut().enumerate() {
+                *o += *r[k].add(i) * xi;
+            }
+            i += 1;
+        }
+        out
+    }
+
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn dot1(r: *const f32, x: &[f32]) -> f32 {
@@ -250,25 +280,27 @@ mod x86 {
     }
 
     /// SAFETY: AVX2 must be available.
+    /// Reads `v` as eight interleaved streams (like [`dot8`] reads eight rows), so the floor
+    /// gets the same memory-level parallelism as the matrix kernel.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn sum(v: &[f32]) -> f32 {
-        let n = v.len();
+        let lane = (v.len() / 64) * 8; // floats per stream, a multiple of 8
         let p = v.as_ptr();
-        let mut acc = [_mm256_setzero_ps(); 4];
+        let mut acc = [_mm256_setzero_ps(); 8];
         let mut i = 0;
-        while i + 32 <= n {
-            for (k, a) in acc.iter_mut().enumerate() {
-                *a = _mm256_add_ps(*a, _mm256_loadu_ps(p.add(i + 8 * k)));
+        while i < lane {
+            for k in 0..8 {
+                acc[k] = _mm256_add_ps(acc[k], _mm256_loadu_ps(p.add(k * lane + i)));
             }
-            i += 32;
+            i += 8;
         }
-        let mut s = hsum(_mm256_add_ps(
-            _mm256_add_ps(acc[0], acc[1]),
-            _mm256_add_ps(acc[2], acc[3]),
-        ));
-        while i < n {
-            s += *p.add(i);
-            i += 1;
+        let mut total = _mm256_setzero_ps();
+        for a in acc {
+            total = _mm256_add_ps(total, a);
+        }
+        let mut s = hsum(total);
+        for &x in &v[8 * lane..] {
+            s += x;
         }
         s
     }
@@ -288,6 +320,20 @@ mod x86 {
         let m = y.len();
         let base = rows.as_ptr();
         let mut j = 0;
+        while j + 8 <= m {
+            let r: [*const f32; 8] = core::array::from_fn(|k| base.add((j + k) * n));
+            let mut s = dot8(r, head);
+            if !tail.is_empty() {
+                let t = dot8(r.map(|p| p.add(h)), tail);
+                for k in 0..8 {
+                    s[k] += t[k];
+                }
+            }
+            for k in 0..8 {
+                y[j + k] = bias[j + k] + s[k];
+            }
+            j += 8;
+        }
         while j + 4 <= m {
             let r = [
                 base.add(j * n),
