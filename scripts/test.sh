@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Every test: set-up, the workspace tests (unit, property, reference-vector, simulation and
+# LCM interop), the libc-free no_std link, formatting, and a short fuzz smoke run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== workspace tests"
+cargo test --workspace --features wtw-core/std
+echo "== no_std, libc-free link"
+bash scripts/nostd-link.sh
+echo "== fuzz smoke"
+FUZZ_SECONDS=${FUZZ_SECONDS:-8} bash scripts/fuzz-smoke.sh
+echo "== all tests passed"
