@@ -130,40 +130,60 @@ fn single_joint_target_moves_that_joint_in_sdk_order() {
 }
 
 /// Harness overhead per physics step vs raw MuJoCo stepping (reported, not asserted: timings
-/// on a shared machine are not a pass/fail criterion).
+/// on a shared machine are not a pass/fail criterion). Best of 5 interleaved repetitions.
 #[test]
 fn report_harness_overhead_vs_raw_mujoco() {
     use mujoco_rs::prelude::*;
     let steps = 4000usize;
     let xml = wtw_sim::model::go1_scene(&Terrain::default(), 0).unwrap();
     let model = MjModel::from_xml_string(&xml).unwrap();
-    let mut data = model.make_data();
     let q0 = wtw_core::GO1_WTW.default_pose_sdk();
-    data.qpos_mut()[2] = 0.34;
-    for j in 0..NUM_JOINTS {
-        data.qpos_mut()[7 + j] = q0[j] as f64;
-    }
-    // Raw: the same PD law in a bare loop, no controller, no sensors.
-    let t = Instant::now();
-    for _ in 0..steps {
-        let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
-        let ctrl = data.ctrl_mut();
+    let raw = || {
+        let mut data = model.make_data();
+        data.qpos_mut()[2] = 0.34;
         for j in 0..NUM_JOINTS {
-            ctrl[j] = (20.0 * (q0[j] as f64 - qpos[7 + j]) - 0.5 * qvel[6 + j]).clamp(-33.5, 33.5);
+            data.qpos_mut()[7 + j] = q0[j] as f64;
         }
-        data.step();
-    }
-    let raw_us = t.elapsed().as_secs_f64() * 1e6 / steps as f64;
-
+        // Raw: the same PD law in a bare loop, no controller, no sensors, no metrics.
+        let t = Instant::now();
+        for _ in 0..steps {
+            let mut tau = [0.0; NUM_JOINTS];
+            {
+                let (qpos, qvel) = (data.qpos(), data.qvel());
+                for j in 0..NUM_JOINTS {
+                    tau[j] = (20.0 * (q0[j] as f64 - qpos[7 + j]) - 0.5 * qvel[6 + j])
+                        .clamp(-33.5, 33.5);
+                }
+            }
+            data.ctrl_mut().copy_from_slice(&tau);
+            data.step();
+        }
+        t.elapsed().as_secs_f64() * 1e6 / steps as f64
+    };
     let mut cfg = stand_config(steps as f64 * 0.005);
     cfg.record_trace = false;
-    let t = Instant::now();
-    let r = run(Go1Policy::Zero, &cfg).unwrap();
-    let harness_us = t.elapsed().as_secs_f64() * 1e6 / (r.metrics.ticks as f64 * DECIMATION as f64);
+    let harness = |policy: Go1Policy<'_>| {
+        let t = Instant::now();
+        let r = run(policy, &cfg).unwrap();
+        let per_step =
+            t.elapsed().as_secs_f64() * 1e6 / (r.metrics.ticks as f64 * DECIMATION as f64);
+        (per_step, r.timing.controller_us.p50)
+    };
+    let weights = standin_weights();
+    let standin = weights.policy().unwrap();
+    let (mut best_raw, mut best_zero, mut best_net) = (f64::MAX, f64::MAX, f64::MAX);
+    let mut net_ctl = 0.0;
+    for _ in 0..5 {
+        best_raw = best_raw.min(raw());
+        best_zero = best_zero.min(harness(Go1Policy::Zero).0);
+        let (n, c) = harness(standin);
+        best_net = best_net.min(n);
+        net_ctl = c;
+    }
     eprintln!(
-        "per physics step: raw MuJoCo+PD {raw_us:.2} µs, full harness (zero policy, sensors, metrics) {harness_us:.2} µs, overhead {:+.1} %; controller p50 {:.1} µs",
-        100.0 * (harness_us / raw_us - 1.0),
-        r.timing.controller_us.p50
+        "per physics step: raw MuJoCo+PD {best_raw:.2} µs; harness with the zero policy {best_zero:.2} µs ({:+.1} %: sensors, delay line, metrics, controller plumbing); with the real WTW networks (stand-in body) {best_net:.2} µs ({:+.1} %, the networks' {net_ctl:.0} µs per tick spread over 4 steps)",
+        100.0 * (best_zero / best_raw - 1.0),
+        100.0 * (best_net / best_raw - 1.0),
     );
-    assert!(raw_us > 0.0 && harness_us > 0.0);
+    assert!(best_raw > 0.0 && best_zero > 0.0 && best_net > 0.0);
 }

@@ -1,0 +1,114 @@
+//! The command line as the README and CI use it.
+
+use std::process::Command;
+
+fn wtw_sim(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
+}
+
+#[test]
+fn run_json_last_line_has_the_issue_keys_and_plots_are_written() {
+    let dir = std::env::temp_dir().join(format!("wtw-sim-cli-{}", std::process::id()));
+    let dir_s = dir.to_str().unwrap();
+    let (ok, stdout) = wtw_sim(&[
+        "run",
+        "--scenario",
+        "stand",
+        "--seconds",
+        "2",
+        "--json",
+        "--plot",
+        dir_s,
+    ]);
+    assert!(ok, "{stdout}");
+    let last = stdout.lines().last().unwrap();
+    let v: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in [
+        "survival",
+        "r_vx",
+        "r_wz",
+        "r_cf",
+        "r_cv",
+        "mean_power_w",
+        "mean_base_height_m",
+        "controller_us_p50",
+        "controller_us_p99",
+        "controller_us_max",
+        "deadline_misses",
+    ] {
+        assert!(v[key].is_number(), "{key} missing in {last}");
+    }
+    assert_eq!(v["survival"], 1.0);
+    assert!(
+        stdout.contains("does not walk"),
+        "the zero policy must say what it is"
+    );
+    for f in ["contacts.png", "velocity.png", "torques.png"] {
+        assert!(
+            dir.join(f)
+                .metadata()
+                .map(|m| m.len() > 1000)
+                .unwrap_or(false),
+            "{f}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn overrides_reach_the_command_and_bad_input_fails_cleanly() {
+    let (ok, stdout) = wtw_sim(&[
+        "run",
+        "--scenario",
+        "trot",
+        "--seconds",
+        "1",
+        "--vx",
+        "9",
+        "--json",
+    ]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    // vx 9 is outside the trained ±5 range: the controller clamps it on each of the 50 ticks.
+    assert_eq!(v["clamped_ticks"], 50);
+    let (ok, _) = wtw_sim(&["run", "--scenario", "no-such-scenario"]);
+    assert!(!ok);
+    let (ok, _) = wtw_sim(&["run", "--gait", "gallop", "--seconds", "1"]);
+    assert!(!ok);
+}
+
+#[test]
+fn go2_walk_json_has_the_issue_keys() {
+    let (ok, stdout) = wtw_sim(&[
+        "run",
+        "--robot",
+        "go2",
+        "--scenario",
+        "walk",
+        "--vx",
+        "0.5",
+        "--seconds",
+        "4",
+        "--json",
+    ]);
+    assert!(ok, "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    for key in [
+        "walks",
+        "mean_vx",
+        "mean_vy",
+        "mean_yaw_rate",
+        "mean_base_height_m",
+    ] {
+        assert!(!v[key].is_null(), "{key}");
+    }
+    assert_eq!(v["walks"], true);
+}
