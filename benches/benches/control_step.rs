@@ -14,12 +14,27 @@ use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, G
 
 fn benches(c: &mut Criterion) {
     let (a, b) = wtw_tensors();
-    let policy = WtwPolicy::load(&a.source(), "adaptation.", &b.source(), "body.", Kernel::detect()).unwrap();
+    let policy = WtwPolicy::load(
+        &a.source(),
+        "adaptation.",
+        &b.source(),
+        "body.",
+        Kernel::detect(),
+    )
+    .unwrap();
     let history = standing_history();
     eprintln!("kernel: {:?}", Kernel::detect());
 
     let mut g = c.benchmark_group("control_step");
-    let mut ctl = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions { stale_ticks: None, ..ControllerOptions::default() }).unwrap();
+    let mut ctl = Controller::<_, 30>::new(
+        policy,
+        GO1_WTW,
+        ControllerOptions {
+            stale_ticks: None,
+            ..ControllerOptions::default()
+        },
+    )
+    .unwrap();
     ctl.reset();
     let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
     let mut t = 0i64;
@@ -35,22 +50,34 @@ fn benches(c: &mut Criterion) {
     let policy = ctl.policy();
     let h: &[f32; 2100] = history.as_slice().try_into().unwrap();
     let mut latent = [0.0f32; 2];
-    c.benchmark_group("adaptation").bench_function("f32", |bench| {
-        bench.iter(|| {
-            policy.adaptation.forward(black_box(h), &mut latent).unwrap();
-            black_box(latent)
-        })
-    });
+    c.benchmark_group("adaptation")
+        .bench_function("f32", |bench| {
+            bench.iter(|| {
+                policy
+                    .adaptation
+                    .forward(black_box(h), &mut latent)
+                    .unwrap();
+                black_box(latent)
+            })
+        });
     let mut actions = [0.0f32; 12];
     c.benchmark_group("body").bench_function("f32", |bench| {
         bench.iter(|| {
-            policy.body.forward_split(black_box(h), black_box(&latent), &mut actions).unwrap();
+            policy
+                .body
+                .forward_split(black_box(h), black_box(&latent), &mut actions)
+                .unwrap();
             black_box(actions)
         })
     });
 
     // The same bytes, read once each: every weight and bias tensor of both networks.
-    let tensors: Vec<&[f32]> = a.tensors.iter().chain(&b.tensors).map(|t| t.data.as_slice()).collect();
+    let tensors: Vec<&[f32]> = a
+        .tensors
+        .iter()
+        .chain(&b.tensors)
+        .map(|t| t.data.as_slice())
+        .collect();
     let bytes: usize = tensors.iter().map(|t| 4 * t.len()).sum();
     eprintln!("weights streamed per step: {bytes} bytes");
     let kernel = Kernel::detect();

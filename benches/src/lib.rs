@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use wtw_core::weights::owned::OwnedTensors;
 
 pub fn data(path: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data").join(path)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data")
+        .join(path)
 }
 
 /// (adaptation, body) tensors.
@@ -19,7 +21,8 @@ pub fn wtw_tensors() -> (OwnedTensors, OwnedTensors) {
 
 /// The `standing_nominal_trot_clock` history of the reference vectors (the peer script's input).
 pub fn standing_history() -> Vec<f32> {
-    let text = std::fs::read_to_string(data("wtw-standin-body/reference_vectors_full_step.json")).unwrap();
+    let text =
+        std::fs::read_to_string(data("wtw-standin-body/reference_vectors_full_step.json")).unwrap();
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
     let case = doc["cases"]
         .as_array()
@@ -27,5 +30,10 @@ pub fn standing_history() -> Vec<f32> {
         .iter()
         .find(|c| c["name"] == "standing_nominal_trot_clock")
         .expect("standing case");
-    case["obs_history"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect()
+    case["obs_history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap() as f32)
+        .collect()
 }
