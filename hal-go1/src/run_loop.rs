@@ -1,9 +1,12 @@
 //! The runner's I/O loop: a small trait pair (read bridge messages / write targets), their LCM
 //! implementations, and the 50 Hz loop that is triggered by fresh state with a deadline.
 //!
-//! Timing: ticks sit on a fixed 20 ms grid (`due += period`, so nothing drifts). A tick runs as
-//! soon as the first leg message received at or after `due` arrives — the state is then
-//! microseconds old — or at `due + grace` if none comes (the watchdog then counts the silence).
+//! Timing: the tick grid is phase-locked to the bridge's 500 Hz clock. A tick runs as soon as the
+//! first leg message received at or after `due` arrives — the state is then microseconds old —
+//! or at `due + grace` if none comes (the watchdog then counts the silence). After a triggered
+//! tick the next `due` is `trigger + period − lead`, half a bridge period before the leg message
+//! expected 10 bridge ticks later, so the loop neither drifts from the bridge nor jitters by a
+//! whole bridge period when the two clocks' phases beat; without a trigger `due += period`.
 //! Between ticks every message is fed to the state machine, so RC presses shorter than a period
 //! are not missed. Nothing sleeps: waiting is a socket receive with a timeout.
 
@@ -172,6 +175,9 @@ pub struct LoopConfig {
     pub period: Duration,
     /// How long after `due` a tick waits for fresh leg data before running anyway.
     pub grace: Duration,
+    /// How early `due` is set before the leg message expected one period after the last trigger
+    /// (half the bridge's 2 ms period).
+    pub lead: Duration,
     pub max_ticks: Option<u64>,
     pub run_for: Option<Duration>,
     /// Print the live status line (to stderr).
@@ -187,6 +193,7 @@ impl Default for LoopConfig {
         LoopConfig {
             period: Duration::from_millis(20),
             grace: Duration::from_millis(4),
+            lead: Duration::from_millis(1),
             max_ticks: None,
             run_for: None,
             status: true,
@@ -350,7 +357,10 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
             ));
         }
         status.update(now, runner, &report);
-        due += cfg.period;
+        due = match trigger {
+            Some(at) => at + cfg.period - cfg.lead,
+            None => due + cfg.period,
+        };
         if due + cfg.period < done {
             // More than a period behind (a stall): resynchronise instead of bursting.
             report.overruns += 1;

@@ -49,7 +49,6 @@ pub struct Lcm {
     destination: SocketAddr,
     send_socket: UdpSocket,
     recv_socket: Option<UdpSocket>,
-    current_read_timeout: Option<Option<Duration>>,
     seqno: u32,
     send_buf: Vec<u8>,
     recv_buf: Vec<u8>,
@@ -80,7 +79,6 @@ impl Lcm {
             destination: SocketAddr::V4(SocketAddrV4::new(url.group, url.port)),
             send_socket: sock.into(),
             recv_socket: None,
-            current_read_timeout: None,
             seqno: 0,
             send_buf: vec![0u8; datagram::MAX_DATAGRAM_LEN],
             recv_buf: Vec::new(),
@@ -133,9 +131,9 @@ impl Lcm {
         self.recv_buffer_size = sock.recv_buffer_size().unwrap_or(0);
         sock.bind(&SockAddr::from(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, self.url.port)))?;
         sock.join_multicast_v4(&self.url.group, &Ipv4Addr::UNSPECIFIED)?;
+        sock.set_nonblocking(true)?;
         self.recv_socket = Some(sock.into());
         self.recv_buf = vec![0u8; 65_536];
-        self.current_read_timeout = None;
         Ok(())
     }
 
@@ -189,16 +187,29 @@ impl Lcm {
         }
     }
 
-    fn set_timeout(&mut self, t: Option<Duration>) -> io::Result<()> {
-        // A zero timeout means "block" to the OS; use the smallest real one instead.
-        let t = t.map(|d| d.max(Duration::from_micros(1)));
-        if self.current_read_timeout != Some(t) {
-            if let Some(s) = &self.recv_socket {
-                s.set_read_timeout(t)?;
+    /// Waits until the receive socket is readable or `deadline` passes; true when readable.
+    /// poll(2) rather than SO_RCVTIMEO, whose timeouts round up to scheduler ticks.
+    fn wait_readable(sock: &UdpSocket, deadline: Option<Instant>) -> io::Result<bool> {
+        use rustix::event::{poll, PollFd, PollFlags, Timespec};
+        loop {
+            let timeout = match deadline {
+                Some(d) => {
+                    let left = d.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Ok(false);
+                    }
+                    Some(Timespec { tv_sec: left.as_secs() as i64, tv_nsec: i64::from(left.subsec_nanos()) })
+                }
+                None => None,
+            };
+            let mut fds = [PollFd::new(sock, PollFlags::IN)];
+            match poll(&mut fds, timeout.as_ref()) {
+                Ok(0) => return Ok(false),
+                Ok(_) => return Ok(true),
+                Err(rustix::io::Errno::INTR) => continue,
+                Err(e) => return Err(e.into()),
             }
-            self.current_read_timeout = Some(t);
         }
-        Ok(())
     }
 
     /// Waits for the next complete message until `deadline` (`None`: forever). Skips the
@@ -208,24 +219,14 @@ impl Lcm {
             return Err(io::Error::new(io::ErrorKind::NotConnected, "subscribe() first"));
         }
         let ready = loop {
-            let timeout = match deadline {
-                Some(d) => {
-                    let now = Instant::now();
-                    if now >= d {
-                        return Ok(None);
-                    }
-                    Some(d - now)
-                }
-                None => None,
-            };
-            self.set_timeout(timeout)?;
             let Some(sock) = &self.recv_socket else { return Ok(None) };
+            if !Self::wait_readable(sock, deadline)? {
+                return Ok(None);
+            }
             let (n, source) = match sock.recv_from(&mut self.recv_buf) {
                 Ok(x) => x,
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
-                    return Ok(None)
-                }
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                // Readable but already drained (another reader on the socket): wait again.
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => continue,
                 Err(e) => return Err(e),
             };
             self.stats.datagrams += 1;
