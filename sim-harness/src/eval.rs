@@ -57,6 +57,18 @@ fn one_run(
     patch: CommandPatch,
     seed: u64,
 ) -> Result<Metrics, String> {
+    one_run_with_latency(policy, cfg, terrain, patch, seed, 0.0, 0.0)
+}
+
+fn one_run_with_latency(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    terrain: &Terrain,
+    patch: CommandPatch,
+    seed: u64,
+    delay_s: f64,
+    drop: f64,
+) -> Result<Metrics, String> {
     let scenario = Scenario {
         name: "eval".into(),
         description: String::new(),
@@ -71,6 +83,8 @@ fn one_run(
     let mut rc = RunConfig::new(scenario);
     rc.seed = seed;
     rc.actuator = cfg.actuator;
+    rc.action_delay_s = Some(delay_s);
+    rc.drop_probability = Some(drop);
     Ok(run(policy, &rc)?.metrics)
 }
 
@@ -190,6 +204,63 @@ pub fn run_eval(
         }
     }
     write(out, "power.csv", &csv)?;
+
+    // Latency injection: action delay and dropped ticks against survival and tracking.
+    let mut csv = String::from("delay_ms,drop_probability,survival,r_vx,r_wz,r_cf,r_cv\n");
+    let _ = writeln!(
+        md,
+        "\n## Latency injection (trot, vx 0.5 m/s, 3 Hz, flat, mean over seeds)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| delay [ms] | dropped ticks | survival | r_vx | r_wz | r_cf | r_cv |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    progress("latency injection");
+    for delay_ms in [0.0, 10.0, 20.0, 30.0] {
+        for drop in [0.0, 0.1] {
+            let mut sums = [0.0; 5];
+            for seed in 0..cfg.seeds {
+                let patch = CommandPatch {
+                    gait: Some("trot".into()),
+                    vx: Some(0.5),
+                    freq: Some(3.0),
+                    ..CommandPatch::default()
+                };
+                let m = one_run_with_latency(
+                    policy,
+                    cfg,
+                    &Terrain::default(),
+                    patch,
+                    seed,
+                    delay_ms / 1000.0,
+                    drop,
+                )?;
+                for (k, v) in [m.survival, m.r_vx, m.r_wz, m.r_cf, m.r_cv]
+                    .into_iter()
+                    .enumerate()
+                {
+                    sums[k] += v / cfg.seeds.max(1) as f64;
+                }
+            }
+            let _ = writeln!(
+                md,
+                "| {delay_ms} | {:.0} % | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                drop * 100.0,
+                sums[0],
+                sums[1],
+                sums[2],
+                sums[3],
+                sums[4]
+            );
+            let _ = writeln!(
+                csv,
+                "{delay_ms},{drop},{:.5},{:.5},{:.5},{:.5},{:.5}",
+                sums[0], sums[1], sums[2], sums[3], sums[4]
+            );
+        }
+    }
+    write(out, "latency.csv", &csv)?;
 
     // Heat maps over (vx, yaw rate), trot at 3 Hz.
     progress("heat map (trot)");

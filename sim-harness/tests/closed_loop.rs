@@ -187,3 +187,31 @@ fn report_harness_overhead_vs_raw_mujoco() {
     );
     assert!(best_raw > 0.0 && best_zero > 0.0 && best_net > 0.0);
 }
+
+/// Targets reach the actuators exactly `action_delay_s` after they are written.
+#[test]
+fn action_delay_holds_targets_back_by_the_delay() {
+    let opts = SimOptions {
+        action_delay_s: 0.02,
+        ..SimOptions::default()
+    };
+    let mut sim = Go1Sim::new(&Terrain::default(), opts).unwrap();
+    let before = *sim.applied_targets();
+    let mut t = before;
+    t.q_des[5] -= 0.2;
+    sim.write_targets(&t).unwrap();
+    for step in 0..4 {
+        assert_eq!(
+            sim.applied_targets().q_des,
+            before.q_des,
+            "applied early, step {step}"
+        );
+        sim.physics_step();
+    }
+    sim.physics_step();
+    assert_eq!(
+        sim.applied_targets().q_des,
+        t.q_des,
+        "20 ms = 4 physics steps"
+    );
+}
