@@ -10,6 +10,8 @@ use wtw_core::weights::owned::OwnedTensors;
 pub const DEFAULT_ADAPTATION: &str = "tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors";
 
 /// A policy with the WTW history length (30 × 70), chosen at run time.
+// Copy matters more than size here: a run copies the policy once, never per tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Go1Policy<'a> {
     /// Every action 0: the controller holds the default pose (kp 20, kd 0.5). Not a walking

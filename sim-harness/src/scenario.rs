@@ -218,8 +218,8 @@ impl Scenario {
         let mut f = [0.0; 3];
         for p in &self.pushes {
             if t >= p.at && t < p.at + p.duration {
-                for k in 0..3 {
-                    f[k] += p.force[k];
+                for (fk, pk) in f.iter_mut().zip(p.force) {
+                    *fk += pk;
                 }
             }
         }

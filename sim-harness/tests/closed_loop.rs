@@ -115,7 +115,7 @@ fn single_joint_target_moves_that_joint_in_sdk_order() {
             .unwrap();
         assert_eq!(argmax, joint, "joint {joint}: moved {moved:?}");
         assert!(
-            moved[joint] * delta as f32 > 0.0,
+            moved[joint] * delta > 0.0,
             "joint {joint} moved the wrong way"
         );
         for (j, m) in moved.iter().enumerate() {

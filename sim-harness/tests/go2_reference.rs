@@ -1,7 +1,11 @@
 //! Outside proof of the harness (issue 7): Unitree's Isaac-Gym-trained Go2 policy, run through
-//! the harness's legged_gym robot path, reproduces the closed-loop table of
-//! tests/data/robots/go2/README (MuJoCo 3.17.0, deploy_go2.py logic) within the issue's
-//! tolerances: vx/vy ±0.02 m/s, yaw rate ±0.03 rad/s, mean base height ±0.003 m.
+//! the harness's legged_gym robot path, reproduces the closed-loop tables of the reference
+//! (README "Closed-loop truth" of the project's unitree-go2-rlgym reference folder: MuJoCo
+//! 3.17.0, a headless loop following deploy_go2.py line by line; numbers copied below) within
+//! the issue's tolerances: vx/vy ±0.02 m/s, yaw rate ±0.03 rad/s, mean base height ±0.003 m.
+
+// Measured means such as 0.318 m are data, not approximations of 1/π.
+#![allow(clippy::approx_constant)]
 
 use wtw_sim::legged_gym::{LeggedGymRobot, LinVelFrame, OBS_LEN};
 
