@@ -156,7 +156,9 @@ impl BridgeType {
     }
 }
 
-/// One decoded bridge message of any of the four types.
+/// One decoded bridge message of any of the four types (held by value: no allocation, and the
+/// largest is 544 bytes).
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BridgeMessage {
     LegControlData(LegControlData),

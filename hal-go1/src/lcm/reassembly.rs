@@ -147,7 +147,7 @@ impl<K: Copy + Eq> Reassembler<K> {
     }
 
     fn is_ignored(&self, source: K, seqno: u32) -> bool {
-        self.ignored.iter().any(|e| *e == Some((source, seqno)))
+        self.ignored.contains(&Some((source, seqno)))
     }
 
     /// Drops partial messages older than the timeout.
