@@ -6,7 +6,6 @@
 //! raw network output, before clipping).
 
 use std::path::Path;
-use wtw_core::mlp::Kernel;
 use wtw_core::policy::{Policy, PolicyOutput, WtwPolicy};
 use wtw_core::weights::owned::OwnedTensors;
 
@@ -15,29 +14,14 @@ pub fn load_module(path: &Path) -> Result<OwnedTensors, String> {
     OwnedTensors::from_file(path)
 }
 
-/// The name prefix a module's tensors carry in `tensors`: `want.` if they have it, else none.
-fn prefix_for(tensors: &OwnedTensors, want: &'static str) -> &'static str {
-    if tensors.tensors.iter().all(|t| t.name.starts_with(want)) {
-        want
-    } else {
-        ""
-    }
-}
-
 /// Runs every case of `input` (JSON text) and returns the output lines.
 pub fn run(
     adaptation: &OwnedTensors,
     body: &OwnedTensors,
     input: &str,
 ) -> Result<Vec<String>, String> {
-    let policy = WtwPolicy::load(
-        &adaptation.source(),
-        prefix_for(adaptation, "adaptation."),
-        &body.source(),
-        prefix_for(body, "body."),
-        Kernel::detect(),
-    )
-    .map_err(|e| format!("loading the policy: {e}"))?;
+    let policy =
+        WtwPolicy::from_owned(adaptation, body).map_err(|e| format!("loading the policy: {e}"))?;
     let doc: serde_json::Value =
         serde_json::from_str(input).map_err(|e| format!("input JSON: {e}"))?;
     let cases = doc

@@ -103,8 +103,6 @@ struct Ids {
     trunk_geoms: Vec<usize>,
     robot_geoms_start: usize,
     foot_geoms: [usize; NUM_FEET],
-    quat_adr: usize,
-    gyro_adr: usize,
     accel_adr: usize,
     touch_adr: [usize; NUM_FEET],
 }
@@ -320,13 +318,15 @@ impl SensorSource for Go1Sim {
     fn read_sensors(&mut self) -> Result<SensorFrame, String> {
         let sd = self.data.sensordata();
         let ids = &self.ids;
-        let quat = [
-            sd[ids.quat_adr],
-            sd[ids.quat_adr + 1],
-            sd[ids.quat_adr + 2],
-            sd[ids.quat_adr + 3],
-        ];
-        let gyro = [sd[ids.gyro_adr], sd[ids.gyro_adr + 1], sd[ids.gyro_adr + 2]];
+        // MuJoCo fills sensordata in the forward pass at the *start* of mj_step, so the sensor
+        // values are one physics step (5 ms) older than qpos/qvel. Orientation and rate come
+        // from the current state instead (the imu site is aligned with the trunk frame, and a
+        // free joint's angular velocity is in that frame); accelerometer and foot touch keep
+        // the 5 ms lag, like a sampled IMU and force sensor would.
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+        let gyro = [qvel[3], qvel[4], qvel[5]];
         let accel = [
             sd[ids.accel_adr],
             sd[ids.accel_adr + 1],
@@ -402,8 +402,6 @@ impl Ids {
             trunk_geoms,
             robot_geoms_start,
             foot_geoms,
-            quat_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_quat")?] as usize,
-            gyro_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_gyro")?] as usize,
             accel_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_accel")?] as usize,
             touch_adr,
         })

@@ -215,3 +215,49 @@ fn action_delay_holds_targets_back_by_the_delay() {
         "20 ms = 4 physics steps"
     );
 }
+
+/// At rest the bridge-shaped sensors say what a standing Go1's would: level IMU, gravity on the
+/// accelerometer, the feet carrying the weight, joints equal to the MuJoCo state in SDK order,
+/// and a clock that advances.
+#[test]
+fn sensors_at_rest_look_like_the_bridge() {
+    let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+    // 10 s: the PD stance rocks gently for ~5 s after the initial drop.
+    for _ in 0..500 {
+        sim.control_period();
+    }
+    let s = sim.read_sensors().unwrap();
+    assert!(
+        s.rpy[0].abs() < 0.05 && s.rpy[1].abs() < 0.05,
+        "rpy {:?}",
+        s.rpy
+    );
+    assert!(
+        (s.quat[0] - 1.0).abs() < 0.01 && s.gyro.iter().all(|g| g.abs() < 0.005),
+        "quat {:?} gyro {:?}",
+        s.quat,
+        s.gyro
+    );
+    assert!(
+        (s.accel[2] - 9.81).abs() < 0.2 && s.accel[0].abs() < 0.2,
+        "accel {:?}",
+        s.accel
+    );
+    let weight = sim.robot_mass() * 9.81;
+    let feet: f32 = s.foot_force.iter().sum();
+    assert!(
+        (feet as f64 - weight).abs() < 0.05 * weight,
+        "feet {feet} N vs weight {weight} N"
+    );
+    assert!(
+        s.foot_force.iter().all(|&f| f > 10.0),
+        "every foot loaded: {:?}",
+        s.foot_force
+    );
+    for j in 0..NUM_JOINTS {
+        assert_eq!(s.q[j], sim.qpos()[7 + j] as f32);
+    }
+    assert_eq!(s.timestamp_us, 10_000_000);
+    sim.control_period();
+    assert_eq!(sim.read_sensors().unwrap().timestamp_us, 10_020_000);
+}
