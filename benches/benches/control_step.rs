@@ -14,14 +14,7 @@ use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, G
 
 fn benches(c: &mut Criterion) {
     let (a, b) = wtw_tensors();
-    let policy = WtwPolicy::load(
-        &a.source(),
-        "adaptation.",
-        &b.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let policy = WtwPolicy::from_owned(&a, &b).unwrap();
     let history = standing_history();
     eprintln!("kernel: {:?}", Kernel::detect());
 

@@ -103,6 +103,22 @@ impl<'a> WtwPolicy<'a> {
         Ok(AdaptedPolicy::new(a, b))
     }
 
+    /// Builds the WTW policy from two std-loaded modules (any file format). Each module's tensor
+    /// names may carry their prefix (`adaptation.*`, `body.*`) or none (upstream `.jit` files).
+    #[cfg(feature = "std")]
+    pub fn from_owned(
+        adaptation: &'a crate::weights::owned::OwnedTensors,
+        body: &'a crate::weights::owned::OwnedTensors,
+    ) -> Result<Self, WeightError> {
+        Self::load(
+            &adaptation.source(),
+            adaptation.common_prefix("adaptation."),
+            &body.source(),
+            body.common_prefix("body."),
+            Kernel::detect(),
+        )
+    }
+
     /// Builds the WTW policy from one blob holding `adaptation.*` and `body.*` tensors.
     pub fn from_blob(blob: &crate::weights::blob::Blob<'a>) -> Result<Self, WeightError> {
         Self::load(blob, "adaptation.", blob, "body.", Kernel::detect())

@@ -3,7 +3,6 @@
 mod common;
 use common::*;
 use wtw_core::gait::{clock_input, GaitTiming};
-use wtw_core::mlp::Kernel;
 use wtw_core::observation::layout;
 use wtw_core::policy::WtwPolicy;
 use wtw_core::weights::owned::OwnedTensors;
@@ -19,14 +18,7 @@ fn controller<'a>(
     t: &'a (OwnedTensors, OwnedTensors),
     options: ControllerOptions,
 ) -> Controller<WtwPolicy<'a>, 30> {
-    let p = WtwPolicy::load(
-        &t.0.source(),
-        "adaptation.",
-        &t.1.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let p = WtwPolicy::from_owned(&t.0, &t.1).unwrap();
     Controller::new(p, GO1_WTW, options).unwrap()
 }
 
@@ -232,13 +224,6 @@ fn deploy_reset_keeps_the_gait_clock_and_sim_reset_zeroes_it() {
 #[test]
 fn a_policy_for_another_history_length_is_refused() {
     let t = tensors();
-    let p = WtwPolicy::load(
-        &t.0.source(),
-        "adaptation.",
-        &t.1.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let p = WtwPolicy::from_owned(&t.0, &t.1).unwrap();
     assert!(Controller::<_, 29>::new(p, GO1_WTW, ControllerOptions::default()).is_err());
 }

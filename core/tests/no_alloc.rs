@@ -3,7 +3,6 @@
 mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use wtw_core::mlp::Kernel;
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
 
 struct Counting;
@@ -25,14 +24,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn steps_and_resets_allocate_nothing() {
     let (a, b) = (common::adaptation(), common::standin_body());
-    let policy = WtwPolicy::load(
-        &a.source(),
-        "adaptation.",
-        &b.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let policy = WtwPolicy::from_owned(&a, &b).unwrap();
     let mut c = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()).unwrap();
     let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
     let before = ALLOCATIONS.load(Ordering::SeqCst);

@@ -188,14 +188,7 @@ fn wtw_tensors() -> &'static (OwnedTensors, OwnedTensors) {
 
 fn wtw_controller() -> Controller<WtwPolicy<'static>, 30> {
     let (a, b) = wtw_tensors();
-    let p = WtwPolicy::load(
-        &a.source(),
-        "adaptation.",
-        &b.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let p = WtwPolicy::from_owned(&a, &b).unwrap();
     Controller::new(p, GO1_WTW, ControllerOptions::default()).unwrap()
 }
 

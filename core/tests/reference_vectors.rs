@@ -92,6 +92,19 @@ fn actuator_network_torchscript_loads_as_softsign_mlp() {
     assert!(pushing_back.abs() < 40.0);
 }
 
+/// The bytes in an 8-byte aligned buffer, as firmware's `include_bytes!` into `Aligned` gives.
+fn aligned_copy(bytes: &[u8]) -> Vec<u64> {
+    let mut words = vec![0u64; bytes.len().div_ceil(8)];
+    as_bytes(&mut words, bytes.len()).copy_from_slice(bytes);
+    words
+}
+
+fn as_bytes(words: &mut [u64], len: usize) -> &mut [u8] {
+    assert!(len <= 8 * words.len());
+    // SAFETY: u8 has no alignment or validity requirements; `len` fits the buffer.
+    unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr() as *mut u8, len) }
+}
+
 fn merged_blob() -> Vec<u8> {
     let mut all = adaptation();
     all.extend(standin_body());
@@ -101,14 +114,7 @@ fn merged_blob() -> Vec<u8> {
 #[test]
 fn full_step_with_standin_body_reproduces_reference_actions() {
     let (a, b) = (adaptation(), standin_body());
-    let policy = WtwPolicy::load(
-        &a.source(),
-        "adaptation.",
-        &b.source(),
-        "body.",
-        Kernel::detect(),
-    )
-    .unwrap();
+    let policy = WtwPolicy::from_owned(&a, &b).unwrap();
     let cases = json("wtw-standin-body/reference_vectors_full_step.json");
     let mut worst = 0.0f64;
     for case in cases["cases"].as_array().unwrap() {
@@ -134,12 +140,8 @@ fn full_step_with_standin_body_reproduces_reference_actions() {
 #[test]
 fn blob_round_trip_runs_zero_copy_and_matches() {
     let bytes = merged_blob();
-    // Copy into an aligned buffer, as firmware's `include_bytes!` into `Aligned` would give.
-    let mut words = vec![0u64; bytes.len().div_ceil(8)];
-    let aligned: &mut [u8] =
-        unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr() as *mut u8, bytes.len()) };
-    aligned.copy_from_slice(&bytes);
-    let blob = Blob::parse(aligned).unwrap();
+    let mut words = aligned_copy(&bytes);
+    let blob = Blob::parse(as_bytes(&mut words, bytes.len())).unwrap();
     assert_eq!(blob.tensor_count(), 14);
     let policy = WtwPolicy::from_blob(&blob).unwrap();
     let case = &json("wtw-standin-body/reference_vectors_full_step.json")["cases"][9];
@@ -156,10 +158,8 @@ fn blob_round_trip_runs_zero_copy_and_matches() {
 fn corrupted_or_mismatched_weights_are_refused() {
     use wtw_core::weights::WeightError;
     let bytes = merged_blob();
-    let mut words = vec![0u64; bytes.len().div_ceil(8)];
-    let buf: &mut [u8] =
-        unsafe { std::slice::from_raw_parts_mut(words.as_mut_ptr() as *mut u8, bytes.len()) };
-    buf.copy_from_slice(&bytes);
+    let mut words = aligned_copy(&bytes);
+    let buf = as_bytes(&mut words, bytes.len());
     // One flipped bit in the data.
     let last = buf.len() - 100;
     buf[last] ^= 0x10;

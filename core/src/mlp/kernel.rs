@@ -2,8 +2,8 @@
 //! AVX2+FMA one on x86_64, picked at run time from `cpuid` (no std needed).
 //!
 //! A control step is memory-bound: 7.3 MB of weights stream through once per tick. The kernels
-//! therefore walk four rows at a time, so each load of `x` serves four weight rows, with two
-//! accumulators per row to hide FMA latency.
+//! therefore walk eight rows at a time: each load of `x` serves eight weight rows, and eight
+//! independent weight streams keep the memory system busy.
 
 /// Which dot-product implementation a layer uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -172,58 +172,6 @@ mod x86 {
         _mm_cvtss_f32(s)
     }
 
-    /// Four dot products of `x` with rows r0..r3 (each `x.len()` long).
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn dot4(r: [*const f32; 4], x: &[f32]) -> [f32; 4] {
-        let n = x.len();
-        let xp = x.as_ptr();
-        let mut a0 = _mm256_setzero_ps();
-        let mut a1 = _mm256_setzero_ps();
-        let mut a2 = _mm256_setzero_ps();
-        let mut a3 = _mm256_setzero_ps();
-        let mut b0 = _mm256_setzero_ps();
-        let mut b1 = _mm256_setzero_ps();
-        let mut b2 = _mm256_setzero_ps();
-        let mut b3 = _mm256_setzero_ps();
-        let mut i = 0;
-        while i + 16 <= n {
-            let x0 = _mm256_loadu_ps(xp.add(i));
-            let x1 = _mm256_loadu_ps(xp.add(i + 8));
-            a0 = _mm256_fmadd_ps(_mm256_loadu_ps(r[0].add(i)), x0, a0);
-            a1 = _mm256_fmadd_ps(_mm256_loadu_ps(r[1].add(i)), x0, a1);
-            a2 = _mm256_fmadd_ps(_mm256_loadu_ps(r[2].add(i)), x0, a2);
-            a3 = _mm256_fmadd_ps(_mm256_loadu_ps(r[3].add(i)), x0, a3);
-            b0 = _mm256_fmadd_ps(_mm256_loadu_ps(r[0].add(i + 8)), x1, b0);
-            b1 = _mm256_fmadd_ps(_mm256_loadu_ps(r[1].add(i + 8)), x1, b1);
-            b2 = _mm256_fmadd_ps(_mm256_loadu_ps(r[2].add(i + 8)), x1, b2);
-            b3 = _mm256_fmadd_ps(_mm256_loadu_ps(r[3].add(i + 8)), x1, b3);
-            i += 16;
-        }
-        if i + 8 <= n {
-            let x0 = _mm256_loadu_ps(xp.add(i));
-            a0 = _mm256_fmadd_ps(_mm256_loadu_ps(r[0].add(i)), x0, a0);
-            a1 = _mm256_fmadd_ps(_mm256_loadu_ps(r[1].add(i)), x0, a1);
-            a2 = _mm256_fmadd_ps(_mm256_loadu_ps(r[2].add(i)), x0, a2);
-            a3 = _mm256_fmadd_ps(_mm256_loadu_ps(r[3].add(i)), x0, a3);
-            i += 8;
-        }
-        let mut out = [
-            hsum(_mm256_add_ps(a0, b0)),
-            hsum(_mm256_add_ps(a1, b1)),
-            hsum(_mm256_add_ps(a2, b2)),
-            hsum(_mm256_add_ps(a3, b3)),
-        ];
-        while i < n {
-            let xi = *xp.add(i);
-            for (k, o) in out.iter_mut().enumerate() {
-                *o += *r[k].add(i) * xi;
-            }
-            i += 1;
-        }
-        out
-    }
-
     /// Eight dot products of `x` with rows r0..r7: eight weight streams in flight at once, which
     /// is what keeps a memory-bound matrix-vector product near the machine's read bandwidth.
     #[inline]
@@ -333,25 +281,6 @@ mod x86 {
                 y[j + k] = bias[j + k] + s[k];
             }
             j += 8;
-        }
-        while j + 4 <= m {
-            let r = [
-                base.add(j * n),
-                base.add((j + 1) * n),
-                base.add((j + 2) * n),
-                base.add((j + 3) * n),
-            ];
-            let mut s = dot4(r, head);
-            if !tail.is_empty() {
-                let t = dot4(r.map(|p| p.add(h)), tail);
-                for k in 0..4 {
-                    s[k] += t[k];
-                }
-            }
-            for k in 0..4 {
-                y[j + k] = bias[j + k] + s[k];
-            }
-            j += 4;
         }
         while j < m {
             let r = base.add(j * n);

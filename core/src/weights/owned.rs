@@ -106,6 +106,16 @@ impl OwnedTensors {
         OwnedTensors { tensors }
     }
 
+    /// `prefix` if every tensor name starts with it, else `""` (for loading a module whose file
+    /// may or may not name its tensors with the module prefix).
+    pub fn common_prefix(&self, prefix: &'static str) -> &'static str {
+        if !self.tensors.is_empty() && self.tensors.iter().all(|t| t.name.starts_with(prefix)) {
+            prefix
+        } else {
+            ""
+        }
+    }
+
     /// Appends another set of tensors.
     pub fn extend(&mut self, other: OwnedTensors) {
         self.tensors.extend(other.tensors);
