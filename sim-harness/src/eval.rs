@@ -77,6 +77,7 @@ fn one_run_with_latency(
         segments: vec![],
         pushes: vec![],
         terrain: terrain.clone(),
+        friction_changes: vec![],
         latency: Default::default(),
         noise: Default::default(),
     };

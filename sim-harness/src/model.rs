@@ -21,7 +21,9 @@ pub const INITIAL_HEIGHT: f64 = 0.34;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Terrain {
-    /// Sliding friction of the floor (and platforms); feet have 1, MuJoCo takes the max.
+    /// Sliding friction of the floor (and platforms). Terrain geoms have a higher contact
+    /// priority than the feet, so this value is the contact's friction (without priority
+    /// MuJoCo would take the max with the feet's 1 and a slippery floor would not be).
     #[serde(default = "one")]
     pub friction: f64,
     /// Random platforms (the paper's out-of-distribution terrain), if any.
@@ -84,7 +86,7 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
     }
     let mu = terrain.friction;
     let mut geoms = format!(
-        "<geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n"
+        "<geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n"
     );
     if let Some(p) = &terrain.platforms {
         let valid = [p.max_height, p.size, p.start_x, p.length, p.width]
@@ -112,7 +114,7 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
                 let x = p.start_x + half + i as f64 * p.size;
                 let y = -p.width / 2.0 + half + j as f64 * p.size;
                 geoms.push_str(&format!(
-                    "<geom name=\"platform_{i}_{j}\" type=\"box\" pos=\"{x:.4} {y:.4} {:.5}\" size=\"{half:.4} {half:.4} {:.5}\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n",
+                    "<geom name=\"platform_{i}_{j}\" type=\"box\" pos=\"{x:.4} {y:.4} {:.5}\" size=\"{half:.4} {half:.4} {:.5}\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n",
                     h / 2.0,
                     h / 2.0
                 ));

@@ -165,7 +165,12 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let mut desired = [1.0; 4];
 
     for k in 0..ticks {
-        sim.set_push(scenario.push_at(sim.time()));
+        let now = sim.time();
+        sim.set_push(scenario.push_at(now));
+        let first_tick_start = if k == 0 { f64::NEG_INFINITY } else { now };
+        if let Some(mu) = scenario.friction_change_in(first_tick_start, now + CONTROL_DT) {
+            sim.set_terrain_friction(mu)?;
+        }
         let t0 = Instant::now();
         sim.control_period();
         phys_us.push(t0.elapsed().as_secs_f64() * 1e6);

@@ -90,6 +90,14 @@ pub struct Push {
     pub force: [f64; 3],
 }
 
+/// From `at` on, the terrain's sliding friction is `friction`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionChange {
+    pub at: f64,
+    pub friction: f64,
+}
+
 /// Latency and loss between controller and robot.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -117,6 +125,9 @@ pub struct Scenario {
     pub pushes: Vec<Push>,
     #[serde(default)]
     pub terrain: Terrain,
+    /// Friction changes during the run (e.g. stepping onto ice).
+    #[serde(default)]
+    pub friction_changes: Vec<FrictionChange>,
     #[serde(default)]
     pub latency: Latency,
     #[serde(default)]
@@ -187,6 +198,16 @@ impl Scenario {
                 return Err(format!("{}: bad push {p:?}", self.name));
             }
         }
+        if self
+            .friction_changes
+            .iter()
+            .any(|c| !(c.at.is_finite() && c.friction.is_finite() && c.friction > 0.0))
+        {
+            return Err(format!(
+                "{}: friction changes need finite at and friction > 0",
+                self.name
+            ));
+        }
         let l = &self.latency;
         if !(0.0..=1.0).contains(&l.drop_probability) {
             return Err(format!("{}: drop_probability must be in [0, 1]", self.name));
@@ -211,6 +232,15 @@ impl Scenario {
             current = target;
         }
         Ok(current)
+    }
+
+    /// The friction change to apply in [t0, t1), if any (the last one wins).
+    pub fn friction_change_in(&self, t0: f64, t1: f64) -> Option<f64> {
+        self.friction_changes
+            .iter()
+            .filter(|c| c.at >= t0 && c.at < t1)
+            .last()
+            .map(|c| c.friction)
     }
 
     /// The push force at time t.

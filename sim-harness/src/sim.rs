@@ -195,6 +195,21 @@ impl Go1Sim {
         self.data.forward();
     }
 
+    /// Sets the sliding friction of every terrain geom (floor and platforms) from now on.
+    pub fn set_terrain_friction(&mut self, mu: f64) -> Result<(), String> {
+        if !(mu.is_finite() && mu > 0.0) {
+            return Err(format!("friction must be > 0, got {mu}"));
+        }
+        let terrain = self.ids.robot_geoms_start;
+        // SAFETY: only friction values change; no size, index or address table does, which is
+        // the condition `model_mut` states.
+        let model = unsafe { self.data.model_mut() };
+        for f in model.geom_friction_mut().iter_mut().take(terrain) {
+            f[0] = mu;
+        }
+        Ok(())
+    }
+
     /// Total mass of the robot [kg].
     pub fn robot_mass(&self) -> f64 {
         self.data

@@ -261,3 +261,26 @@ fn sensors_at_rest_look_like_the_bridge() {
     sim.control_period();
     assert_eq!(sim.read_sensors().unwrap().timestamp_us, 10_020_000);
 }
+
+/// A friction change reaches the floor: a robot held by PD on a floor that turns to ice
+/// splays its legs (the feet slide outward), which it does not on the normal floor.
+#[test]
+fn friction_change_during_a_run_reaches_the_floor() {
+    let spread = |friction_changes: &str| {
+        let text = format!(
+            r#"{{"name":"ice","seconds":4,"base":{{"vx":0.0}},"friction_changes":{friction_changes}}}"#
+        );
+        let mut cfg = RunConfig::new(Scenario::from_json(&text).unwrap());
+        cfg.record_trace = true;
+        let r = run(Go1Policy::Zero, &cfg).unwrap();
+        let last = r.trace.last().unwrap();
+        (r.metrics.mean_base_height_m, last.base_pos[2], last.q[0])
+    };
+    let normal = spread("[]");
+    let ice = spread(r#"[{"at":1.0,"friction":0.02}]"#);
+    eprintln!("normal floor (mean z, final z, FR hip) {normal:?}, ice from 1 s {ice:?}");
+    assert!(
+        ice.1 < normal.1 - 0.01,
+        "on ice the stance must sink as the feet slide: {normal:?} vs {ice:?}"
+    );
+}
