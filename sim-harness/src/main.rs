@@ -257,7 +257,7 @@ fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
     row("controller p99 [µs]", format!("{:.1}", t.controller_us.p99));
     row("controller max [µs]", format!("{:.1}", t.controller_us.max));
     row("tick p99 [µs]", format!("{:.1}", t.tick_us.p99));
-    row("physics/tick p50 [µs]", format!("{:.1}", t.physics_us.p50));
+    row("physics p50 [µs]", format!("{:.1}", t.physics_us.p50));
     row("deadline misses", format!("{}", t.deadline_misses));
     row("dropped ticks", format!("{}", t.dropped_ticks));
     row("clamped-cmd ticks", format!("{}", r.clamped_ticks));

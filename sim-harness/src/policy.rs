@@ -109,7 +109,7 @@ impl PolicySpec {
     /// A line saying what the policy is, printed with every result.
     pub fn disclaimer(&self) -> &'static str {
         match self {
-            PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet.",
+            PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }
