@@ -10,6 +10,10 @@ echo "== workspace tests"
 cargo test --workspace --features wtw-core/std
 echo "== no_std, libc-free link"
 bash scripts/nostd-link.sh
+echo "== C ABI from C and C++"
+bash scripts/c-abi.sh
+echo "== portability check"
+bash scripts/cross.sh
 echo "== fuzz smoke"
 FUZZ_SECONDS=${FUZZ_SECONDS:-8} bash scripts/fuzz-smoke.sh
 echo "== all tests passed"

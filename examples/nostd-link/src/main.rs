@@ -6,10 +6,17 @@
 #![no_main]
 
 use core::fmt::Write;
+use core::mem::MaybeUninit;
 use wtw_core::weights::blob::{Aligned, Blob};
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
 
+/// The weights, in the binary's read-only data, 64-byte aligned so they are read in place.
 static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/policy.wtwb")));
+
+/// The validated blob index and the controller live in statics (.bss): no heap, and the stack
+/// only carries one tick's activations.
+static mut BLOB_INDEX: MaybeUninit<Blob<'static>> = MaybeUninit::uninit();
+static mut CONTROLLER: MaybeUninit<Controller<WtwPolicy<'static>, 30>> = MaybeUninit::uninit();
 
 core::arch::global_asm!(
     ".globl _start",
@@ -55,23 +62,26 @@ extern "C" fn rust_main() -> ! {
 }
 
 fn run(out: &mut Stdout) -> i32 {
-    let blob = match Blob::parse(&BLOB.0) {
-        Ok(b) => b,
+    // SAFETY: single-threaded start-up; each static is written once here, before any use.
+    let blob: &'static Blob<'static> = match Blob::parse(&BLOB.0) {
+        Ok(b) => unsafe { (*core::ptr::addr_of_mut!(BLOB_INDEX)).write(b) },
         Err(e) => {
             let _ = writeln!(out, "blob rejected: {e}");
             return 2;
         }
     };
-    let policy = match WtwPolicy::from_blob(&blob) {
+    let policy = match WtwPolicy::from_blob(blob) {
         Ok(p) => p,
         Err(e) => {
             let _ = writeln!(out, "weights rejected: {e}");
             return 3;
         }
     };
-    let Ok(mut controller) = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()) else {
+    let Ok(c) = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()) else {
         return 4;
     };
+    // SAFETY: as above; from here on the controller is only reached through this reference.
+    let controller = unsafe { (*core::ptr::addr_of_mut!(CONTROLLER)).write(c) };
     let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
     let mut targets = controller.reset();
     let mut ok = true;
