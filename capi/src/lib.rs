@@ -66,6 +66,9 @@ impl From<&WtwSensors> for SensorFrame {
             quat: s.quat,
             gyro: s.gyro,
             accel: s.accel,
+            // Not in the C struct: the WTW policy does not observe base velocity.
+            v_body: [0.0; 3],
+            v_world: [0.0; 3],
             q: s.q,
             qd: s.qd,
             tau_est: s.tau_est,

@@ -101,3 +101,40 @@ impl RobotConfig {
         self.to_sdk(&self.default_pose)
     }
 }
+
+/// Unitree's Go2 with its Isaac-Gym-trained legged_gym flat-ground policy (unitree_rl_gym,
+/// `go2.yaml`): the same SDK joint order and default pose as the Go1, action scale 0.25 on every
+/// joint (no hip reduction), the MJCF joint ranges, and observation scales 2 / 2 / 0.25 on the
+/// (vx, vy, yaw rate) commands. Pair it with [`crate::observation::LeggedGymFrame`].
+pub const GO2_LEGGED_GYM: RobotConfig = RobotConfig {
+    joint_map: GO1_JOINT_MAP,
+    default_pose: [
+        0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5,
+    ],
+    q_min: [
+        -1.0472, -1.5708, -2.7227, -1.0472, -1.5708, -2.7227, -1.0472, -0.5236, -2.7227, -1.0472,
+        -0.5236, -2.7227,
+    ],
+    q_max: [
+        1.0472, 3.4907, -0.83776, 1.0472, 3.4907, -0.83776, 1.0472, 4.5379, -0.83776, 1.0472,
+        4.5379, -0.83776,
+    ],
+    kp: 20.0,
+    kd: 0.5,
+    safe_kd: 2.0,
+    action_clip: 100.0,
+    action_scale: 0.25,
+    hip_scale: 1.0,
+    command_scales: [
+        2.0, 2.0, 0.25, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+    ],
+    command_min: [
+        -5.0, -5.0, -5.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0,
+    ],
+    command_max: [
+        5.0, 5.0, 5.0, 1.0, 10.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+    ],
+    dof_pos_scale: 1.0,
+    dof_vel_scale: 0.05,
+    dt: 0.02,
+};

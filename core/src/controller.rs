@@ -21,7 +21,9 @@ use crate::action::{clip_actions, targets_from_actions};
 use crate::config::RobotConfig;
 use crate::gait::{GaitClock, GaitTiming};
 use crate::history::History;
-use crate::observation::{build_frame, clamp_command, ClampMask, FrameInputs, FRAME_LEN};
+use crate::observation::{
+    clamp_command, ClampMask, FrameInputs, ObservationModel, WtwFrame, FRAME_LEN,
+};
 use crate::policy::{Policy, PolicyOutput};
 use crate::types::{Command, JointTargets, SensorFrame, NUM_FEET, NUM_JOINTS};
 
@@ -73,7 +75,7 @@ impl Default for ControllerOptions {
 /// Why the controller is in the safe state (damping) — latched until [`Controller::reset`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fault {
-    /// NaN/Inf in rpy, q or qd.
+    /// NaN/Inf in any sensor value the controller reads (attitude, rates, velocities, joints).
     NonFiniteSensors,
     /// NaN/Inf in a command.
     NonFiniteCommand,
@@ -104,12 +106,19 @@ pub struct StepReport {
     pub desired_contacts: [f64; NUM_FEET],
 }
 
-/// The controller for a policy `P` reading `F` frames of history.
-pub struct Controller<P: Policy, const F: usize> {
+/// The controller for a policy `P` reading `F` frames of history, each an `N`-value frame made by
+/// the observation model `O` (the WTW frame unless said otherwise).
+pub struct Controller<
+    P: Policy,
+    const F: usize,
+    O: ObservationModel<N> = WtwFrame,
+    const N: usize = FRAME_LEN,
+> {
     policy: P,
+    observation: O,
     config: RobotConfig,
     options: ControllerOptions,
-    history: History<FRAME_LEN, F>,
+    history: History<N, F>,
     clock: GaitClock,
     clock_values: [f32; NUM_FEET],
     actions: [f32; NUM_JOINTS],
@@ -127,24 +136,38 @@ pub type WtwController<P> = Controller<P, 30>;
 /// Construction errors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerError {
-    /// The policy reads a history of a different length than `F × 70`.
+    /// The policy reads a history of a different length than `F × N`.
     HistoryLength { policy: usize, controller: usize },
 }
 
 impl<P: Policy, const F: usize> Controller<P, F> {
+    /// A controller with the WTW observation frame.
     pub fn new(
         policy: P,
         config: RobotConfig,
         options: ControllerOptions,
     ) -> Result<Self, ControllerError> {
-        if P::HISTORY_LEN != F * FRAME_LEN {
+        Self::with_observation(policy, WtwFrame, config, options)
+    }
+}
+
+impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controller<P, F, O, N> {
+    /// A controller for another robot/policy pair: its observation model and config are data.
+    pub fn with_observation(
+        policy: P,
+        observation: O,
+        config: RobotConfig,
+        options: ControllerOptions,
+    ) -> Result<Self, ControllerError> {
+        if P::HISTORY_LEN != F * N {
             return Err(ControllerError::HistoryLength {
                 policy: P::HISTORY_LEN,
-                controller: F * FRAME_LEN,
+                controller: F * N,
             });
         }
         Ok(Controller {
             policy,
+            observation,
             config,
             options,
             history: History::new(),
@@ -305,7 +328,7 @@ impl<P: Policy, const F: usize> Controller<P, F> {
             advance(self);
         }
         let command_values = cmd.to_array();
-        let frame = build_frame(
+        let frame = self.observation.build(
             &self.config,
             sensors,
             &FrameInputs {

@@ -73,6 +73,92 @@ pub struct FrameInputs<'a> {
     pub clock: &'a [f32; NUM_FEET],
 }
 
+/// How a policy's observation frame of N values is made from the sensors and the controller's
+/// state. The controller, history, safety and action map are the same for every model.
+pub trait ObservationModel<const N: usize> {
+    fn build(&self, cfg: &RobotConfig, sensors: &SensorFrame, inputs: &FrameInputs<'_>)
+        -> [f32; N];
+}
+
+/// The WTW frame (70 values, [`build_frame`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WtwFrame;
+
+impl ObservationModel<FRAME_LEN> for WtwFrame {
+    fn build(
+        &self,
+        cfg: &RobotConfig,
+        sensors: &SensorFrame,
+        inputs: &FrameInputs<'_>,
+    ) -> [f32; FRAME_LEN] {
+        build_frame(cfg, sensors, inputs)
+    }
+}
+
+/// Values in a legged_gym flat-ground frame.
+pub const LEGGED_GYM_FRAME_LEN: usize = 48;
+
+/// Which base velocity a legged_gym frame observes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LinVelSource {
+    /// `v_body`, as legged_gym trains.
+    Body,
+    /// `v_world`, as some MuJoCo deploy scripts (e.g. Unitree's `deploy_mujoco.py`) feed it.
+    World,
+}
+
+/// The 48-value frame of legged_gym flat-ground policies (e.g. Unitree's Go2 policy): base
+/// linear velocity, angular velocity, gravity from the quaternion, (vx, vy, yaw rate) commands,
+/// q − default, qd, and the previous action; no gait clock. Scales of the commands, q and qd
+/// come from the [`RobotConfig`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeggedGymFrame {
+    pub lin_vel_scale: f32,
+    pub ang_vel_scale: f32,
+    pub lin_vel: LinVelSource,
+}
+
+/// Gravity in the body frame from a unit quaternion (w, x, y, z), the closed form legged_gym
+/// deploy scripts use (`get_gravity_orientation`), in f64.
+pub fn gravity_from_quat(quat: [f32; 4]) -> [f64; 3] {
+    let [w, x, y, z] = quat.map(|v| v as f64);
+    [
+        2.0 * (w * y - x * z),
+        -2.0 * (y * z + w * x),
+        1.0 - 2.0 * (w * w + z * z),
+    ]
+}
+
+impl ObservationModel<LEGGED_GYM_FRAME_LEN> for LeggedGymFrame {
+    fn build(
+        &self,
+        cfg: &RobotConfig,
+        sensors: &SensorFrame,
+        inputs: &FrameInputs<'_>,
+    ) -> [f32; LEGGED_GYM_FRAME_LEN] {
+        let mut f = [0.0f64; LEGGED_GYM_FRAME_LEN];
+        let v = match self.lin_vel {
+            LinVelSource::Body => sensors.v_body,
+            LinVelSource::World => sensors.v_world,
+        };
+        let g = gravity_from_quat(sensors.quat);
+        for k in 0..3 {
+            f[k] = v[k] as f64 * self.lin_vel_scale as f64;
+            f[3 + k] = sensors.gyro[k] as f64 * self.ang_vel_scale as f64;
+            f[6 + k] = g[k];
+            f[9 + k] = inputs.command[k] as f64 * cfg.command_scales[k] as f64;
+        }
+        let q = cfg.to_sim(&sensors.q);
+        let qd = cfg.to_sim(&sensors.qd);
+        for i in 0..NUM_JOINTS {
+            f[12 + i] = (q[i] as f64 - cfg.default_pose[i] as f64) * cfg.dof_pos_scale as f64;
+            f[24 + i] = qd[i] as f64 * cfg.dof_vel_scale as f64;
+            f[36 + i] = inputs.actions[i] as f64;
+        }
+        f.map(|v| v.clamp(-OBS_CLIP, OBS_CLIP) as f32)
+    }
+}
+
 /// Builds one frame. Joint values are remapped from SDK to policy order here, and only here.
 pub fn build_frame(
     cfg: &RobotConfig,

@@ -22,6 +22,11 @@ pub struct SensorFrame {
     pub gyro: [f32; 3],
     /// Body acceleration [m/s²], `aBody` (gravity included).
     pub accel: [f32; 3],
+    /// Base linear velocity in the body frame [m/s], `vBody`. The stock Go1 bridge leaves it 0;
+    /// the WTW policy does not observe it (legged_gym-style policies do).
+    pub v_body: [f32; 3],
+    /// Base linear velocity in the world frame [m/s], `vWorld` (0 from the stock bridge).
+    pub v_world: [f32; 3],
     /// Joint angles [rad], SDK order, `leg_control_data_lcmt.q`.
     pub q: [f32; NUM_JOINTS],
     /// Joint velocities [rad/s], SDK order, `qd`.
@@ -42,6 +47,8 @@ impl SensorFrame {
             quat: [1.0, 0.0, 0.0, 0.0],
             gyro: [0.0; 3],
             accel: [0.0, 0.0, 9.81],
+            v_body: [0.0; 3],
+            v_world: [0.0; 3],
             q,
             qd: [0.0; NUM_JOINTS],
             tau_est: [0.0; NUM_JOINTS],
@@ -52,7 +59,13 @@ impl SensorFrame {
 
     /// True when every value the controller reads is finite.
     pub fn is_finite(&self) -> bool {
-        all_finite(&self.rpy) && all_finite(&self.q) && all_finite(&self.qd)
+        all_finite(&self.rpy)
+            && all_finite(&self.quat)
+            && all_finite(&self.gyro)
+            && all_finite(&self.v_body)
+            && all_finite(&self.v_world)
+            && all_finite(&self.q)
+            && all_finite(&self.qd)
     }
 }
 

@@ -227,3 +227,65 @@ fn a_policy_for_another_history_length_is_refused() {
     let p = WtwPolicy::from_owned(&t.0, &t.1).unwrap();
     assert!(Controller::<_, 29>::new(p, GO1_WTW, ControllerOptions::default()).is_err());
 }
+
+/// A policy that outputs zeros, for any history length.
+struct Zero<const H: usize>;
+impl<const H: usize> wtw_core::Policy for Zero<H> {
+    const HISTORY_LEN: usize = H;
+    fn infer(
+        &self,
+        _: &[f32],
+        out: &mut wtw_core::PolicyOutput,
+    ) -> Result<(), wtw_core::mlp::MlpError> {
+        out.actions = [0.0; 12];
+        Ok(())
+    }
+}
+
+#[test]
+fn a_legged_gym_robot_is_configuration_the_same_controller_runs() {
+    use wtw_core::config::GO2_LEGGED_GYM;
+    use wtw_core::observation::{LeggedGymFrame, LinVelSource};
+    let cfg = GO2_LEGGED_GYM;
+    let model = LeggedGymFrame {
+        lin_vel_scale: 2.0,
+        ang_vel_scale: 0.25,
+        lin_vel: LinVelSource::Body,
+    };
+    let mut c = Controller::<_, 1, _, 48>::with_observation(
+        Zero::<48>,
+        model,
+        cfg,
+        ControllerOptions::default(),
+    )
+    .unwrap();
+    let mut s = SensorFrame {
+        timestamp_us: 1,
+        ..SensorFrame::at_rest(cfg.default_pose_sdk())
+    };
+    s.v_body = [0.4, -0.1, 0.0];
+    s.v_world = [9.0, 9.0, 9.0];
+    s.gyro = [0.0, 0.0, 0.8];
+    s.q[0] += 0.05; // SDK FR hip → policy index 3
+    let cmd = Command {
+        vx: 0.5,
+        vy: 0.0,
+        yaw_rate: 1.0,
+        ..Command::IDLE_TROT
+    };
+    let t = c.step(&s, &cmd);
+    let f = c.history();
+    assert_eq!(f.len(), 48);
+    assert_eq!(&f[0..3], &[0.8, -0.2, 0.0]);
+    assert_eq!(f[5], 0.2);
+    assert_eq!(&f[6..9], &[0.0, 0.0, -1.0]);
+    assert_eq!(&f[9..12], &[1.0, 0.0, 0.25]);
+    assert!((f[12 + 3] - 0.05).abs() < 1e-6);
+    assert!(f[36..48].iter().all(|&a| a == 0.0));
+    // Zero action → default pose at kp 20 / kd 0.5, in SDK order; no hip reduction for Go2.
+    assert_eq!(t.q_des, cfg.default_pose_sdk());
+    // The safety layer is the same: NaN velocity latches damping.
+    s.v_body[1] = f32::NAN;
+    s.timestamp_us = 2;
+    assert!(c.step(&s, &cmd).is_damping());
+}

@@ -260,6 +260,8 @@ impl<L: ControlLaw> Runner<L> {
             quat: imu.msg.quat,
             gyro: imu.msg.omegaBody,
             accel: imu.msg.aBody,
+            v_body: imu.msg.vBody,
+            v_world: imu.msg.vWorld,
             q: leg.msg.q,
             qd: leg.msg.qd,
             tau_est: leg.msg.tau_est,

@@ -4,16 +4,21 @@
 //! run exactly as their MuJoCo deploy (`deploy_go2.py`) runs it, which is the outside check of
 //! the harness's physics, PD and observation plumbing (issue 7).
 //!
-//! The network is the core's MLP (`wtw_core::mlp::Mlp4`, loaded by `wtw_core::weights`); only
-//! the 48-value observation lives here, because the core's observation builder is the WTW one.
+//! The loop drives the core's `Controller` — the same tick, safety and action map as the Go1 —
+//! with the core's `LeggedGymFrame` observation and a `PlainPolicy` around the core's MLP; what
+//! differs from the Go1 is data: a `RobotConfig` built from the robot file, and the frame model.
 
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use wtw_core::config::GO2_LEGGED_GYM;
 use wtw_core::mlp::{Activation, Kernel, Mlp4, Network};
+use wtw_core::observation::{LeggedGymFrame, LinVelSource, LEGGED_GYM_FRAME_LEN};
+use wtw_core::policy::PlainPolicy;
 use wtw_core::weights::{load_network, owned::OwnedTensors};
+use wtw_core::{Command, Controller, ControllerOptions, RobotConfig, SensorFrame};
 
 /// The observation length of a legged_gym flat-ground policy.
 pub const OBS_LEN: usize = 48;
@@ -52,6 +57,11 @@ pub struct RobotFile {
     pub obs_scales: ObsScales,
     /// Scales of the (vx, vy, yaw rate) command in the observation.
     pub command_scale: [f32; 3],
+    /// Clamp joint targets to the MJCF joint ranges (the core's limit stage). Off by default:
+    /// the reference deploy does not clamp, and its turning gait commands targets beyond the
+    /// ranges (clamping them changes the yaw rate by 0.05 rad/s).
+    #[serde(default)]
+    pub clamp_targets_to_joint_range: bool,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -129,6 +139,7 @@ pub struct LeggedGymRobot {
     qpos_adr: [usize; NJ],
     dof_adr: [usize; NJ],
     ctrl_of: [usize; NJ],
+    joint_id: [usize; NJ],
 }
 
 /// Closed-loop summary, averaged over t ∈ [window_start, end] at the policy steps.
@@ -203,10 +214,12 @@ impl LeggedGymRobot {
         let mut qpos_adr = [0; NJ];
         let mut dof_adr = [0; NJ];
         let mut ctrl_of = [0; NJ];
+        let mut joint_id = [0; NJ];
         for (i, name) in file.joints.iter().enumerate() {
             let j = model
                 .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
                 .ok_or_else(|| format!("{}: MJCF has no joint {name:?}", file.name))?;
+            joint_id[i] = j;
             qpos_adr[i] = jnt_qpos[j] as usize;
             dof_adr[i] = jnt_dof[j] as usize;
             ctrl_of[i] = (0..trn.len())
@@ -220,6 +233,7 @@ impl LeggedGymRobot {
             qpos_adr,
             dof_adr,
             ctrl_of,
+            joint_id,
         };
         robot.actor()?;
         Ok(robot)
@@ -233,6 +247,32 @@ impl LeggedGymRobot {
             Kernel::detect(),
         )
         .map_err(|e| format!("{}: policy: {e}", self.file.name))
+    }
+
+    /// The robot/policy pair as the core's configuration: gains, scales and default pose from the
+    /// robot file, joint limits from the MJCF (or none, see `clamp_targets_to_joint_range`), SDK
+    /// joint order FR, FL, RR, RL (as Go1 and Go2).
+    pub fn robot_config(&self) -> RobotConfig {
+        let f = &self.file;
+        let mut cfg = GO2_LEGGED_GYM;
+        cfg.default_pose = std::array::from_fn(|i| f.default_pose[i]);
+        cfg.kp = f.kp;
+        cfg.kd = f.kd;
+        cfg.action_scale = f.action_scale;
+        cfg.dof_pos_scale = f.obs_scales.dof_pos;
+        cfg.dof_vel_scale = f.obs_scales.dof_vel;
+        cfg.command_scales[..3].copy_from_slice(&f.command_scale);
+        cfg.dt = f.timestep as f32 * f.decimation as f32;
+        let range = self.model.jnt_range();
+        for i in 0..NJ {
+            let j = self.joint_id[i];
+            (cfg.q_min[i], cfg.q_max[i]) = if f.clamp_targets_to_joint_range {
+                (range[j][0] as f32, range[j][1] as f32)
+            } else {
+                (f32::NEG_INFINITY, f32::INFINITY)
+            };
+        }
+        cfg
     }
 
     /// Raw policy output for one observation (for reference-vector checks).
@@ -258,12 +298,35 @@ impl LeggedGymRobot {
         if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
             return Err("seconds must be in (0, 3600]".into());
         }
-        let actor = self.actor()?;
         let f = &self.file;
+        let cfg = self.robot_config();
+        let frame_model = LeggedGymFrame {
+            lin_vel_scale: f.obs_scales.lin_vel,
+            ang_vel_scale: f.obs_scales.ang_vel,
+            lin_vel: match frame {
+                LinVelFrame::World => LinVelSource::World,
+                LinVelFrame::Body => LinVelSource::Body,
+            },
+        };
+        let policy = PlainPolicy::<_, LEGGED_GYM_FRAME_LEN> {
+            body: self.actor()?,
+        };
+        let mut controller = Controller::<_, 1, _, LEGGED_GYM_FRAME_LEN>::with_observation(
+            policy,
+            frame_model,
+            cfg,
+            // The reference loop has no attitude trip; keep the core's only as a last resort
+            // (a start from straight legs pitches hard for a moment).
+            ControllerOptions {
+                tilt_limit: core::f32::consts::FRAC_PI_2,
+                ..ControllerOptions::default()
+            },
+        )
+        .map_err(|e| format!("{e:?}"))?;
         let mut data = self.model.make_data();
-        let default: [f32; NJ] = std::array::from_fn(|i| f.default_pose[i]);
-        let mut target = default;
-        let mut last_action = [0.0f32; NJ];
+        // Before the first policy step the reference holds the default pose at kp/kd.
+        let mut target: [f32; NJ] = cfg.default_pose;
+        let (mut kp, mut kd) = ([f.kp; NJ], [f.kd; NJ]);
         let steps = (seconds / f.timestep).round() as u64;
         let (mut n, mut sum_vx, mut sum_vy, mut sum_wz, mut sum_z) = (0u64, 0.0, 0.0, 0.0, 0.0);
         let (mut min_before, mut min_in) = (f64::MAX, f64::MAX);
@@ -275,8 +338,8 @@ impl LeggedGymRobot {
             {
                 let (qpos, qvel) = (data.qpos(), data.qvel());
                 let tau: [f64; NJ] = std::array::from_fn(|i| {
-                    (target[i] as f64 - qpos[self.qpos_adr[i]]) * f.kp as f64
-                        + (0.0 - qvel[self.dof_adr[i]]) * f.kd as f64
+                    (target[i] as f64 - qpos[self.qpos_adr[i]]) * kp[i] as f64
+                        + (0.0 - qvel[self.dof_adr[i]]) * kd[i] as f64
                 });
                 let ctrl = data.ctrl_mut();
                 for i in 0..NJ {
@@ -294,48 +357,43 @@ impl LeggedGymRobot {
                 [0.0; 3]
             };
             let (qpos, qvel) = (data.qpos(), data.qvel());
-            let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
-            let v_world = [qvel[0], qvel[1], qvel[2]];
-            let v_body = crate::sim::rotate_inverse(quat, v_world);
-            let [w, x, y, z] = quat;
-            let gravity = [
-                2.0 * (w * y - x * z),
-                -2.0 * (y * z + w * x),
-                1.0 - 2.0 * (w * w + z * z),
-            ];
-            let lin = match frame {
-                LinVelFrame::World => v_world,
-                LinVelFrame::Body => v_body,
-            };
-            let mut obs = [0.0f32; OBS_LEN];
-            // Computed in f64 and stored as f32, as numpy does in the reference deploy.
-            let sc = &f.obs_scales;
-            for k in 0..3 {
-                obs[k] = (lin[k] * sc.lin_vel as f64) as f32;
-                obs[3 + k] = (qvel[3 + k] * sc.ang_vel as f64) as f32;
-                obs[6 + k] = gravity[k] as f32;
-                obs[9 + k] = cmd[k] * f.command_scale[k];
-            }
-            for i in 0..NJ {
-                let q = qpos[self.qpos_adr[i]] - default[i] as f64;
-                obs[12 + i] = (q * sc.dof_pos as f64) as f32;
-                obs[24 + i] = (qvel[self.dof_adr[i]] * sc.dof_vel as f64) as f32;
-                obs[36 + i] = last_action[i];
-            }
-            let t0 = Instant::now();
-            let mut action = [0.0f32; NJ];
-            actor
-                .forward(&obs, &mut action)
-                .map_err(|e| format!("{e:?}"))?;
-            times.push(t0.elapsed().as_secs_f64() * 1e6);
-            if action.iter().any(|a| !a.is_finite()) || qpos.iter().any(|v| !v.is_finite()) {
+            if qpos.iter().chain(qvel.iter()).any(|v| !v.is_finite()) {
                 // The simulation blew up (after a fall): it does not walk; stop here.
                 unstable_at = Some(t);
                 walks = false;
                 break;
             }
-            last_action = action;
-            target = std::array::from_fn(|i| action[i] * f.action_scale + default[i]);
+            let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+            let [_, x, y, _] = quat;
+            let v_world = [qvel[0], qvel[1], qvel[2]];
+            let v_body = crate::sim::rotate_inverse(quat, v_world);
+            // The sensors as a bridge gives them: SDK joint order, f32.
+            let q_policy: [f32; NJ] = std::array::from_fn(|i| qpos[self.qpos_adr[i]] as f32);
+            let qd_policy: [f32; NJ] = std::array::from_fn(|i| qvel[self.dof_adr[i]] as f32);
+            let sensors = SensorFrame {
+                rpy: crate::sim::rpy_from_quat(quat).map(|v| v as f32),
+                quat: quat.map(|v| v as f32),
+                gyro: [qvel[3] as f32, qvel[4] as f32, qvel[5] as f32],
+                v_body: v_body.map(|v| v as f32),
+                v_world: v_world.map(|v| v as f32),
+                q: cfg.to_sdk(&q_policy),
+                qd: cfg.to_sdk(&qd_policy),
+                timestamp_us: (t * 1e6).round() as i64,
+                ..SensorFrame::at_rest([0.0; NJ])
+            };
+            let command = Command {
+                vx: cmd[0],
+                vy: cmd[1],
+                yaw_rate: cmd[2],
+                ..Command::IDLE_TROT
+            };
+            let t0 = Instant::now();
+            let targets = controller.step(&sensors, &command);
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+            // The drivers' law with the targets' own gains: kp 0 in the core's safe state.
+            target = cfg.to_sim(&targets.q_des);
+            kp = cfg.to_sim(&targets.kp);
+            kd = cfg.to_sim(&targets.kd);
 
             // Statistics at this policy step.
             let base_z = qpos[2];
