@@ -1,7 +1,7 @@
 //! The policy: whatever maps the observation history to 12 actions. The controller sees only
-//! this trait, so the weights' storage (blob, static arrays, f16/int8 later) never reaches it.
+//! this trait, so the weights' storage (blob, static arrays, f32/f16/int8) never reaches it.
 
-use crate::mlp::{Activation, Kernel, MlpError, Network, WtwAdaptation, WtwBody};
+use crate::mlp::{Activation, Kernel, MlpError, Network, Storage, WtwAdaptation, WtwBody, F16};
 use crate::types::NUM_JOINTS;
 use crate::weights::{load_network, TensorSource, WeightError};
 
@@ -85,12 +85,20 @@ impl<B: Network<HIST, NUM_JOINTS>, const HIST: usize> Policy for PlainPolicy<B, 
     }
 }
 
-/// The published WTW policy: adaptation 2100 → 256 → 128 → 2, body 2102 → 512 → 256 → 128 → 12.
-pub type WtwPolicy<'a> = AdaptedPolicy<WtwAdaptation<'a>, WtwBody<'a>, 2100, 2, 2102>;
+/// The published WTW policy with weights stored as `W` (f32, [`F16`] or i8 with row scales):
+/// adaptation 2100 → 256 → 128 → 2, body 2102 → 512 → 256 → 128 → 12.
+pub type WtwPolicyOf<'a, W> = AdaptedPolicy<WtwAdaptation<'a, W>, WtwBody<'a, W>, 2100, 2, 2102>;
+/// The published WTW policy, f32 weights.
+pub type WtwPolicy<'a> = WtwPolicyOf<'a, f32>;
+/// The WTW policy with f16 weights (half the bytes; ≤ 1e-3 relative action error, see docs).
+pub type WtwPolicyF16<'a> = WtwPolicyOf<'a, F16>;
+/// The WTW policy with int8 weights and per-row scales (a quarter of the bytes).
+pub type WtwPolicyI8<'a> = WtwPolicyOf<'a, i8>;
 
-impl<'a> WtwPolicy<'a> {
+impl<'a, W: Storage> WtwPolicyOf<'a, W> {
     /// Builds the WTW policy from two tensor sources (they may be the same source, with
-    /// `adaptation.*` and `body.*` names, or two files whose names have no prefix).
+    /// `adaptation.*` and `body.*` names, or two files whose names have no prefix). The weight
+    /// tensors must be stored as `W` (int8: each followed by its row scales).
     pub fn load(
         adaptation: &dyn TensorSource<'a>,
         adaptation_prefix: &str,
@@ -103,6 +111,31 @@ impl<'a> WtwPolicy<'a> {
         Ok(AdaptedPolicy::new(a, b))
     }
 
+    /// Builds the WTW policy from one blob holding `adaptation.*` and `body.*` tensors.
+    pub fn from_blob(blob: &crate::weights::blob::Blob<'a>) -> Result<Self, WeightError> {
+        Self::load(blob, "adaptation.", blob, "body.", Kernel::detect())
+    }
+
+    /// Builds the policy from two modules quantised at load time
+    /// ([`OwnedTensors::to_f16`](crate::weights::owned::OwnedTensors::to_f16) /
+    /// [`to_int8`](crate::weights::owned::OwnedTensors::to_int8), or `to_f32`), names with or
+    /// without their module prefix.
+    #[cfg(feature = "std")]
+    pub fn from_quantized(
+        adaptation: &'a crate::weights::owned::QuantizedTensors,
+        body: &'a crate::weights::owned::QuantizedTensors,
+    ) -> Result<Self, WeightError> {
+        Self::load(
+            &adaptation.source(),
+            adaptation.common_prefix("adaptation."),
+            &body.source(),
+            body.common_prefix("body."),
+            Kernel::detect(),
+        )
+    }
+}
+
+impl<'a> WtwPolicy<'a> {
     /// Builds the WTW policy from two std-loaded modules (any file format). Each module's tensor
     /// names may carry their prefix (`adaptation.*`, `body.*`) or none (upstream `.jit` files).
     #[cfg(feature = "std")]
@@ -118,9 +151,52 @@ impl<'a> WtwPolicy<'a> {
             Kernel::detect(),
         )
     }
+}
 
-    /// Builds the WTW policy from one blob holding `adaptation.*` and `body.*` tensors.
-    pub fn from_blob(blob: &crate::weights::blob::Blob<'a>) -> Result<Self, WeightError> {
-        Self::load(blob, "adaptation.", blob, "body.", Kernel::detect())
+/// The WTW policy with the first (largest) layer of each network split across two threads
+/// (feature `threads`; see [`crate::mlp::threads`]).
+#[cfg(feature = "threads")]
+pub type WtwPolicy2Threads<'a, 'w, W = f32> = AdaptedPolicy<
+    crate::mlp::Hidden<
+        crate::mlp::threads::Split<'w, crate::mlp::Linear<'a, 2100, 256, W>>,
+        crate::mlp::Mlp2<'a, 256, 128, 2, W>,
+        256,
+    >,
+    crate::mlp::Hidden<
+        crate::mlp::threads::Split<'w, crate::mlp::Linear<'a, 2102, 512, W>>,
+        crate::mlp::Mlp3<'a, 512, 256, 128, 12, W>,
+        512,
+    >,
+    2100,
+    2,
+    2102,
+>;
+
+#[cfg(feature = "threads")]
+impl<'a, W: Storage + Sync> WtwPolicyOf<'a, W> {
+    /// The same policy with the first layer of the adaptation module and of the body split
+    /// between this thread and `worker`.
+    pub fn split_first_layers<'w>(
+        self,
+        worker: &'w crate::mlp::threads::Worker,
+    ) -> WtwPolicy2Threads<'a, 'w, W> {
+        use crate::mlp::{threads::Split, Hidden};
+        let split = |layer| Split { layer, worker };
+        let (a, b) = (self.adaptation, self.body);
+        AdaptedPolicy::new(
+            Hidden {
+                layer: split(a.layer),
+                activation: a.activation,
+                rest: a.rest,
+            },
+            Hidden {
+                layer: Split {
+                    layer: b.layer,
+                    worker,
+                },
+                activation: b.activation,
+                rest: b.rest,
+            },
+        )
     }
 }

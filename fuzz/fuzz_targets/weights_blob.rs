@@ -12,13 +12,17 @@ fuzz_target!(|data: &[u8]| {
     buf.copy_from_slice(data);
     if let Ok(blob) = Blob::parse(buf) {
         for i in 0..blob.tensor_count() {
-            let t = blob.tensor(i).unwrap();
+            // Every record has a view in its dtype (f32 ones also through `tensor`).
+            let t = blob.tensor_any(i).unwrap();
             assert_eq!(Some(t.data.len()), t.shape.numel());
+            assert_eq!(blob.tensor(i).is_some(), t.data.dtype_code() == 0);
         }
         let _ = wtw_core::WtwPolicy::from_blob(&blob);
+        let _ = wtw_core::policy::WtwPolicyF16::from_blob(&blob);
+        let _ = wtw_core::policy::WtwPolicyI8::from_blob(&blob);
         let _ = wtw_core::weights::owned::OwnedTensors::from_blob(data);
     }
     // The unaligned path (std copy) must agree about validity.
-    let owned = wtw_core::weights::owned::OwnedTensors::from_blob(data);
+    let owned = wtw_core::weights::owned::QuantizedTensors::from_blob(data);
     assert_eq!(owned.is_ok(), Blob::parse(buf).is_ok());
 });

@@ -4,12 +4,17 @@
 //!
 //! A network is a chain of [`Hidden`] layers ending in an [`Output`] layer:
 //! `Hidden<Linear<IN, H1>, Hidden<Linear<H1, H2>, Output<Linear<H2, OUT>>, H2>, H1>`; the type
-//! aliases [`Mlp2`]…[`Mlp4`] spell that out. Storage types other than f32 plug in by
-//! implementing [`Layer`]; the networks and the controller do not change.
+//! aliases [`Mlp2`]…[`Mlp4`] spell that out. The weights' storage type is the last parameter of
+//! [`Linear`] and of every alias, f32 by default: `Mlp4<'a, …>` is f32, `Mlp4<'a, …, F16>` keeps
+//! the weights as IEEE half floats and `Mlp4<'a, …, i8>` as int8 with one f32 scale per row.
+//! Activations and accumulation are f32 in every case; the networks and the controller do not
+//! change.
 
 pub mod kernel;
+#[cfg(feature = "threads")]
+pub mod threads;
 
-pub use kernel::Kernel;
+pub use kernel::{Kernel, F16};
 
 use crate::weights::{TensorCursor, WeightError};
 
@@ -74,45 +79,118 @@ pub trait Load<'a>: Sized {
     ) -> Result<Self, WeightError>;
 }
 
-/// A dense f32 layer borrowing row-major weights.
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for super::F16 {}
+    impl Sealed for i8 {}
+}
+
+/// How a layer stores its weights: `f32`, [`F16`], or `i8` (with per-row f32 scales).
+pub trait Storage: Copy + core::fmt::Debug + 'static + sealed::Sealed {
+    /// Whether the layer carries one f32 scale per output row (int8).
+    const SCALED: bool;
+    /// Takes the next weight tensor of shape `dims` in this storage type.
+    fn take<'a>(src: &mut TensorCursor<'a, '_>, dims: &[usize]) -> Result<&'a [Self], WeightError>;
+    /// `y = bias + scales ⊙ (rows · (head ‖ tail))` (scales ignored unless [`Storage::SCALED`]).
+    fn matvec(
+        kernel: Kernel,
+        rows: &[Self],
+        scales: &[f32],
+        head: &[f32],
+        tail: &[f32],
+        bias: &[f32],
+        y: &mut [f32],
+    );
+}
+
+impl Storage for f32 {
+    const SCALED: bool = false;
+    fn take<'a>(src: &mut TensorCursor<'a, '_>, dims: &[usize]) -> Result<&'a [Self], WeightError> {
+        src.take_f32(dims)
+    }
+    fn matvec(
+        k: Kernel,
+        rows: &[f32],
+        _: &[f32],
+        head: &[f32],
+        tail: &[f32],
+        bias: &[f32],
+        y: &mut [f32],
+    ) {
+        k.matvec(rows, head, tail, bias, y)
+    }
+}
+
+impl Storage for F16 {
+    const SCALED: bool = false;
+    fn take<'a>(src: &mut TensorCursor<'a, '_>, dims: &[usize]) -> Result<&'a [Self], WeightError> {
+        src.take_f16(dims)
+    }
+    fn matvec(
+        k: Kernel,
+        rows: &[F16],
+        _: &[f32],
+        head: &[f32],
+        tail: &[f32],
+        bias: &[f32],
+        y: &mut [f32],
+    ) {
+        k.matvec_f16(rows, head, tail, bias, y)
+    }
+}
+
+impl Storage for i8 {
+    const SCALED: bool = true;
+    fn take<'a>(src: &mut TensorCursor<'a, '_>, dims: &[usize]) -> Result<&'a [Self], WeightError> {
+        src.take_i8(dims)
+    }
+    fn matvec(
+        k: Kernel,
+        rows: &[i8],
+        scales: &[f32],
+        head: &[f32],
+        tail: &[f32],
+        bias: &[f32],
+        y: &mut [f32],
+    ) {
+        k.matvec_i8(rows, scales, head, tail, bias, y)
+    }
+}
+
+fn length_error(expected_dims: [usize; 2], found: usize) -> WeightError {
+    WeightError::ShapeMismatch {
+        index: 0,
+        expected: crate::weights::Shape {
+            dims: [expected_dims[0], expected_dims[1], 0, 0],
+            rank: 2,
+        },
+        found: crate::weights::Shape {
+            dims: [found, 0, 0, 0],
+            rank: 1,
+        },
+    }
+}
+
+/// A dense layer borrowing row-major weights of storage type `W` (f32 unless named).
 #[derive(Clone, Copy, Debug)]
-pub struct Linear<'a, const IN: usize, const OUT: usize> {
-    weight: &'a [f32],
+pub struct Linear<'a, const IN: usize, const OUT: usize, W = f32> {
+    weight: &'a [W],
+    /// One per row for int8, empty otherwise.
+    scales: &'a [f32],
     bias: &'a [f32; OUT],
     kernel: Kernel,
 }
 
-impl<'a, const IN: usize, const OUT: usize> Linear<'a, IN, OUT> {
-    /// `weight` is [OUT, IN] row-major (PyTorch layout). Fails unless it holds exactly OUT·IN values.
-    pub fn new(
-        weight: &'a [f32],
-        bias: &'a [f32; OUT],
-        kernel: Kernel,
-    ) -> Result<Self, WeightError> {
-        if weight.len() != IN * OUT {
-            let expected = crate::weights::Shape {
-                dims: [OUT, IN, 0, 0],
-                rank: 2,
-            };
-            let found = crate::weights::Shape {
-                dims: [weight.len(), 0, 0, 0],
-                rank: 1,
-            };
-            return Err(WeightError::ShapeMismatch {
-                index: 0,
-                expected,
-                found,
-            });
-        }
-        Ok(Linear {
-            weight,
-            bias,
-            kernel,
-        })
+impl<'a, const IN: usize, const OUT: usize, W: Storage> Linear<'a, IN, OUT, W> {
+    /// The stored weights, [OUT, IN] row-major.
+    pub fn weights(&self) -> &'a [W] {
+        self.weight
     }
 
-    pub fn weight(&self) -> &'a [f32] {
-        self.weight
+    /// The per-row scales (int8), or an empty slice.
+    pub fn scales(&self) -> &'a [f32] {
+        self.scales
     }
 
     pub fn bias(&self) -> &'a [f32; OUT] {
@@ -123,9 +201,96 @@ impl<'a, const IN: usize, const OUT: usize> Linear<'a, IN, OUT> {
         self.kernel = kernel;
         self
     }
+
+    /// Output rows `start..start + y.len()` of `W·(head ‖ tail) + b` (for splitting a layer
+    /// across threads). A range outside the layer or an input of the wrong length gives NaN.
+    pub fn forward_rows(&self, head: &[f32], tail: &[f32], start: usize, y: &mut [f32]) {
+        let end = start.saturating_add(y.len());
+        if end > OUT || head.len() + tail.len() != IN {
+            y.iter_mut().for_each(|v| *v = f32::NAN);
+            return;
+        }
+        let rows = self.weight.get(start * IN..end * IN).unwrap_or(&[]);
+        let scales = if W::SCALED {
+            self.scales.get(start..end).unwrap_or(&[])
+        } else {
+            &[]
+        };
+        W::matvec(
+            self.kernel,
+            rows,
+            scales,
+            head,
+            tail,
+            &self.bias[start..end],
+            y,
+        );
+    }
 }
 
-impl<const IN: usize, const OUT: usize> Layer<IN, OUT> for Linear<'_, IN, OUT> {
+impl<'a, const IN: usize, const OUT: usize> Linear<'a, IN, OUT, F16> {
+    /// f16 weights, [OUT, IN] row-major. Fails unless `weight` holds exactly OUT·IN values.
+    pub fn new_f16(
+        weight: &'a [F16],
+        bias: &'a [f32; OUT],
+        kernel: Kernel,
+    ) -> Result<Self, WeightError> {
+        if weight.len() != IN * OUT {
+            return Err(length_error([OUT, IN], weight.len()));
+        }
+        Ok(Linear {
+            weight,
+            scales: &[],
+            bias,
+            kernel,
+        })
+    }
+}
+
+impl<'a, const IN: usize, const OUT: usize> Linear<'a, IN, OUT, i8> {
+    /// int8 weights, [OUT, IN] row-major, row `j` standing for `scales[j]·weight[j, ..]`.
+    pub fn new_i8(
+        weight: &'a [i8],
+        scales: &'a [f32; OUT],
+        bias: &'a [f32; OUT],
+        kernel: Kernel,
+    ) -> Result<Self, WeightError> {
+        if weight.len() != IN * OUT {
+            return Err(length_error([OUT, IN], weight.len()));
+        }
+        Ok(Linear {
+            weight,
+            scales,
+            bias,
+            kernel,
+        })
+    }
+}
+
+impl<'a, const IN: usize, const OUT: usize> Linear<'a, IN, OUT> {
+    /// `weight` is [OUT, IN] row-major (PyTorch layout). Fails unless it holds exactly OUT·IN values.
+    pub fn new(
+        weight: &'a [f32],
+        bias: &'a [f32; OUT],
+        kernel: Kernel,
+    ) -> Result<Self, WeightError> {
+        if weight.len() != IN * OUT {
+            return Err(length_error([OUT, IN], weight.len()));
+        }
+        Ok(Linear {
+            weight,
+            scales: &[],
+            bias,
+            kernel,
+        })
+    }
+
+    pub fn weight(&self) -> &'a [f32] {
+        self.weight
+    }
+}
+
+impl<const IN: usize, const OUT: usize, W: Storage> Layer<IN, OUT> for Linear<'_, IN, OUT, W> {
     fn forward_split(
         &self,
         head: &[f32],
@@ -139,21 +304,44 @@ impl<const IN: usize, const OUT: usize> Layer<IN, OUT> for Linear<'_, IN, OUT> {
                 found,
             });
         }
-        self.kernel.matvec(self.weight, head, tail, self.bias, y);
+        W::matvec(
+            self.kernel,
+            self.weight,
+            self.scales,
+            head,
+            tail,
+            self.bias,
+            y,
+        );
         Ok(())
     }
 }
 
-impl<'a, const IN: usize, const OUT: usize> Load<'a> for Linear<'a, IN, OUT> {
+/// Per layer: the weight [OUT, IN] in storage `W`, for int8 then its row scales [OUT] (f32),
+/// then the bias [OUT] (f32).
+impl<'a, const IN: usize, const OUT: usize, W: Storage> Load<'a> for Linear<'a, IN, OUT, W> {
     fn load(
         src: &mut TensorCursor<'a, '_>,
         _hidden: Activation,
         kernel: Kernel,
     ) -> Result<Self, WeightError> {
-        let weight = src.take_f32(&[OUT, IN])?;
+        let weight = W::take(src, &[OUT, IN])?;
+        let scales: &'a [f32] = if W::SCALED {
+            src.take_f32(&[OUT])?
+        } else {
+            &[]
+        };
         let bias = src.take_f32(&[OUT])?;
         let bias: &'a [f32; OUT] = bias.try_into().map_err(|_| WeightError::Truncated)?;
-        Linear::new(weight, bias, kernel)
+        if weight.len() != IN * OUT || (W::SCALED && scales.len() != OUT) {
+            return Err(length_error([OUT, IN], weight.len()));
+        }
+        Ok(Linear {
+            weight,
+            scales,
+            bias,
+            kernel,
+        })
     }
 }
 
@@ -168,6 +356,7 @@ impl<const IN: usize, const OUT: usize> OwnedLinear<IN, OUT> {
     pub fn view(&self, kernel: Kernel) -> Linear<'_, IN, OUT> {
         Linear {
             weight: self.weight.as_flattened(),
+            scales: &[],
             bias: &self.bias,
             kernel,
         }
@@ -252,13 +441,13 @@ impl<'a, L: Load<'a>, R: Load<'a>, const H: usize> Load<'a> for Hidden<L, R, H> 
 }
 
 /// IN → OUT (one affine layer).
-pub type Mlp1<'a, const I: usize, const O: usize> = Output<Linear<'a, I, O>>;
+pub type Mlp1<'a, const I: usize, const O: usize, W = f32> = Output<Linear<'a, I, O, W>>;
 /// IN → H1 → OUT.
-pub type Mlp2<'a, const I: usize, const H1: usize, const O: usize> =
-    Hidden<Linear<'a, I, H1>, Mlp1<'a, H1, O>, H1>;
+pub type Mlp2<'a, const I: usize, const H1: usize, const O: usize, W = f32> =
+    Hidden<Linear<'a, I, H1, W>, Mlp1<'a, H1, O, W>, H1>;
 /// IN → H1 → H2 → OUT.
-pub type Mlp3<'a, const I: usize, const H1: usize, const H2: usize, const O: usize> =
-    Hidden<Linear<'a, I, H1>, Mlp2<'a, H1, H2, O>, H1>;
+pub type Mlp3<'a, const I: usize, const H1: usize, const H2: usize, const O: usize, W = f32> =
+    Hidden<Linear<'a, I, H1, W>, Mlp2<'a, H1, H2, O, W>, H1>;
 /// IN → H1 → H2 → H3 → OUT.
 pub type Mlp4<
     'a,
@@ -267,11 +456,12 @@ pub type Mlp4<
     const H2: usize,
     const H3: usize,
     const O: usize,
-> = Hidden<Linear<'a, I, H1>, Mlp3<'a, H1, H2, H3, O>, H1>;
+    W = f32,
+> = Hidden<Linear<'a, I, H1, W>, Mlp3<'a, H1, H2, H3, O, W>, H1>;
 
 /// The WTW adaptation module: history (2100) → 256 → 128 → latent (2), ELU.
-pub type WtwAdaptation<'a> = Mlp3<'a, 2100, 256, 128, 2>;
+pub type WtwAdaptation<'a, W = f32> = Mlp3<'a, 2100, 256, 128, 2, W>;
 /// The WTW body: [history, latent] (2102) → 512 → 256 → 128 → actions (12), ELU.
-pub type WtwBody<'a> = Mlp4<'a, 2102, 512, 256, 128, 12>;
+pub type WtwBody<'a, W = f32> = Mlp4<'a, 2102, 512, 256, 128, 12, W>;
 /// The WTW Go1 actuator network: [e_t, e_t−1, e_t−2, v_t, v_t−1, v_t−2] → 32 → 32 → τ, softsign.
 pub type ActuatorNet<'a> = Mlp3<'a, 6, 32, 32, 1>;

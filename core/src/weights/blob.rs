@@ -1,6 +1,7 @@
 //! The project's weight blob ("WTWB"): a small header, a tensor directory, then 64-byte aligned
-//! little-endian f32 data, protected by a CRC-32. Made to be embedded with `include_bytes!` and
-//! read in place: parsing validates everything once and then hands out `&[f32]` views.
+//! little-endian data (f32, f16 or int8), protected by a CRC-32. Made to be embedded with
+//! `include_bytes!` and read in place: parsing validates everything once and then hands out
+//! `&[f32]` / `&[F16]` / `&[i8]` views.
 //!
 //! ```text
 //! offset  size  field
@@ -13,18 +14,25 @@
 //! 24      8     reserved, zero
 //! 32      80·n  tensor records:
 //!                 0  name    40 bytes UTF-8, NUL-padded
-//!                 40 dtype   u8 (0 = f32)
+//!                 40 dtype   u8 (0 = f32, 1 = f16 IEEE binary16, 2 = int8)
 //!                 41 rank    u8 (1..=4)
 //!                 42 —       2 bytes zero
 //!                 44 dims    4 × u32 LE (unused ones zero)
 //!                 60 offset  u64 LE, from the data offset, multiple of 64
-//!                 68 nbytes  u64 LE = 4 · Π dims
+//!                 68 nbytes  u64 LE = (4, 2 or 1) · Π dims
 //!                 76 —       4 bytes zero
 //! data          tensors in record order
 //! ```
 //! Tensors are listed in network order: per layer the weight [out, in] (row-major), then the bias.
+//! An int8 weight is followed by its per-row scales (f32 [out], named `<weight>_scale` by
+//! [`OwnedTensors::to_int8`](crate::weights::owned::OwnedTensors::to_int8)): row `j` stands for
+//! `scale[j] · w[j, ..]`. Biases and scales are always f32. Version 1 readers that predate
+//! dtypes 1 and 2 refuse such blobs with `UnsupportedDtype`, so the version stays 1.
 
-use super::{crc32::Crc32, Shape, TensorSource, TensorView, WeightError, MAX_RANK};
+use super::{
+    crc32::Crc32, AnyTensorView, Shape, TensorData, TensorSource, TensorView, WeightError, MAX_RANK,
+};
+use crate::mlp::F16;
 
 pub const MAGIC: [u8; 4] = *b"WTWB";
 pub const VERSION: u16 = 1;
@@ -44,7 +52,7 @@ pub struct Aligned<T: ?Sized>(pub T);
 struct Record<'a> {
     name: &'a str,
     shape: Shape,
-    data: &'a [f32],
+    data: TensorData<'a>,
 }
 
 /// A validated blob, borrowing its bytes.
@@ -81,6 +89,25 @@ fn f32_view(bytes: &[u8]) -> Result<&[f32], WeightError> {
         return Err(WeightError::Misaligned);
     }
     Ok(mid)
+}
+
+/// Views little-endian f16 bytes in place. Fails unless 2-byte aligned and whole.
+fn f16_view(bytes: &[u8]) -> Result<&[F16], WeightError> {
+    if cfg!(target_endian = "big") {
+        return Err(WeightError::BigEndianHost);
+    }
+    // SAFETY: F16 is a transparent u16 (every bit pattern valid); `align_to` only yields the
+    // aligned middle.
+    let (pre, mid, post) = unsafe { bytes.align_to::<F16>() };
+    if !pre.is_empty() || !post.is_empty() {
+        return Err(WeightError::Misaligned);
+    }
+    Ok(mid)
+}
+
+fn i8_view(bytes: &[u8]) -> &[i8] {
+    // SAFETY: i8 and u8 have the same size, alignment and validity (every bit pattern).
+    unsafe { core::slice::from_raw_parts(bytes.as_ptr() as *const i8, bytes.len()) }
 }
 
 impl<'a> Blob<'a> {
@@ -130,9 +157,13 @@ impl<'a> Blob<'a> {
             if name_bytes[name_len..].iter().any(|&c| c != 0) {
                 return Err(bad);
             }
-            if r[40] != 0 {
-                return Err(WeightError::UnsupportedDtype { index });
-            }
+            let dtype = r[40];
+            let elem: u64 = match dtype {
+                0 => 4,
+                1 => 2,
+                2 => 1,
+                _ => return Err(WeightError::UnsupportedDtype { index }),
+            };
             let rank = r[41] as usize;
             if rank == 0 || rank > MAX_RANK {
                 return Err(bad);
@@ -151,14 +182,19 @@ impl<'a> Blob<'a> {
             let offset = u64_at(r, 60)?;
             let nbytes = u64_at(r, 68)?;
             let numel = shape.numel().ok_or(bad)?;
-            if nbytes != (numel as u64).saturating_mul(4) || offset % ALIGN as u64 != 0 {
+            if nbytes != (numel as u64).saturating_mul(elem) || offset % ALIGN as u64 != 0 {
                 return Err(bad);
             }
             let end = offset.checked_add(nbytes).ok_or(bad)?;
             if end > data.len() as u64 {
                 return Err(bad);
             }
-            let tensor = f32_view(&data[offset as usize..end as usize])?;
+            let bytes = &data[offset as usize..end as usize];
+            let tensor = match dtype {
+                0 => TensorData::F32(f32_view(bytes)?),
+                1 => TensorData::F16(f16_view(bytes)?),
+                _ => TensorData::I8(i8_view(bytes)),
+            };
             records
                 .push(Record {
                     name,
@@ -176,7 +212,18 @@ impl<'a> TensorSource<'a> for Blob<'a> {
         self.records.len()
     }
     fn tensor(&self, index: usize) -> Option<TensorView<'a>> {
-        self.records.get(index).map(|r| TensorView {
+        let r = self.records.get(index)?;
+        match r.data {
+            TensorData::F32(data) => Some(TensorView {
+                name: r.name,
+                shape: r.shape,
+                data,
+            }),
+            _ => None,
+        }
+    }
+    fn tensor_any(&self, index: usize) -> Option<AnyTensorView<'a>> {
+        self.records.get(index).map(|r| AnyTensorView {
             name: r.name,
             shape: r.shape,
             data: r.data,
@@ -201,8 +248,8 @@ pub fn encoded_len(tensors: &dyn TensorSource<'_>) -> usize {
     let n = tensors.tensor_count();
     let mut len = round_up(HEADER_LEN + RECORD_LEN * n);
     for i in 0..n {
-        if let Some(t) = tensors.tensor(i) {
-            len = round_up(len + 4 * t.data.len());
+        if let Some(t) = tensors.tensor_any(i) {
+            len = round_up(len + t.data.elem_size() * t.data.len());
         }
     }
     len
@@ -226,28 +273,42 @@ pub fn write(tensors: &dyn TensorSource<'_>, out: &mut [u8]) -> Result<usize, We
     let mut offset = 0usize;
     for index in 0..n {
         let t = tensors
-            .tensor(index)
+            .tensor_any(index)
             .ok_or(WeightError::BadTensor { index })?;
         if t.name.len() > NAME_LEN || t.shape.rank == 0 || t.shape.numel() != Some(t.data.len()) {
             return Err(WeightError::BadTensor { index });
         }
         let r = &mut out[HEADER_LEN + RECORD_LEN * index..HEADER_LEN + RECORD_LEN * (index + 1)];
         r[..t.name.len()].copy_from_slice(t.name.as_bytes());
+        r[40] = t.data.dtype_code();
         r[41] = t.shape.rank as u8;
         for (k, &d) in t.shape.as_slice().iter().enumerate() {
             let d = u32::try_from(d).map_err(|_| WeightError::BadTensor { index })?;
             r[44 + 4 * k..48 + 4 * k].copy_from_slice(&d.to_le_bytes());
         }
         r[60..68].copy_from_slice(&(offset as u64).to_le_bytes());
-        r[68..76].copy_from_slice(&((4 * t.data.len()) as u64).to_le_bytes());
+        let nbytes = t.data.elem_size() * t.data.len();
+        r[68..76].copy_from_slice(&(nbytes as u64).to_le_bytes());
         let start = data_offset + offset;
-        for (chunk, v) in out[start..start + 4 * t.data.len()]
-            .chunks_exact_mut(4)
-            .zip(t.data)
-        {
-            chunk.copy_from_slice(&v.to_le_bytes());
+        let dst = &mut out[start..start + nbytes];
+        match t.data {
+            TensorData::F32(d) => {
+                for (chunk, v) in dst.chunks_exact_mut(4).zip(d) {
+                    chunk.copy_from_slice(&v.to_le_bytes());
+                }
+            }
+            TensorData::F16(d) => {
+                for (chunk, v) in dst.chunks_exact_mut(2).zip(d) {
+                    chunk.copy_from_slice(&v.0.to_le_bytes());
+                }
+            }
+            TensorData::I8(d) => {
+                for (b, v) in dst.iter_mut().zip(d) {
+                    *b = *v as u8;
+                }
+            }
         }
-        offset = round_up(offset + 4 * t.data.len());
+        offset = round_up(offset + nbytes);
     }
     let c = checksum(out);
     out[12..16].copy_from_slice(&c.to_le_bytes());

@@ -1,6 +1,8 @@
 //! Weight sources: where a network's tensors come from, and the checks they pass first.
 //!
-//! Every format ends up as a [`TensorSource`]: an indexed list of named f32 tensors with shapes.
+//! Every format ends up as a [`TensorSource`]: an indexed list of named tensors with shapes, f32
+//! ([`TensorSource::tensor`]) or, for reduced-precision weights, f16 / int8
+//! ([`TensorSource::tensor_any`]).
 //! Networks take tensors from it through a [`TensorCursor`], which checks each shape against the
 //! network's compile-time sizes and rejects non-finite weights.
 //!
@@ -89,7 +91,7 @@ pub enum WeightError {
     BadTensor {
         index: usize,
     },
-    /// A dtype other than f32.
+    /// A dtype the reader does not know, or not the one the network's storage type needs.
     UnsupportedDtype {
         index: usize,
     },
@@ -133,7 +135,10 @@ impl fmt::Display for WeightError {
             WeightError::TooManyTensors => write!(f, "too many tensors"),
             WeightError::BadTensor { index } => write!(f, "tensor {index}: malformed record"),
             WeightError::UnsupportedDtype { index } => {
-                write!(f, "tensor {index}: dtype is not f32")
+                write!(
+                    f,
+                    "tensor {index}: unsupported dtype or not the one the network stores"
+                )
             }
             WeightError::MissingTensor { expected } => {
                 write!(f, "missing a tensor of shape {expected}")
@@ -163,10 +168,75 @@ pub struct TensorView<'a> {
     pub data: &'a [f32],
 }
 
+/// A tensor's values in their stored type.
+#[derive(Clone, Copy, Debug)]
+pub enum TensorData<'a> {
+    F32(&'a [f32]),
+    F16(&'a [crate::mlp::F16]),
+    /// int8 weights; their per-row scales are the next tensor (f32, [rows]).
+    I8(&'a [i8]),
+}
+
+impl TensorData<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            TensorData::F32(d) => d.len(),
+            TensorData::F16(d) => d.len(),
+            TensorData::I8(d) => d.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Blob dtype code: 0 = f32, 1 = f16, 2 = int8.
+    pub fn dtype_code(&self) -> u8 {
+        match self {
+            TensorData::F32(_) => 0,
+            TensorData::F16(_) => 1,
+            TensorData::I8(_) => 2,
+        }
+    }
+
+    /// Bytes per element.
+    pub fn elem_size(&self) -> usize {
+        match self {
+            TensorData::F32(_) => 4,
+            TensorData::F16(_) => 2,
+            TensorData::I8(_) => 1,
+        }
+    }
+}
+
+/// One tensor of any dtype.
+#[derive(Clone, Copy, Debug)]
+pub struct AnyTensorView<'a> {
+    pub name: &'a str,
+    pub shape: Shape,
+    pub data: TensorData<'a>,
+}
+
+impl<'a> From<TensorView<'a>> for AnyTensorView<'a> {
+    fn from(t: TensorView<'a>) -> Self {
+        AnyTensorView {
+            name: t.name,
+            shape: t.shape,
+            data: TensorData::F32(t.data),
+        }
+    }
+}
+
 /// An ordered list of tensors (layer by layer, weight before bias).
 pub trait TensorSource<'a> {
     fn tensor_count(&self) -> usize;
+    /// Tensor `index` if it is f32 (`None` past the end or for another dtype).
     fn tensor(&self, index: usize) -> Option<TensorView<'a>>;
+    /// Tensor `index` in whatever dtype it is stored; sources of reduced-precision weights
+    /// override this. Networks are loaded through it.
+    fn tensor_any(&self, index: usize) -> Option<AnyTensorView<'a>> {
+        self.tensor(index).map(Into::into)
+    }
 }
 
 /// Fixed tensors given directly (e.g. `static` arrays in firmware), in network order.
@@ -199,11 +269,11 @@ impl<'a, 's> TensorCursor<'a, 's> {
         }
     }
 
-    fn next_matching(&mut self) -> Option<(usize, TensorView<'a>)> {
+    fn next_matching(&mut self) -> Option<(usize, AnyTensorView<'a>)> {
         while self.next < self.source.tensor_count() {
             let i = self.next;
             self.next += 1;
-            if let Some(t) = self.source.tensor(i) {
+            if let Some(t) = self.source.tensor_any(i) {
                 if t.name.starts_with(self.prefix) {
                     return Some((i, t));
                 }
@@ -212,8 +282,8 @@ impl<'a, 's> TensorCursor<'a, 's> {
         None
     }
 
-    /// The next tensor, which must have shape `dims` and only finite values.
-    pub fn take_f32(&mut self, dims: &[usize]) -> Result<&'a [f32], WeightError> {
+    /// The next tensor with shape `dims`, any dtype.
+    fn take(&mut self, dims: &[usize]) -> Result<(usize, TensorData<'a>), WeightError> {
         let expected = Shape::new(dims).ok_or(WeightError::Format("tensor rank above 4"))?;
         let (index, t) = self
             .next_matching()
@@ -225,10 +295,41 @@ impl<'a, 's> TensorCursor<'a, 's> {
                 found: t.shape,
             });
         }
-        if t.data.iter().any(|v| !v.is_finite()) {
-            return Err(WeightError::NonFinite { index });
+        Ok((index, t.data))
+    }
+
+    /// The next tensor, which must be f32, have shape `dims` and only finite values.
+    pub fn take_f32(&mut self, dims: &[usize]) -> Result<&'a [f32], WeightError> {
+        match self.take(dims)? {
+            (index, TensorData::F32(d)) => {
+                if d.iter().any(|v| !v.is_finite()) {
+                    return Err(WeightError::NonFinite { index });
+                }
+                Ok(d)
+            }
+            (index, _) => Err(WeightError::UnsupportedDtype { index }),
         }
-        Ok(t.data)
+    }
+
+    /// The next tensor, which must be f16, have shape `dims` and only finite values.
+    pub fn take_f16(&mut self, dims: &[usize]) -> Result<&'a [crate::mlp::F16], WeightError> {
+        match self.take(dims)? {
+            (index, TensorData::F16(d)) => {
+                if d.iter().any(|v| v.0 & 0x7c00 == 0x7c00) {
+                    return Err(WeightError::NonFinite { index });
+                }
+                Ok(d)
+            }
+            (index, _) => Err(WeightError::UnsupportedDtype { index }),
+        }
+    }
+
+    /// The next tensor, which must be int8 with shape `dims`.
+    pub fn take_i8(&mut self, dims: &[usize]) -> Result<&'a [i8], WeightError> {
+        match self.take(dims)? {
+            (_, TensorData::I8(d)) => Ok(d),
+            (index, _) => Err(WeightError::UnsupportedDtype { index }),
+        }
     }
 
     /// Fails if tensors with the prefix remain: the file describes a bigger network.
