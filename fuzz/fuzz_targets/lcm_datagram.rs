@@ -9,7 +9,11 @@ use wtw_hal_go1::lcm::reassembly::{Reassembler, ReassemblyLimits};
 use wtw_hal_go1::lcm::{BridgeMessage, BridgeType};
 
 fuzz_target!(|data: &[u8]| {
-    let limits = ReassemblyLimits { max_message_size: 1 << 16, max_concurrent: 3, timeout: Duration::from_millis(5) };
+    let limits = ReassemblyLimits {
+        max_message_size: 1 << 16,
+        max_concurrent: 3,
+        timeout: Duration::from_millis(5),
+    };
     let mut r = Reassembler::new(limits);
     let t0 = Instant::now();
     let mut rest = data;
@@ -21,7 +25,9 @@ fuzz_target!(|data: &[u8]| {
         rest = &body[d.len()..];
         k += 1;
         match datagram::parse(d) {
-            Ok(Datagram::Short { channel, payload, .. }) => {
+            Ok(Datagram::Short {
+                channel, payload, ..
+            }) => {
                 if let Some(ty) = BridgeType::for_channel(channel) {
                     let _ = BridgeMessage::decode(ty, payload);
                 }

@@ -21,13 +21,23 @@ fn pct(v: &[f64], p: f64) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let seconds: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10.0);
-    let url = UdpmUrl::parse(args.get(2).map(String::as_str).unwrap_or("udpm://239.255.76.67:7667?ttl=0")).expect("url");
+    let url = UdpmUrl::parse(
+        args.get(2)
+            .map(String::as_str)
+            .unwrap_or("udpm://239.255.76.67:7667?ttl=0"),
+    )
+    .expect("url");
     let mut publisher = Lcm::new(url).expect("publisher");
     let mut listener = Lcm::new(url).expect("listener");
     listener.set_channel_filter(Some(&["pd_plustau_targets"]));
     listener.subscribe().expect("subscribe");
-    let default_q = [-0.1f32, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5];
-    let mut leg = LegControlData { q: default_q, ..Default::default() };
+    let default_q = [
+        -0.1f32, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
+    ];
+    let mut leg = LegControlData {
+        q: default_q,
+        ..Default::default()
+    };
     let imu = StateEstimator {
         quat: [1.0, 0.0, 0.0, 0.0],
         aBody: [0.0, 0.0, 9.81],
@@ -51,10 +61,16 @@ fn main() {
         }
         // Small motion so the state is not frozen (q varies by 1 mrad).
         leg.q[1] = default_q[1] + 0.001 * ((k % 100) as f32 / 100.0);
-        publisher.publish_message("state_estimator_data", &imu).expect("publish");
-        publisher.publish_message("leg_control_data", &leg).expect("publish");
+        publisher
+            .publish_message("state_estimator_data", &imu)
+            .expect("publish");
+        publisher
+            .publish_message("leg_control_data", &leg)
+            .expect("publish");
         let last_leg = Instant::now();
-        publisher.publish_message("rc_command", &rc).expect("publish");
+        publisher
+            .publish_message("rc_command", &rc)
+            .expect("publish");
         k += 1;
         let next = start + Duration::from_micros(2000 * k);
         while let Some(m) = listener.recv_until(Some(next)).expect("recv") {
@@ -70,7 +86,12 @@ fn main() {
     }
     let n = latencies_us.len();
     let mean_i = intervals_us.iter().sum::<f64>() / intervals_us.len().max(1) as f64;
-    let std_i = (intervals_us.iter().map(|x| (x - mean_i).powi(2)).sum::<f64>() / intervals_us.len().max(1) as f64).sqrt();
+    let std_i = (intervals_us
+        .iter()
+        .map(|x| (x - mean_i).powi(2))
+        .sum::<f64>()
+        / intervals_us.len().max(1) as f64)
+        .sqrt();
     latencies_us.sort_by(|a, b| a.total_cmp(b));
     println!(
         "{{\"targets\": {n}, \"state_msgs\": {}, \"latency_us\": {{\"p50\": {:.1}, \"p99\": {:.1}, \"max\": {:.1}}}, \"cmd_period_us\": {{\"mean\": {:.1}, \"std\": {:.1}}}}}",

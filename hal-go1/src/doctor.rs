@@ -39,8 +39,14 @@ impl Report {
 
 /// Routes from /proc/net/route as (interface, destination, mask).
 fn ipv4_routes() -> Vec<(String, Ipv4Addr, Ipv4Addr)> {
-    let Ok(text) = std::fs::read_to_string("/proc/net/route") else { return Vec::new() };
-    let parse = |h: &str| u32::from_str_radix(h, 16).ok().map(|x| Ipv4Addr::from(x.swap_bytes()));
+    let Ok(text) = std::fs::read_to_string("/proc/net/route") else {
+        return Vec::new();
+    };
+    let parse = |h: &str| {
+        u32::from_str_radix(h, 16)
+            .ok()
+            .map(|x| Ipv4Addr::from(x.swap_bytes()))
+    };
     text.lines()
         .skip(1)
         .filter_map(|l| {
@@ -67,14 +73,27 @@ struct ChannelStats {
 }
 
 pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    let mut r = Report { worst: Verdict::Pass };
+    let mut r = Report {
+        worst: Verdict::Pass,
+    };
     let url = crate::url_of(a)?;
-    let seconds = a.get_one::<f64>("seconds").copied().unwrap_or(2.0).clamp(0.1, 600.0);
+    let seconds = a
+        .get_one::<f64>("seconds")
+        .copied()
+        .unwrap_or(2.0)
+        .clamp(0.1, 600.0);
     r.say(Verdict::Info, "url", &format!("{url}"));
     if url.ttl == 0 {
         r.say(Verdict::Info, "ttl", "ttl=0: traffic stays on this host (fine beside lcm_position on the Go1; a runner on another host needs ttl>=1 on BOTH ends, and the stock bridge uses ttl=0 unless LCM_DEFAULT_URL is set for it)");
     } else {
-        r.say(Verdict::Pass, "ttl", &format!("ttl={} (the bridge must also use ttl>=1 if it is on another host)", url.ttl));
+        r.say(
+            Verdict::Pass,
+            "ttl",
+            &format!(
+                "ttl={} (the bridge must also use ttl>=1 if it is on another host)",
+                url.ttl
+            ),
+        );
     }
 
     // 1. Multicast route.
@@ -96,24 +115,42 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
     }
 
     // 2. Receive buffer.
-    if let Some(max) = std::fs::read_to_string("/proc/sys/net/core/rmem_max").ok().and_then(|s| s.trim().parse::<usize>().ok()) {
+    if let Some(max) = std::fs::read_to_string("/proc/sys/net/core/rmem_max")
+        .ok()
+        .and_then(|s| s.trim().parse::<usize>().ok())
+    {
         if max < DEFAULT_RECV_BUF_SIZE {
             r.say(Verdict::Warn, "receive buffer", &format!(
                 "net.core.rmem_max = {max} < {DEFAULT_RECV_BUF_SIZE}: camera bursts can push out bridge state. Fix: sudo sysctl -w net.core.rmem_max={DEFAULT_RECV_BUF_SIZE}"));
         } else {
-            r.say(Verdict::Pass, "receive buffer", &format!("net.core.rmem_max = {max}"));
+            r.say(
+                Verdict::Pass,
+                "receive buffer",
+                &format!("net.core.rmem_max = {max}"),
+            );
         }
     }
 
     // 3. Self-test round trip (what liblcm does when it first subscribes).
     let mut lcm = Lcm::new(url)?;
     if let Err(e) = lcm.subscribe() {
-        r.say(Verdict::Fail, "subscribe", &format!("cannot bind port {} / join {}: {e}", url.port, url.group));
+        r.say(
+            Verdict::Fail,
+            "subscribe",
+            &format!("cannot bind port {} / join {}: {e}", url.port, url.group),
+        );
         return Ok(ExitCode::FAILURE);
     }
     lcm.set_deliver_self_test(true);
     match lcm.publish_self_test() {
-        Err(e) => r.say(Verdict::Fail, "self-test", &format!("cannot send to {}:{}: {e} (no multicast route? see above)", url.group, url.port)),
+        Err(e) => r.say(
+            Verdict::Fail,
+            "self-test",
+            &format!(
+                "cannot send to {}:{}: {e} (no multicast route? see above)",
+                url.group, url.port
+            ),
+        ),
         Ok(()) => {
             let deadline = Instant::now() + Duration::from_millis(500);
             let mut ok = false;
@@ -124,7 +161,11 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
                 }
             }
             if ok {
-                r.say(Verdict::Pass, "self-test", "our own LCM_SELF_TEST datagram came back over multicast loopback");
+                r.say(
+                    Verdict::Pass,
+                    "self-test",
+                    "our own LCM_SELF_TEST datagram came back over multicast loopback",
+                );
             } else {
                 r.say(Verdict::Fail, "self-test", "sent LCM_SELF_TEST but it never came back within 0.5 s (firewall dropping multicast, or multicast loopback off on this route)");
             }
@@ -142,16 +183,23 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
     while let Some(m) = lcm.recv_until(Some(end))? {
         let s = stats.entry(m.channel.to_string()).or_default();
         if let Some(last) = s.last {
-            s.intervals_us.push((m.received_at - last).as_secs_f64() * 1e6);
+            s.intervals_us
+                .push((m.received_at - last).as_secs_f64() * 1e6);
         }
         s.first.get_or_insert(m.received_at);
         s.last = Some(m.received_at);
         s.count += 1;
         let ok = match m.channel {
-            channel::LEG_CONTROL_DATA => LegControlData::decode(m.payload).map(|x| legs.push(x)).is_ok(),
-            channel::STATE_ESTIMATOR_DATA => StateEstimator::decode(m.payload).map(|x| imus.push(x)).is_ok(),
+            channel::LEG_CONTROL_DATA => LegControlData::decode(m.payload)
+                .map(|x| legs.push(x))
+                .is_ok(),
+            channel::STATE_ESTIMATOR_DATA => StateEstimator::decode(m.payload)
+                .map(|x| imus.push(x))
+                .is_ok(),
             channel::RC_COMMAND => RcCommand::decode(m.payload).map(|x| rcs.push(x)).is_ok(),
-            channel::PD_PLUSTAU_TARGETS => wtw_hal_go1::lcm::PdTauTargets::decode(m.payload).is_ok(),
+            channel::PD_PLUSTAU_TARGETS => {
+                wtw_hal_go1::lcm::PdTauTargets::decode(m.payload).is_ok()
+            }
             _ => true,
         };
         if !ok {
@@ -168,7 +216,11 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
             rcs.remove(0);
         }
     }
-    for ch in [channel::STATE_ESTIMATOR_DATA, channel::LEG_CONTROL_DATA, channel::RC_COMMAND] {
+    for ch in [
+        channel::STATE_ESTIMATOR_DATA,
+        channel::LEG_CONTROL_DATA,
+        channel::RC_COMMAND,
+    ] {
         match stats.get(ch) {
             None => r.say(Verdict::Fail, ch, "nothing received: is lcm_position running (and answered its Enter prompt)? On another host: ttl>=1 on both ends and a multicast route"),
             Some(s) => {
@@ -186,11 +238,26 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
     }
     if let Some(s) = stats.get(channel::PD_PLUSTAU_TARGETS) {
-        r.say(Verdict::Warn, channel::PD_PLUSTAU_TARGETS, &format!("{:.1} Hz: another controller is already publishing targets; run only one", s.count as f64 / seconds));
+        r.say(
+            Verdict::Warn,
+            channel::PD_PLUSTAU_TARGETS,
+            &format!(
+                "{:.1} Hz: another controller is already publishing targets; run only one",
+                s.count as f64 / seconds
+            ),
+        );
     }
     let others: Vec<String> = stats
         .iter()
-        .filter(|(c, _)| ![channel::STATE_ESTIMATOR_DATA, channel::LEG_CONTROL_DATA, channel::RC_COMMAND, channel::PD_PLUSTAU_TARGETS].contains(&c.as_str()))
+        .filter(|(c, _)| {
+            ![
+                channel::STATE_ESTIMATOR_DATA,
+                channel::LEG_CONTROL_DATA,
+                channel::RC_COMMAND,
+                channel::PD_PLUSTAU_TARGETS,
+            ]
+            .contains(&c.as_str())
+        })
         .map(|(c, s)| format!("{c} ({})", s.count))
         .collect();
     if !others.is_empty() {
@@ -198,46 +265,119 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
     }
     let frag = lcm.reassembly_stats();
     if frag.timed_out + frag.evicted + frag.inconsistent > 0 {
-        r.say(Verdict::Warn, "fragments", &format!("{frag:?} (lost camera fragments: raise net.core.rmem_max)"));
+        r.say(
+            Verdict::Warn,
+            "fragments",
+            &format!("{frag:?} (lost camera fragments: raise net.core.rmem_max)"),
+        );
     }
 
     // 5. Joint readings.
     if let Some(last) = legs.last() {
         check_joints(&mut r, last, &legs);
-        let unfilled = last.p.iter().chain(&last.v).all(|&x| x == 0.0) && last.timestamp_us == 0 && last.id == 0 && last.robot_id == 0;
-        r.say(if unfilled { Verdict::Info } else { Verdict::Warn }, "leg_control_data unfilled fields",
-            if unfilled { "p, v, timestamp_us, id, robot_id are 0, as the stock bridge leaves them" } else { "p/v/timestamps are non-zero: not the stock lcm_position bridge?" });
+        let unfilled = last.p.iter().chain(&last.v).all(|&x| x == 0.0)
+            && last.timestamp_us == 0
+            && last.id == 0
+            && last.robot_id == 0;
+        r.say(
+            if unfilled {
+                Verdict::Info
+            } else {
+                Verdict::Warn
+            },
+            "leg_control_data unfilled fields",
+            if unfilled {
+                "p, v, timestamp_us, id, robot_id are 0, as the stock bridge leaves them"
+            } else {
+                "p/v/timestamps are non-zero: not the stock lcm_position bridge?"
+            },
+        );
     }
     if let Some(last) = imus.last() {
         let qn = last.quat.iter().map(|x| x * x).sum::<f32>().sqrt();
         let a = last.aBody.iter().map(|x| x * x).sum::<f32>().sqrt();
         if (qn - 1.0).abs() > 0.05 {
-            r.say(Verdict::Fail, "imu quaternion", &format!("|quat| = {qn:.3}, expected 1 (w, x, y, z): IMU not filled?"));
+            r.say(
+                Verdict::Fail,
+                "imu quaternion",
+                &format!("|quat| = {qn:.3}, expected 1 (w, x, y, z): IMU not filled?"),
+            );
         } else {
-            r.say(Verdict::Pass, "imu quaternion", &format!("|quat| = {qn:.3}, rpy = {:?}", last.rpy));
+            r.say(
+                Verdict::Pass,
+                "imu quaternion",
+                &format!("|quat| = {qn:.3}, rpy = {:?}", last.rpy),
+            );
         }
-        r.say(if (5.0..15.0).contains(&a) { Verdict::Pass } else { Verdict::Warn }, "imu accelerometer", &format!("|aBody| = {a:.2} m/s² (≈9.8 at rest)"));
-        let stale = imus.windows(2).all(|w| w[0].quat == w[1].quat && w[0].omegaBody == w[1].omegaBody) && imus.len() > 10;
+        r.say(
+            if (5.0..15.0).contains(&a) {
+                Verdict::Pass
+            } else {
+                Verdict::Warn
+            },
+            "imu accelerometer",
+            &format!("|aBody| = {a:.2} m/s² (≈9.8 at rest)"),
+        );
+        let stale = imus
+            .windows(2)
+            .all(|w| w[0].quat == w[1].quat && w[0].omegaBody == w[1].omegaBody)
+            && imus.len() > 10;
         if stale {
-            r.say(Verdict::Warn, "imu freshness", "quat and gyro never changed: stale IMU (robot SDK link down?)");
+            r.say(
+                Verdict::Warn,
+                "imu freshness",
+                "quat and gyro never changed: stale IMU (robot SDK link down?)",
+            );
         }
-        let unfilled = last.p.iter().chain(&last.vWorld).chain(&last.vBody).chain(&last.omegaWorld).chain(&last.aWorld).all(|&x| x == 0.0);
+        let unfilled = last
+            .p
+            .iter()
+            .chain(&last.vWorld)
+            .chain(&last.vBody)
+            .chain(&last.omegaWorld)
+            .chain(&last.aWorld)
+            .all(|&x| x == 0.0);
         r.say(Verdict::Info, "state_estimator unfilled fields",
             if unfilled { "p, vWorld, vBody, omegaWorld, aWorld are 0 as the stock bridge leaves them (only rpy/quat carry attitude)" } else { "some never-filled fields are non-zero: not the stock bridge?" });
         let feet = last.contact_estimate;
-        r.say(Verdict::Info, "foot force", &format!("contact_estimate = {feet:?} (raw footForce, FR FL RR RL; ~200+ in stance)"));
+        r.say(
+            Verdict::Info,
+            "foot force",
+            &format!("contact_estimate = {feet:?} (raw footForce, FR FL RR RL; ~200+ in stance)"),
+        );
     }
     if let Some(last) = rcs.last() {
-        let sticks_ok = last.left_stick.iter().chain(&last.right_stick).all(|x| x.is_finite() && x.abs() <= 1.0);
-        r.say(if sticks_ok { Verdict::Pass } else { Verdict::Warn }, "remote", &format!(
-            "mode {} sticks L{:?} R{:?} (knobs and two switches are never set by the bridge)", last.mode, last.left_stick, last.right_stick));
+        let sticks_ok = last
+            .left_stick
+            .iter()
+            .chain(&last.right_stick)
+            .all(|x| x.is_finite() && x.abs() <= 1.0);
+        r.say(
+            if sticks_ok {
+                Verdict::Pass
+            } else {
+                Verdict::Warn
+            },
+            "remote",
+            &format!(
+                "mode {} sticks L{:?} R{:?} (knobs and two switches are never set by the bridge)",
+                last.mode, last.left_stick, last.right_stick
+            ),
+        );
     }
-    println!("verdict: {}", match r.worst {
-        Verdict::Fail => "FAIL",
-        Verdict::Warn => "WARN",
-        _ => "PASS",
-    });
-    Ok(if r.worst == Verdict::Fail { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+    println!(
+        "verdict: {}",
+        match r.worst {
+            Verdict::Fail => "FAIL",
+            Verdict::Warn => "WARN",
+            _ => "PASS",
+        }
+    );
+    Ok(if r.worst == Verdict::Fail {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn spread(v: &[f64]) -> (f64, f64, f64) {
@@ -266,11 +406,26 @@ fn check_joints(r: &mut Report, last: &LegControlData, legs: &[LegControlData]) 
         }
     }
     if bad.is_empty() {
-        r.say(Verdict::Pass, "joint readings", &format!("look like a Go1 in SDK order FR, FL, RR, RL (hip, thigh, calf): {:?}", last.q.map(|x| (x * 100.0).round() / 100.0)));
+        r.say(
+            Verdict::Pass,
+            "joint readings",
+            &format!(
+                "look like a Go1 in SDK order FR, FL, RR, RL (hip, thigh, calf): {:?}",
+                last.q.map(|x| (x * 100.0).round() / 100.0)
+            ),
+        );
     } else {
         r.say(Verdict::Fail, "joint readings", &format!("outside Go1 (hip, thigh, calf) ranges for SDK order: {} — wrong joint order or not a Go1", bad.join(", ")));
     }
-    if legs.len() > 10 && legs.windows(2).all(|w| w[0].q == w[1].q && w[0].qd == w[1].qd) {
-        r.say(Verdict::Warn, "joint freshness", "q and qd never changed: real encoders always show noise; stale data?");
+    if legs.len() > 10
+        && legs
+            .windows(2)
+            .all(|w| w[0].q == w[1].q && w[0].qd == w[1].qd)
+    {
+        r.say(
+            Verdict::Warn,
+            "joint freshness",
+            "q and qd never changed: real encoders always show noise; stale data?",
+        );
     }
 }

@@ -10,9 +10,9 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 
+pub mod core_law;
 pub mod lcm;
 pub mod rc;
-pub mod runner;
-pub mod core_law;
 #[cfg(feature = "std")]
 pub mod run_loop;
+pub mod runner;

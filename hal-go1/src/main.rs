@@ -22,8 +22,20 @@ fn url_arg() -> Arg {
 }
 
 fn cli() -> Cli {
-    let seconds = || Arg::new("seconds").long("seconds").value_name("S").value_parser(value_parser!(f64)).help("stop after S seconds");
-    let count = || Arg::new("count").long("count").value_name("N").value_parser(value_parser!(u64)).help("stop after N messages");
+    let seconds = || {
+        Arg::new("seconds")
+            .long("seconds")
+            .value_name("S")
+            .value_parser(value_parser!(f64))
+            .help("stop after S seconds")
+    };
+    let count = || {
+        Arg::new("count")
+            .long("count")
+            .value_name("N")
+            .value_parser(value_parser!(u64))
+            .help("stop after N messages")
+    };
     Cli::new("wtw-go1")
         .about("LCM tools for the Walk These Ways Go1 bridge (lcm_position), and the wtw runner")
         .subcommand_required(true)
@@ -119,11 +131,17 @@ pub(crate) fn url_of(a: &ArgMatches) -> Result<UdpmUrl, Box<dyn std::error::Erro
 }
 
 fn deadline_of(a: &ArgMatches) -> Option<Instant> {
-    a.get_one::<f64>("seconds").map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)))
+    a.get_one::<f64>("seconds")
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)))
 }
 
 fn channel_list(a: &ArgMatches) -> Option<Vec<String>> {
-    a.get_one::<String>("channels").map(|c| c.split(',').filter(|s| !s.is_empty()).map(String::from).collect())
+    a.get_one::<String>("channels").map(|c| {
+        c.split(',')
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect()
+    })
 }
 
 fn echo(a: &ArgMatches) -> Res {
@@ -138,8 +156,11 @@ fn echo(a: &ArgMatches) -> Res {
     let mut out = stdout.lock();
     let mut n = 0u64;
     while count.is_none_or(|c| n < c) {
-        let Some(m) = lcm.recv_until(deadline)? else { break };
-        let ty = BridgeType::for_channel(m.channel).or_else(|| BridgeType::for_fingerprint(m.payload));
+        let Some(m) = lcm.recv_until(deadline)? else {
+            break;
+        };
+        let ty =
+            BridgeType::for_channel(m.channel).or_else(|| BridgeType::for_fingerprint(m.payload));
         let fields = match ty.map(|t| BridgeMessage::decode(t, m.payload)) {
             Some(Ok(msg)) => bridge_message_to_json(&msg),
             Some(Err(e)) => {
@@ -164,7 +185,11 @@ fn echo(a: &ArgMatches) -> Res {
 
 fn send(a: &ArgMatches) -> Res {
     let channel = a.get_one::<String>("channel").cloned().unwrap_or_default();
-    let json: serde_json::Value = serde_json::from_str(a.get_one::<String>("json").map(String::as_str).unwrap_or(""))?;
+    let json: serde_json::Value = serde_json::from_str(
+        a.get_one::<String>("json")
+            .map(String::as_str)
+            .unwrap_or(""),
+    )?;
     let ty = BridgeType::for_channel(&channel)
         .ok_or_else(|| format!("unknown channel {channel:?}: the type follows from the bridge channel (leg_control_data, state_estimator_data, rc_command, pd_plustau_targets)"))?;
     let msg = bridge_message_from_json(ty, &json, true)?;
@@ -172,7 +197,11 @@ fn send(a: &ArgMatches) -> Res {
     let n = msg.encode(&mut buf)?;
     let mut lcm = Lcm::new(url_of(a)?)?;
     lcm.publish(&channel, &buf[..n])?;
-    eprintln!("wtw-go1 send: {} ({} bytes) on {channel}", ty.type_name(), n);
+    eprintln!(
+        "wtw-go1 send: {} ({} bytes) on {channel}",
+        ty.type_name(),
+        n
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -189,14 +218,20 @@ fn record(a: &ArgMatches) -> Res {
     lcm.subscribe()?;
     let mut w = LogWriter::new(BufWriter::new(std::fs::File::create(&path)?));
     while count.is_none_or(|c| (w.events_written() as u64) < c) {
-        let Some(m) = lcm.recv_until(deadline)? else { break };
+        let Some(m) = lcm.recv_until(deadline)? else {
+            break;
+        };
         w.write_event(now_utime(), m.channel, m.payload)?;
         if w.events_written() % 500 == 0 {
             w.flush()?;
         }
     }
     w.flush()?;
-    eprintln!("wtw-go1 record: {} events to {}", w.events_written(), path.display());
+    eprintln!(
+        "wtw-go1 record: {} events to {}",
+        w.events_written(),
+        path.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -240,8 +275,14 @@ fn run(a: &ArgMatches) -> Res {
     use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
     use wtw_hal_go1::runner::{Runner, RunnerConfig};
 
-    let load = |p: &str| OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"));
-    let body = load(a.get_one::<String>("policy").map(String::as_str).unwrap_or(""))?;
+    let load = |p: &str| {
+        OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"))
+    };
+    let body = load(
+        a.get_one::<String>("policy")
+            .map(String::as_str)
+            .unwrap_or(""),
+    )?;
     let adaptation = match a.get_one::<String>("adaptation") {
         Some(p) => load(p)?,
         None => body.clone(),
@@ -265,18 +306,23 @@ fn run(a: &ArgMatches) -> Res {
     options.history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,
         Some("zeros") | None => HistoryFill::Zeros,
-        Some(other) => return Err(format!("--history-fill {other:?}: expected zeros or repeat").into()),
+        Some(other) => {
+            return Err(format!("--history-fill {other:?}: expected zeros or repeat").into())
+        }
     };
     options.clock_order = match a.get_one::<String>("clock-order").map(String::as_str) {
         Some("sim") => ClockOrder::Sim,
         Some("deploy") | None => ClockOrder::Deploy,
-        Some(other) => return Err(format!("--clock-order {other:?}: expected deploy or sim").into()),
+        Some(other) => {
+            return Err(format!("--clock-order {other:?}: expected deploy or sim").into())
+        }
     };
     if let Some(t) = a.get_one::<f32>("tilt-limit") {
         options.tilt_limit = *t;
     }
     let robot = wtw_core::GO1_WTW;
-    let controller = Controller::<_, 30>::new(policy, robot, options).map_err(|e| format!("controller: {e:?}"))?;
+    let controller = Controller::<_, 30>::new(policy, robot, options)
+        .map_err(|e| format!("controller: {e:?}"))?;
     let mut rc = RcConfig::default();
     if let Some(s) = a.get_one::<f32>("lateral-scale") {
         rc.lateral_scale = *s;
@@ -287,7 +333,9 @@ fn run(a: &ArgMatches) -> Res {
     let mut writer = LcmTargetWriter::new(url)?;
     let cfg = LoopConfig {
         max_ticks: a.get_one::<u64>("max-ticks").copied(),
-        run_for: a.get_one::<f64>("seconds").map(|s| Duration::from_secs_f64(s.max(0.0))),
+        run_for: a
+            .get_one::<f64>("seconds")
+            .map(|s| Duration::from_secs_f64(s.max(0.0))),
         status: !a.get_flag("no-status"),
         session_log: a.get_one::<String>("log").map(PathBuf::from),
         l2_log_dir: a.get_one::<String>("log-dir").map(PathBuf::from),

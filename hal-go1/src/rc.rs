@@ -29,7 +29,12 @@ pub struct RcConfig {
 
 impl Default for RcConfig {
     fn default() -> Self {
-        RcConfig { x_scale: 3.5, yaw_scale: 5.0, lateral_scale: 0.36, height_range: (-0.25, 0.15) }
+        RcConfig {
+            x_scale: 3.5,
+            yaw_scale: 5.0,
+            lateral_scale: 0.36,
+            height_range: (-0.25, 0.15),
+        }
     }
 }
 
@@ -237,7 +242,9 @@ impl RcMapper {
         cmd.vx = c.x_scale * ly;
         cmd.yaw_rate = -c.yaw_scale * rx;
         match self.left_mode {
-            LeftMode::BodyHeight => cmd.body_height = (0.3 * lx).clamp(c.height_range.0, c.height_range.1),
+            LeftMode::BodyHeight => {
+                cmd.body_height = (0.3 * lx).clamp(c.height_range.0, c.height_range.1)
+            }
             LeftMode::LateralVelocity => cmd.vy = c.lateral_scale * lx,
             LeftMode::StanceWidth => cmd.stance_width = 0.275 + 0.175 * lx,
         }
@@ -328,7 +335,11 @@ mod tests {
         assert!(press(&mut m, |r| r.left_upper_switch = 1).left_mode_changed);
         assert_eq!(m.left_mode(), LeftMode::LateralVelocity);
         assert!((m.command().vy - 0.36).abs() < 1e-6, "F3 kept: ±0.36 m/s");
-        assert_eq!(m.command().body_height, 0.0, "unselected commands fall back to defaults");
+        assert_eq!(
+            m.command().body_height,
+            0.0,
+            "unselected commands fall back to defaults"
+        );
         press(&mut m, |r| r.left_upper_switch = 1);
         assert_eq!(m.left_mode(), LeftMode::StanceWidth);
         assert!((m.command().stance_width - 0.45).abs() < 1e-6);
@@ -351,7 +362,10 @@ mod tests {
         let mut m = RcMapper::new(RcConfig::default());
         let mut held = rc();
         held.right_lower_right_switch = 1;
-        assert!(!m.update(&held).r2, "held before the first message: not a press");
+        assert!(
+            !m.update(&held).r2,
+            "held before the first message: not a press"
+        );
         assert!(!m.update(&held).r2);
         assert!(!m.update(&rc()).r2);
         assert!(m.update(&held).r2, "released then pressed: a press");
@@ -377,7 +391,10 @@ mod tests {
             m.update(&RcCommand { mode, ..rc() });
             assert_eq!(m.gait(), gait);
             let c = m.command();
-            assert_eq!((c.phase, c.offset, c.bound, c.duration), (offsets.0, offsets.1, offsets.2, 0.5));
+            assert_eq!(
+                (c.phase, c.offset, c.bound, c.duration),
+                (offsets.0, offsets.1, offsets.2, 0.5)
+            );
         }
     }
 

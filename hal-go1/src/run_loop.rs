@@ -51,9 +51,17 @@ pub struct LcmSensorReader {
 impl LcmSensorReader {
     pub fn new(url: UdpmUrl) -> io::Result<Self> {
         let mut lcm = Lcm::new(url)?;
-        lcm.set_channel_filter(Some(&[channel::LEG_CONTROL_DATA, channel::STATE_ESTIMATOR_DATA, channel::RC_COMMAND]));
+        lcm.set_channel_filter(Some(&[
+            channel::LEG_CONTROL_DATA,
+            channel::STATE_ESTIMATOR_DATA,
+            channel::RC_COMMAND,
+        ]));
         lcm.subscribe()?;
-        Ok(LcmSensorReader { lcm, undecodable: 0, last_raw: None })
+        Ok(LcmSensorReader {
+            lcm,
+            undecodable: 0,
+            last_raw: None,
+        })
     }
 
     pub fn transport(&self) -> &Lcm {
@@ -69,13 +77,22 @@ impl LcmSensorReader {
 impl ReadSensors for LcmSensorReader {
     fn read(&mut self, deadline: Instant) -> io::Result<Option<(BridgeInput, Instant)>> {
         loop {
-            let Some(m) = self.lcm.recv_until(Some(deadline))? else { return Ok(None) };
+            let Some(m) = self.lcm.recv_until(Some(deadline))? else {
+                return Ok(None);
+            };
             let (name, input) = match m.channel {
-                channel::LEG_CONTROL_DATA => (channel::LEG_CONTROL_DATA, LegControlData::decode(m.payload).map(BridgeInput::Leg)),
-                channel::STATE_ESTIMATOR_DATA => {
-                    (channel::STATE_ESTIMATOR_DATA, StateEstimator::decode(m.payload).map(BridgeInput::Imu))
-                }
-                channel::RC_COMMAND => (channel::RC_COMMAND, RcCommand::decode(m.payload).map(BridgeInput::Rc)),
+                channel::LEG_CONTROL_DATA => (
+                    channel::LEG_CONTROL_DATA,
+                    LegControlData::decode(m.payload).map(BridgeInput::Leg),
+                ),
+                channel::STATE_ESTIMATOR_DATA => (
+                    channel::STATE_ESTIMATOR_DATA,
+                    StateEstimator::decode(m.payload).map(BridgeInput::Imu),
+                ),
+                channel::RC_COMMAND => (
+                    channel::RC_COMMAND,
+                    RcCommand::decode(m.payload).map(BridgeInput::Rc),
+                ),
                 _ => continue,
             };
             match input {
@@ -99,13 +116,16 @@ pub struct LcmTargetWriter {
 
 impl LcmTargetWriter {
     pub fn new(url: UdpmUrl) -> io::Result<Self> {
-        Ok(LcmTargetWriter { lcm: Lcm::new(url)? })
+        Ok(LcmTargetWriter {
+            lcm: Lcm::new(url)?,
+        })
     }
 }
 
 impl WriteTargets for LcmTargetWriter {
     fn write(&mut self, targets: &PdTauTargets) -> io::Result<()> {
-        self.lcm.publish_message(channel::PD_PLUSTAU_TARGETS, targets)
+        self.lcm
+            .publish_message(channel::PD_PLUSTAU_TARGETS, targets)
     }
 }
 
@@ -123,7 +143,14 @@ pub struct Histogram {
 impl Histogram {
     /// 1 µs bins up to `range_us`.
     pub fn new(range_us: usize) -> Self {
-        Histogram { bins: vec![0; range_us], overflow: 0, count: 0, max_us: 0, sum_us: 0.0, sum_sq_us: 0.0 }
+        Histogram {
+            bins: vec![0; range_us],
+            overflow: 0,
+            count: 0,
+            max_us: 0,
+            sum_us: 0.0,
+            sum_sq_us: 0.0,
+        }
     }
     pub fn record(&mut self, d: Duration) {
         let us = d.as_micros() as u64;
@@ -143,7 +170,11 @@ impl Histogram {
         self.max_us
     }
     pub fn mean_us(&self) -> f64 {
-        if self.count == 0 { 0.0 } else { self.sum_us / self.count as f64 }
+        if self.count == 0 {
+            0.0
+        } else {
+            self.sum_us / self.count as f64
+        }
     }
     pub fn std_us(&self) -> f64 {
         if self.count == 0 {
@@ -252,7 +283,10 @@ impl Logs {
 }
 
 fn open_log(path: &std::path::Path) -> io::Result<LogWriter<BufWriter<File>>> {
-    Ok(LogWriter::new(BufWriter::with_capacity(1 << 16, File::create(path)?)))
+    Ok(LogWriter::new(BufWriter::with_capacity(
+        1 << 16,
+        File::create(path)?,
+    )))
 }
 
 /// Runs the loop until `max_ticks` / `run_for` (forever if neither).
@@ -262,7 +296,9 @@ pub fn run_loop<L: ControlLaw>(
     runner: &mut Runner<L>,
     cfg: &LoopConfig,
 ) -> io::Result<LoopReport> {
-    run_loop_with(reader, writer, runner, cfg, |r| r.last_raw().map(|(c, b)| (c.to_string(), b.to_vec())))
+    run_loop_with(reader, writer, runner, cfg, |r| {
+        r.last_raw().map(|(c, b)| (c.to_string(), b.to_vec()))
+    })
 }
 
 /// The loop, generic over the reader; `raw_of` gives the raw bytes of the last message for logs.
@@ -284,7 +320,10 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
         overruns: 0,
         published: 0,
     };
-    let mut logs = Logs { session: cfg.session_log.as_deref().map(open_log).transpose()?, l2: None };
+    let mut logs = Logs {
+        session: cfg.session_log.as_deref().map(open_log).transpose()?,
+        l2: None,
+    };
     let end = cfg.run_for.map(|d| origin + d);
     let mut due = Instant::now();
     let mut last_tick: Option<Instant> = None;
@@ -293,7 +332,9 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
     let mut last_phase = runner.phase().name();
     let mut pd_buf = [0u8; PdTauTargets::ENCODED_SIZE];
     loop {
-        if cfg.max_ticks.is_some_and(|n| report.ticks >= n) || end.is_some_and(|e| Instant::now() >= e) {
+        if cfg.max_ticks.is_some_and(|n| report.ticks >= n)
+            || end.is_some_and(|e| Instant::now() >= e)
+        {
             break;
         }
         let deadline = due + cfg.grace;
@@ -346,7 +387,12 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
         handle_events(&events, &mut logs, cfg)?;
         let phase = runner.phase().name();
         if phase != last_phase {
-            status.announce(&format!("{} -> {}{}", last_phase, phase, prompt(&runner.phase())));
+            status.announce(&format!(
+                "{} -> {}{}",
+                last_phase,
+                phase,
+                prompt(&runner.phase())
+            ));
             last_phase = phase;
         }
         if events.rc.left_mode_changed || events.rc.right_mode_changed {
@@ -367,7 +413,10 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
             due = done + cfg.period;
         }
     }
-    for w in [logs.session.as_mut(), logs.l2.as_mut()].into_iter().flatten() {
+    for w in [logs.session.as_mut(), logs.l2.as_mut()]
+        .into_iter()
+        .flatten()
+    {
         w.flush()?;
     }
     status.finish();
@@ -414,13 +463,22 @@ struct StatusLine {
 
 impl StatusLine {
     fn new(enabled: bool) -> Self {
-        StatusLine { enabled, tty: io::stderr().is_terminal(), last: None, ticks_at_last: 0 }
+        StatusLine {
+            enabled,
+            tty: io::stderr().is_terminal(),
+            last: None,
+            ticks_at_last: 0,
+        }
     }
 
     fn announce(&mut self, line: &str) {
         if self.enabled {
             let mut e = io::stderr().lock();
-            let _ = if self.tty { writeln!(e, "\r\x1b[2K[wtw-go1] {line}") } else { writeln!(e, "[wtw-go1] {line}") };
+            let _ = if self.tty {
+                writeln!(e, "\r\x1b[2K[wtw-go1] {line}")
+            } else {
+                writeln!(e, "[wtw-go1] {line}")
+            };
         }
     }
 
@@ -428,7 +486,11 @@ impl StatusLine {
         if !self.enabled {
             return;
         }
-        let every = if self.tty { Duration::from_millis(500) } else { Duration::from_secs(5) };
+        let every = if self.tty {
+            Duration::from_millis(500)
+        } else {
+            Duration::from_secs(5)
+        };
         let Some(last) = self.last else {
             self.last = Some(now);
             return;
@@ -455,7 +517,11 @@ impl StatusLine {
             s.bad_sticks,
         );
         let mut e = io::stderr().lock();
-        let _ = if self.tty { write!(e, "\r\x1b[2K{line}") } else { writeln!(e, "{line}") };
+        let _ = if self.tty {
+            write!(e, "\r\x1b[2K{line}")
+        } else {
+            writeln!(e, "{line}")
+        };
         let _ = e.flush();
     }
 

@@ -59,11 +59,18 @@ pub enum Phase {
     /// No valid state yet: nothing is published (the bridge holds its measured pose).
     WaitingForState,
     /// Holding the pose found at start; R2 starts calibration.
-    WaitCalibrate { hold: [f32; NUM_JOINTS] },
+    WaitCalibrate {
+        hold: [f32; NUM_JOINTS],
+    },
     /// Moving joint targets towards `goal` at the rate limit; then [`Phase::WaitStart`].
-    Ramp { current: [f32; NUM_JOINTS], goal: [f32; NUM_JOINTS] },
+    Ramp {
+        current: [f32; NUM_JOINTS],
+        goal: [f32; NUM_JOINTS],
+    },
     /// Holding the calibrated pose; R2 starts (or resumes) the policy.
-    WaitStart { hold: [f32; NUM_JOINTS] },
+    WaitStart {
+        hold: [f32; NUM_JOINTS],
+    },
     Running,
     /// Kp 0, damping only, until R2 (then ramp to the default pose).
     Damping(DampingReason),
@@ -232,12 +239,18 @@ impl<L: ControlLaw> Runner<L> {
             self.stats.ignored_zero_legs += 1;
             return;
         }
-        self.leg = Some(Stamped { msg: *msg, received_us });
+        self.leg = Some(Stamped {
+            msg: *msg,
+            received_us,
+        });
     }
 
     pub fn on_imu(&mut self, msg: &StateEstimator, received_us: i64) {
         self.stats.imu_messages += 1;
-        self.imu = Some(Stamped { msg: *msg, received_us });
+        self.imu = Some(Stamped {
+            msg: *msg,
+            received_us,
+        });
     }
 
     /// Every rc message, so presses shorter than a control period are not missed.
@@ -308,7 +321,10 @@ impl<L: ControlLaw> Runner<L> {
     pub fn tick(&mut self, now_us: i64, wall_us: i64) -> (Option<PdTauTargets>, TickEvents) {
         self.stats.ticks += 1;
         let rc = core::mem::take(&mut self.pending_rc);
-        let mut ev = TickEvents { rc, ..TickEvents::default() };
+        let mut ev = TickEvents {
+            rc,
+            ..TickEvents::default()
+        };
 
         let (Some(leg), Some(imu)) = (self.leg, self.imu) else {
             return (None, ev); // WaitingForState: nothing to act on yet.
@@ -316,7 +332,13 @@ impl<L: ControlLaw> Runner<L> {
         let age = now_us - leg.received_us.min(imu.received_us);
         self.stats.last_state_age_us = now_us - leg.received_us;
         let stale = age >= self.config.watchdog_periods * self.config.period_us;
-        let finite = leg.msg.q.iter().chain(&leg.msg.qd).chain(&imu.msg.rpy).all(|x| x.is_finite());
+        let finite = leg
+            .msg
+            .q
+            .iter()
+            .chain(&leg.msg.qd)
+            .chain(&imu.msg.rpy)
+            .all(|x| x.is_finite());
 
         if self.phase == Phase::WaitingForState {
             if stale {
@@ -403,7 +425,11 @@ impl<L: ControlLaw> Runner<L> {
     }
 
     /// Advances the ramp by one period and returns its targets.
-    fn finish_ramp_tick(&mut self, ev: TickEvents, wall_us: i64) -> (Option<PdTauTargets>, TickEvents) {
+    fn finish_ramp_tick(
+        &mut self,
+        ev: TickEvents,
+        wall_us: i64,
+    ) -> (Option<PdTauTargets>, TickEvents) {
         let Phase::Ramp { mut current, goal } = self.phase else {
             let t = JointTargets::damping(self.config.damping_kd);
             return (Some(self.publishable(&t, wall_us)), ev);

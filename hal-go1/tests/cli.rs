@@ -18,19 +18,38 @@ fn wtw(args: &[&str]) -> Command {
 
 #[test]
 fn send_then_echo_prints_the_fields_in_lcm_order_with_vectors_json_conventions() {
-    if !common::enter_netns("send_then_echo_prints_the_fields_in_lcm_order_with_vectors_json_conventions") {
+    if !common::enter_netns(
+        "send_then_echo_prints_the_fields_in_lcm_order_with_vectors_json_conventions",
+    ) {
         return;
     }
-    let echo = wtw(&["echo", "--channel", "rc_command", "--count", "1", "--seconds", "5"]).stdout(Stdio::piped()).spawn().unwrap();
+    let echo = wtw(&[
+        "echo",
+        "--channel",
+        "rc_command",
+        "--count",
+        "1",
+        "--seconds",
+        "5",
+    ])
+    .stdout(Stdio::piped())
+    .spawn()
+    .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let sent = r#"{"mode": 2, "left_stick": [0.5, "nan"], "right_stick": ["-inf", "-0.0"], "right_lower_right_switch": 1}"#;
-    assert!(wtw(&["send", "--channel", "rc_command", "--json", sent]).status().unwrap().success());
+    assert!(wtw(&["send", "--channel", "rc_command", "--json", sent])
+        .status()
+        .unwrap()
+        .success());
     let out = echo.wait_with_output().unwrap();
     let text = String::from_utf8(out.stdout).unwrap();
     let line = text.lines().next().expect("one JSON line");
     let v: Value = serde_json::from_str(line).unwrap();
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
-    let lcm_order: Vec<&str> = wtw_hal_go1::lcm::RcCommand::FIELDS.iter().map(|f| f.name).collect();
+    let lcm_order: Vec<&str> = wtw_hal_go1::lcm::RcCommand::FIELDS
+        .iter()
+        .map(|f| f.name)
+        .collect();
     assert_eq!(keys, lcm_order, "fields in .lcm order: {line}");
     assert_eq!(v["mode"], 2);
     assert_eq!(v["left_stick"], serde_json::json!([0.5, "nan"]));
@@ -38,25 +57,53 @@ fn send_then_echo_prints_the_fields_in_lcm_order_with_vectors_json_conventions()
     assert_eq!(v["right_lower_right_switch"], 1);
     assert_eq!(v["knobs"], serde_json::json!([0.0, 0.0]));
     // Bad input is an error, not a message.
-    assert!(!wtw(&["send", "--channel", "rc_command", "--json", r#"{"mode": 1e9}"#]).status().unwrap().success());
-    assert!(!wtw(&["send", "--channel", "no_such_channel", "--json", "{}"]).status().unwrap().success());
+    assert!(!wtw(&[
+        "send",
+        "--channel",
+        "rc_command",
+        "--json",
+        r#"{"mode": 1e9}"#
+    ])
+    .status()
+    .unwrap()
+    .success());
+    assert!(
+        !wtw(&["send", "--channel", "no_such_channel", "--json", "{}"])
+            .status()
+            .unwrap()
+            .success()
+    );
 }
 
 #[test]
 fn replay_of_the_real_log_is_recorded_byte_identically_and_doctor_passes_the_channels() {
-    if !common::enter_netns("replay_of_the_real_log_is_recorded_byte_identically_and_doctor_passes_the_channels") {
+    if !common::enter_netns(
+        "replay_of_the_real_log_is_recorded_byte_identically_and_doctor_passes_the_channels",
+    ) {
         return;
     }
     let dir = std::env::temp_dir().join(format!("wtw-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let recorded = dir.join("rec.lcmlog");
     let sample = common::data_dir().join("go1_sample.lcmlog");
-    let rec = wtw(&["record", recorded.to_str().unwrap(), "--count", "3100", "--seconds", "8"]).spawn().unwrap();
+    let rec = wtw(&[
+        "record",
+        recorded.to_str().unwrap(),
+        "--count",
+        "3100",
+        "--seconds",
+        "8",
+    ])
+    .spawn()
+    .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     // The log lasts 2 s; doctor listens for 1 s of it (after its 0.5 s self-test at most).
     let mut replay = wtw(&["replay", sample.to_str().unwrap()]).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(100));
-    let doc = wtw(&["doctor", "--seconds", "1.0"]).stdout(Stdio::piped()).output().unwrap();
+    let doc = wtw(&["doctor", "--seconds", "1.0"])
+        .stdout(Stdio::piped())
+        .output()
+        .unwrap();
     assert!(replay.wait().unwrap().success());
     let rec = rec.wait_with_output().unwrap();
     assert!(rec.status.success());
@@ -64,19 +111,33 @@ fn replay_of_the_real_log_is_recorded_byte_identically_and_doctor_passes_the_cha
     println!("{report}");
 
     let original: Vec<(String, Vec<u8>)> =
-        LogReader::new(std::fs::read(&sample).unwrap().as_slice()).map(|e| e.unwrap()).map(|e| (e.channel, e.data)).collect();
-    let ours: Vec<(String, Vec<u8>)> =
-        LogReader::new(std::fs::read(&recorded).unwrap().as_slice()).map(|e| e.unwrap()).map(|e| (e.channel, e.data)).collect();
+        LogReader::new(std::fs::read(&sample).unwrap().as_slice())
+            .map(|e| e.unwrap())
+            .map(|e| (e.channel, e.data))
+            .collect();
+    let ours: Vec<(String, Vec<u8>)> = LogReader::new(std::fs::read(&recorded).unwrap().as_slice())
+        .map(|e| e.unwrap())
+        .map(|e| (e.channel, e.data))
+        .collect();
     std::fs::remove_dir_all(&dir).ok();
     assert_eq!(ours.len(), original.len());
-    assert!(ours == original, "recorded payloads differ from the replayed log");
+    assert!(
+        ours == original,
+        "recorded payloads differ from the replayed log"
+    );
 
     for ch in ["state_estimator_data", "leg_control_data", "rc_command"] {
-        assert!(report.contains(&format!("[PASS] {ch}:")), "doctor on {ch}:\n{report}");
+        assert!(
+            report.contains(&format!("[PASS] {ch}:")),
+            "doctor on {ch}:\n{report}"
+        );
     }
     assert!(report.contains("[PASS] self-test"));
     assert!(report.contains("[PASS] joint readings"));
-    assert!(report.contains("[WARN] pd_plustau_targets"), "the log carries a controller's targets too");
+    assert!(
+        report.contains("[WARN] pd_plustau_targets"),
+        "the log carries a controller's targets too"
+    );
 }
 
 #[test]
@@ -87,10 +148,25 @@ fn doctor_reports_a_missing_bridge_and_a_missing_route() {
     let out = wtw(&["doctor", "--seconds", "0.3"]).output().unwrap();
     let report = String::from_utf8(out.stdout).unwrap();
     assert!(!out.status.success());
-    assert!(report.contains("[FAIL] leg_control_data: nothing received"), "{report}");
+    assert!(
+        report.contains("[FAIL] leg_control_data: nothing received"),
+        "{report}"
+    );
     // A group with no route (only 239.0.0.0/8 is routed in the test namespace).
-    let out = Command::new(BIN).args(["doctor", "--seconds", "0.2", "--url", "udpm://224.1.2.3:7667?ttl=0"]).output().unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "doctor",
+            "--seconds",
+            "0.2",
+            "--url",
+            "udpm://224.1.2.3:7667?ttl=0",
+        ])
+        .output()
+        .unwrap();
     let report = String::from_utf8(out.stdout).unwrap();
     assert!(report.contains("[FAIL] multicast route"), "{report}");
-    assert!(report.contains("ip route add 224.0.0.0/4 dev"), "prints the fix: {report}");
+    assert!(
+        report.contains("ip route add 224.0.0.0/4 dev"),
+        "prints the fix: {report}"
+    );
 }

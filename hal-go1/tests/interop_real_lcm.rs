@@ -19,16 +19,26 @@ fn peer_script() -> std::path::PathBuf {
 
 /// The four `typical` vectors on their channels, plus a 100 kB blob that needs LC03 fragments.
 fn test_messages() -> Vec<(String, Vec<u8>)> {
-    let v: Value =
-        serde_json::from_str(&std::fs::read_to_string(common::data_dir().join("vectors.json")).unwrap()).unwrap();
+    let v: Value = serde_json::from_str(
+        &std::fs::read_to_string(common::data_dir().join("vectors.json")).unwrap(),
+    )
+    .unwrap();
     let mut out: Vec<(String, Vec<u8>)> = v["vectors"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|x| x["case"] == "typical" || x["case"] == "nonfinite")
-        .map(|x| (x["channel"].as_str().unwrap().to_string(), unhex(x["hex"].as_str().unwrap())))
+        .map(|x| {
+            (
+                x["channel"].as_str().unwrap().to_string(),
+                unhex(x["hex"].as_str().unwrap()),
+            )
+        })
         .collect();
-    out.push(("blob100k".into(), (0..100_008u32).map(|i| (i % 253) as u8).collect()));
+    out.push((
+        "blob100k".into(),
+        (0..100_008u32).map(|i| (i % 253) as u8).collect(),
+    ));
     out
 }
 
@@ -47,7 +57,9 @@ fn receive_n(sub: &mut Lcm, n: usize, within: Duration) -> Vec<(String, Vec<u8>)
 #[test]
 fn real_python_publisher_reaches_our_subscriber() {
     let real = RealLcm::find();
-    if !real.require("PyPI lcm", real.python.is_some()) || !common::enter_netns("real_python_publisher_reaches_our_subscriber") {
+    if !real.require("PyPI lcm", real.python.is_some())
+        || !common::enter_netns("real_python_publisher_reaches_our_subscriber")
+    {
         return;
     }
     let mut sub = Lcm::new(UdpmUrl::parse(TEST_URL).unwrap()).unwrap();
@@ -60,21 +72,38 @@ fn real_python_publisher_reaches_our_subscriber() {
         .stdin(Stdio::piped())
         .spawn()
         .unwrap();
-    child.stdin.take().unwrap().write_all(serde_json::to_string(&json).unwrap().as_bytes()).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(serde_json::to_string(&json).unwrap().as_bytes())
+        .unwrap();
     let got = receive_n(&mut sub, messages.len(), Duration::from_secs(10));
     assert!(child.wait().unwrap().success());
-    assert_eq!(got.len(), messages.len(), "received {} of {}", got.len(), messages.len());
+    assert_eq!(
+        got.len(),
+        messages.len(),
+        "received {} of {}",
+        got.len(),
+        messages.len()
+    );
     for (g, m) in got.iter().zip(&messages) {
         assert_eq!(g.0, m.0);
         assert!(g.1 == m.1, "payload on {} differs", m.0);
     }
-    assert_eq!(sub.reassembly_stats().completed, 1, "the blob came in LC03 fragments");
+    assert_eq!(
+        sub.reassembly_stats().completed,
+        1,
+        "the blob came in LC03 fragments"
+    );
 }
 
 #[test]
 fn our_publisher_reaches_real_python_subscriber() {
     let real = RealLcm::find();
-    if !real.require("PyPI lcm", real.python.is_some()) || !common::enter_netns("our_publisher_reaches_real_python_subscriber") {
+    if !real.require("PyPI lcm", real.python.is_some())
+        || !common::enter_netns("our_publisher_reaches_real_python_subscriber")
+    {
         return;
     }
     let messages = test_messages();
@@ -94,7 +123,13 @@ fn our_publisher_reaches_real_python_subscriber() {
     }
     let got: Vec<String> = lines.map(|l| l.unwrap()).collect();
     assert!(child.wait().unwrap().success());
-    assert_eq!(got.len(), messages.len(), "the real subscriber got {} of {}", got.len(), messages.len());
+    assert_eq!(
+        got.len(),
+        messages.len(),
+        "the real subscriber got {} of {}",
+        got.len(),
+        messages.len()
+    );
     for (line, (c, d)) in got.iter().zip(&messages) {
         let (gc, gh) = line.split_once(' ').unwrap();
         assert_eq!(gc, c);
@@ -119,7 +154,9 @@ fn write_our_log(path: &std::path::Path) -> Vec<(String, Vec<u8>)> {
 #[test]
 fn lcm_logplayer_replays_a_log_we_wrote() {
     let real = RealLcm::find();
-    if !real.require("Debian lcm-logplayer", real.logplayer.is_some()) || !common::enter_netns("lcm_logplayer_replays_a_log_we_wrote") {
+    if !real.require("Debian lcm-logplayer", real.logplayer.is_some())
+        || !common::enter_netns("lcm_logplayer_replays_a_log_we_wrote")
+    {
         return;
     }
     let dir = std::env::temp_dir().join(format!("wtw-logplay-{}", std::process::id()));
@@ -144,7 +181,9 @@ fn lcm_logplayer_replays_a_log_we_wrote() {
 #[test]
 fn real_lcm_logger_records_our_traffic_and_our_reader_reads_it() {
     let real = RealLcm::find();
-    if !real.require("lcm-logger", real.logger.is_some()) || !common::enter_netns("real_lcm_logger_records_our_traffic_and_our_reader_reads_it") {
+    if !real.require("lcm-logger", real.logger.is_some())
+        || !common::enter_netns("real_lcm_logger_records_our_traffic_and_our_reader_reads_it")
+    {
         return;
     }
     let dir = std::env::temp_dir().join(format!("wtw-logger-{}", std::process::id()));
@@ -164,11 +203,19 @@ fn real_lcm_logger_records_our_traffic_and_our_reader_reads_it() {
     }
     std::thread::sleep(Duration::from_millis(300));
     // SIGINT so lcm-logger flushes and closes the file.
-    let _ = Command::new("kill").args(["-INT", &logger.id().to_string()]).status();
+    let _ = Command::new("kill")
+        .args(["-INT", &logger.id().to_string()])
+        .status();
     let _ = logger.wait();
     let bytes = std::fs::read(&path).unwrap();
     std::fs::remove_dir_all(&dir).ok();
-    let logged: Vec<(String, Vec<u8>)> =
-        LogReader::new(bytes.as_slice()).map(|e| e.unwrap()).map(|e| (e.channel, e.data)).collect();
-    assert!(logged == messages, "lcm-logger's log differs from what we published ({} events)", logged.len());
+    let logged: Vec<(String, Vec<u8>)> = LogReader::new(bytes.as_slice())
+        .map(|e| e.unwrap())
+        .map(|e| (e.channel, e.data))
+        .collect();
+    assert!(
+        logged == messages,
+        "lcm-logger's log differs from what we published ({} events)",
+        logged.len()
+    );
 }

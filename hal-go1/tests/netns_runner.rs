@@ -20,7 +20,10 @@ use wtw_hal_go1::runner::*;
 struct HoldLaw;
 impl ControlLaw for HoldLaw {
     fn reset(&mut self) -> JointTargets {
-        self.step(&SensorFrame::at_rest([0.0; NUM_JOINTS]), &Command::IDLE_TROT)
+        self.step(
+            &SensorFrame::at_rest([0.0; NUM_JOINTS]),
+            &Command::IDLE_TROT,
+        )
     }
     fn step(&mut self, _: &SensorFrame, _: &Command) -> JointTargets {
         JointTargets {
@@ -51,7 +54,11 @@ struct Observed {
     stopped_at: Option<Instant>,
 }
 
-fn fake_bridge(script: BridgeScript, done: Arc<AtomicBool>, seen: Arc<Mutex<Observed>>) -> std::thread::JoinHandle<()> {
+fn fake_bridge(
+    script: BridgeScript,
+    done: Arc<AtomicBool>,
+    seen: Arc<Mutex<Observed>>,
+) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let url = UdpmUrl::parse(common::TEST_URL).unwrap();
         let mut publisher = Lcm::new(url).unwrap();
@@ -60,8 +67,15 @@ fn fake_bridge(script: BridgeScript, done: Arc<AtomicBool>, seen: Arc<Mutex<Obse
         listener.subscribe().unwrap();
         let start = Instant::now();
         let q = GO1_WTW.default_pose_sdk();
-        let leg = LegControlData { q, ..Default::default() };
-        let imu = StateEstimator { quat: [1.0, 0.0, 0.0, 0.0], aBody: [0.0, 0.0, 9.81], ..Default::default() };
+        let leg = LegControlData {
+            q,
+            ..Default::default()
+        };
+        let imu = StateEstimator {
+            quat: [1.0, 0.0, 0.0, 0.0],
+            aBody: [0.0, 0.0, 9.81],
+            ..Default::default()
+        };
         let camera = vec![0x5au8; 150_000];
         let mut k = 0u32;
         while !done.load(Ordering::Relaxed) {
@@ -69,10 +83,16 @@ fn fake_bridge(script: BridgeScript, done: Arc<AtomicBool>, seen: Arc<Mutex<Obse
             let next = start + Duration::from_micros(2000 * (k as u64 + 1));
             if t < script.stop_after {
                 let mut rc = RcCommand::default();
-                if script.r2_at.iter().any(|&p| t >= p && t < p + Duration::from_millis(60)) {
+                if script
+                    .r2_at
+                    .iter()
+                    .any(|&p| t >= p && t < p + Duration::from_millis(60))
+                {
                     rc.right_lower_right_switch = 1;
                 }
-                publisher.publish_message("state_estimator_data", &imu).unwrap();
+                publisher
+                    .publish_message("state_estimator_data", &imu)
+                    .unwrap();
                 publisher.publish_message("leg_control_data", &leg).unwrap();
                 publisher.publish_message("rc_command", &rc).unwrap();
                 if script.flood {
@@ -82,7 +102,10 @@ fn fake_bridge(script: BridgeScript, done: Arc<AtomicBool>, seen: Arc<Mutex<Obse
                     }
                 }
             } else {
-                seen.lock().unwrap().stopped_at.get_or_insert(start + script.stop_after);
+                seen.lock()
+                    .unwrap()
+                    .stopped_at
+                    .get_or_insert(start + script.stop_after);
             }
             // Collect targets until the next bridge tick.
             while let Some(m) = listener.recv_until(Some(next)).unwrap() {
@@ -95,25 +118,47 @@ fn fake_bridge(script: BridgeScript, done: Arc<AtomicBool>, seen: Arc<Mutex<Obse
     })
 }
 
-fn run_scenario(script: BridgeScript, run_for: Duration) -> (Observed, wtw_hal_go1::run_loop::LoopReport) {
+fn run_scenario(
+    script: BridgeScript,
+    run_for: Duration,
+) -> (Observed, wtw_hal_go1::run_loop::LoopReport) {
     let url = UdpmUrl::parse(common::TEST_URL).unwrap();
     let mut reader = LcmSensorReader::new(url).unwrap();
     let mut writer = LcmTargetWriter::new(url).unwrap();
-    let mut runner = Runner::new(RunnerConfig::from_robot(&GO1_WTW), RcConfig::default(), HoldLaw);
+    let mut runner = Runner::new(
+        RunnerConfig::from_robot(&GO1_WTW),
+        RcConfig::default(),
+        HoldLaw,
+    );
     let done = Arc::new(AtomicBool::new(false));
-    let seen = Arc::new(Mutex::new(Observed { targets: Vec::new(), stopped_at: None }));
+    let seen = Arc::new(Mutex::new(Observed {
+        targets: Vec::new(),
+        stopped_at: None,
+    }));
     let bridge = fake_bridge(script, done.clone(), seen.clone());
-    let cfg = LoopConfig { run_for: Some(run_for), status: false, ..LoopConfig::default() };
+    let cfg = LoopConfig {
+        run_for: Some(run_for),
+        status: false,
+        ..LoopConfig::default()
+    };
     let report = run_loop(&mut reader, &mut writer, &mut runner, &cfg).unwrap();
     done.store(true, Ordering::Relaxed);
     bridge.join().unwrap();
-    let observed = std::mem::replace(&mut *seen.lock().unwrap(), Observed { targets: Vec::new(), stopped_at: None });
+    let observed = std::mem::replace(
+        &mut *seen.lock().unwrap(),
+        Observed {
+            targets: Vec::new(),
+            stopped_at: None,
+        },
+    );
     (observed, report)
 }
 
 #[test]
 fn ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence() {
-    if !common::enter_netns("ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence") {
+    if !common::enter_netns(
+        "ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence",
+    ) {
         return;
     }
     let script = BridgeScript {
@@ -122,25 +167,56 @@ fn ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence() {
         flood: false,
     };
     let (seen, report) = run_scenario(script, Duration::from_millis(3000));
-    let running: Vec<_> = seen.targets.iter().filter(|(_, t)| t.kp[0] == 20.0).collect();
-    assert!(running.len() > 80, "targets while the bridge ran: {}", running.len());
+    let running: Vec<_> = seen
+        .targets
+        .iter()
+        .filter(|(_, t)| t.kp[0] == 20.0)
+        .collect();
+    assert!(
+        running.len() > 80,
+        "targets while the bridge ran: {}",
+        running.len()
+    );
     // Rate: ticks over the live part are 20 ms apart on average.
-    let live: Vec<Instant> = seen.targets.iter().map(|(at, _)| *at).filter(|at| Some(*at) < seen.stopped_at).collect();
+    let live: Vec<Instant> = seen
+        .targets
+        .iter()
+        .map(|(at, _)| *at)
+        .filter(|at| Some(*at) < seen.stopped_at)
+        .collect();
     let mean = (live[live.len() - 1] - live[0]).as_secs_f64() / (live.len() - 1) as f64;
     assert!((mean - 0.020).abs() < 0.0005, "mean period {mean}");
-    assert!(report.untriggered >= 3, "the silent periods ran at their deadline");
+    assert!(
+        report.untriggered >= 3,
+        "the silent periods ran at their deadline"
+    );
     let stop = seen.stopped_at.expect("bridge stopped");
-    let first_damping = seen.targets.iter().find(|(at, t)| *at > stop && t.kp.iter().all(|&k| k == 0.0)).expect("damping after silence");
+    let first_damping = seen
+        .targets
+        .iter()
+        .find(|(at, t)| *at > stop && t.kp.iter().all(|&k| k == 0.0))
+        .expect("damping after silence");
     let to_damping = first_damping.0 - stop;
-    println!("watchdog: bridge silent -> first damping command after {:.1} ms", to_damping.as_secs_f64() * 1e3);
+    println!(
+        "watchdog: bridge silent -> first damping command after {:.1} ms",
+        to_damping.as_secs_f64() * 1e3
+    );
     // The last state arrived up to 2 ms before `stop`; 3 periods (60 ms) of silence, plus the
     // 4 ms deadline grace and scheduling slack.
     assert!(to_damping <= Duration::from_millis(70), "{to_damping:?}");
     // Damping goes on being published at 50 Hz.
-    let after = seen.targets.iter().filter(|(at, _)| *at > first_damping.0).count();
+    let after = seen
+        .targets
+        .iter()
+        .filter(|(at, _)| *at > first_damping.0)
+        .count();
     assert!(after >= 15, "{after} damping commands in the last ~0.4 s");
     println!("report: {}", report.summary_json());
-    assert!(report.state_age.percentile_us(50.0) < 1000, "state age p50 {} µs", report.state_age.percentile_us(50.0));
+    assert!(
+        report.state_age.percentile_us(50.0) < 1000,
+        "state age p50 {} µs",
+        report.state_age.percentile_us(50.0)
+    );
 }
 
 #[test]
@@ -148,11 +224,27 @@ fn a_packet_flood_does_not_stall_the_control_tick() {
     if !common::enter_netns("a_packet_flood_does_not_stall_the_control_tick") {
         return;
     }
-    let script = BridgeScript { stop_after: Duration::from_secs(100), r2_at: vec![], flood: true };
+    let script = BridgeScript {
+        stop_after: Duration::from_secs(100),
+        r2_at: vec![],
+        flood: true,
+    };
     let (seen, report) = run_scenario(script, Duration::from_millis(2000));
     // 15 MB/s of camera fragments and garbage beside the bridge traffic: still ~50 Hz, on fresh state.
-    assert!(seen.targets.len() >= 90, "{} targets in 2 s", seen.targets.len());
-    assert!(report.untriggered <= 3, "{} ticks missed fresh state", report.untriggered);
-    assert!(report.period.percentile_us(99.0) < 25_000, "period p99 {} µs", report.period.percentile_us(99.0));
+    assert!(
+        seen.targets.len() >= 90,
+        "{} targets in 2 s",
+        seen.targets.len()
+    );
+    assert!(
+        report.untriggered <= 3,
+        "{} ticks missed fresh state",
+        report.untriggered
+    );
+    assert!(
+        report.period.percentile_us(99.0) < 25_000,
+        "period p99 {} µs",
+        report.period.percentile_us(99.0)
+    );
     println!("flood: {}", report.summary_json());
 }

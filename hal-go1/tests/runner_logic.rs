@@ -49,7 +49,6 @@ impl ControlLaw for FakeLaw {
     }
 }
 
-
 struct Sim {
     runner: Runner<FakeLaw>,
     now: i64,
@@ -61,12 +60,22 @@ struct Sim {
 
 impl Sim {
     fn new() -> Sim {
-        let law = FakeLaw { tilt_limit: 1.0, ..Default::default() };
+        let law = FakeLaw {
+            tilt_limit: 1.0,
+            ..Default::default()
+        };
         let cfg = RunnerConfig::from_robot(&GO1_WTW);
         let mut q = cfg.default_pose;
         q[1] += 0.4; // start away from the default pose
         q[2] -= 0.3;
-        Sim { runner: Runner::new(cfg, RcConfig::default(), law), now: 0, q, roll: 0.0, rc: RcCommand::default(), bridge_alive: true }
+        Sim {
+            runner: Runner::new(cfg, RcConfig::default(), law),
+            now: 0,
+            q,
+            roll: 0.0,
+            rc: RcCommand::default(),
+            bridge_alive: true,
+        }
     }
 
     /// One 20 ms period: 10 bridge ticks of state (2 ms apart), then a control tick.
@@ -74,9 +83,19 @@ impl Sim {
         for _ in 0..10 {
             self.now += 2_000;
             if self.bridge_alive {
-                let imu = StateEstimator { rpy: [self.roll, 0.0, 0.0], quat: [1.0, 0.0, 0.0, 0.0], ..Default::default() };
+                let imu = StateEstimator {
+                    rpy: [self.roll, 0.0, 0.0],
+                    quat: [1.0, 0.0, 0.0, 0.0],
+                    ..Default::default()
+                };
                 self.runner.on_imu(&imu, self.now);
-                self.runner.on_leg(&LegControlData { q: self.q, ..Default::default() }, self.now);
+                self.runner.on_leg(
+                    &LegControlData {
+                        q: self.q,
+                        ..Default::default()
+                    },
+                    self.now,
+                );
                 self.runner.on_rc(&self.rc);
             }
         }
@@ -147,10 +166,21 @@ fn two_press_start_ramps_at_the_rate_limit_and_starts_from_a_fresh_reset() {
     let (t, _) = s.tap(r2);
     assert!(matches!(s.runner.phase(), Phase::Ramp { .. }));
     let t = t.unwrap();
-    let step = t.q_des.iter().zip(&s.q).map(|(a, b)| (*a as f32 - b).abs()).fold(0.0, f32::max);
-    assert!((step - 0.02).abs() < 1e-5, "1 rad/s at 50 Hz moves ≤ 0.02 rad per period, got {step}");
+    let step = t
+        .q_des
+        .iter()
+        .zip(&s.q)
+        .map(|(a, b)| (*a as f32 - b).abs())
+        .fold(0.0, f32::max);
+    assert!(
+        (step - 0.02).abs() < 1e-5,
+        "1 rad/s at 50 Hz moves ≤ 0.02 rad per period, got {step}"
+    );
     let ticks = s.until_phase(|p| matches!(p, Phase::WaitStart { .. }), 100);
-    assert!(ticks >= 18, "0.4 rad at 1 rad/s takes ≥ 20 periods, took {ticks}");
+    assert!(
+        ticks >= 18,
+        "0.4 rad at 1 rad/s takes ≥ 20 periods, took {ticks}"
+    );
     let hold = match s.runner.phase() {
         Phase::WaitStart { hold } => hold,
         _ => unreachable!(),
@@ -163,7 +193,11 @@ fn two_press_start_ramps_at_the_rate_limit_and_starts_from_a_fresh_reset() {
     let (t, ev) = s.tap(r2);
     assert!(ev.started);
     assert_eq!(s.runner.phase(), Phase::Running);
-    assert_eq!(t.unwrap().q_des[0], 1001.0, "first targets are the reset's action");
+    assert_eq!(
+        t.unwrap().q_des[0],
+        1001.0,
+        "first targets are the reset's action"
+    );
     assert_eq!(s.period().0.unwrap().q_des[0], 1.0, "then the policy steps");
 }
 
@@ -187,7 +221,10 @@ fn r2_pauses_to_the_default_pose_and_resumes_with_a_zeroed_history() {
     assert!(ev.paused);
     s.until_phase(|p| matches!(p, Phase::WaitStart { .. }), 100);
     for _ in 0..10 {
-        assert!(s.period().0.is_some(), "hold published during the pause (F7)");
+        assert!(
+            s.period().0.is_some(),
+            "hold published during the pause (F7)"
+        );
     }
     let (t, ev) = s.tap(r2);
     assert!(ev.started);
@@ -204,7 +241,10 @@ fn l2_starts_then_stops_logging_and_the_stop_pauses() {
     s.period();
     let (_, ev) = s.tap(l2);
     assert!(ev.log_stop && !s.runner.logging());
-    assert!(matches!(s.runner.phase(), Phase::Ramp { .. } | Phase::WaitStart { .. }));
+    assert!(matches!(
+        s.runner.phase(),
+        Phase::Ramp { .. } | Phase::WaitStart { .. }
+    ));
 }
 
 #[test]
@@ -217,7 +257,11 @@ fn tilt_estop_crouches_low_and_resumes_from_a_fresh_reset_not_the_stale_history(
     let (t, ev) = s.period();
     assert!(ev.estop_tilt);
     assert!(matches!(s.runner.phase(), Phase::Ramp { .. }));
-    assert_eq!(t.unwrap().kp[0], 20.0, "ramping to the low crouch, not limp");
+    assert_eq!(
+        t.unwrap().kp[0],
+        20.0,
+        "ramping to the low crouch, not limp"
+    );
     s.roll = 0.0;
     s.until_phase(|p| matches!(p, Phase::WaitStart { .. }), 200);
     let hold = match s.runner.phase() {
@@ -248,13 +292,23 @@ fn bridge_silence_gives_damping_within_three_periods() {
     }
     let n = damping_after.expect("damping");
     assert!(n <= 3, "damping after {n} silent periods");
-    assert!(matches!(s.runner.phase(), Phase::Damping(DampingReason::StaleState)));
+    assert!(matches!(
+        s.runner.phase(),
+        Phase::Damping(DampingReason::StaleState)
+    ));
     // The bridge comes back (restart): damping stays latched until the operator presses R2.
     s.bridge_alive = true;
     assert_eq!(s.period().0.unwrap().kp[0], 0.0);
     let (t, _) = s.tap(r2);
-    assert_eq!(t.unwrap().kp[0], 20.0, "R2 leaves damping towards the default pose");
-    assert!(matches!(s.runner.phase(), Phase::Ramp { .. } | Phase::WaitStart { .. }));
+    assert_eq!(
+        t.unwrap().kp[0],
+        20.0,
+        "R2 leaves damping towards the default pose"
+    );
+    assert!(matches!(
+        s.runner.phase(),
+        Phase::Ramp { .. } | Phase::WaitStart { .. }
+    ));
 }
 
 #[test]
@@ -264,14 +318,20 @@ fn nan_state_damps_in_every_phase() {
     let (t, ev) = s.period();
     assert!(ev.damping_entered);
     assert_eq!(t.unwrap().kp[0], 0.0);
-    assert!(matches!(s.runner.phase(), Phase::Damping(DampingReason::Controller(LawFault::NonFiniteInput))));
+    assert!(matches!(
+        s.runner.phase(),
+        Phase::Damping(DampingReason::Controller(LawFault::NonFiniteInput))
+    ));
 
     let mut s = Sim::new();
     s.period();
     s.q[0] = f32::INFINITY;
     let (t, _) = s.period();
     assert_eq!(t.unwrap().kp[0], 0.0);
-    assert!(matches!(s.runner.phase(), Phase::Damping(DampingReason::NonFiniteState)));
+    assert!(matches!(
+        s.runner.phase(),
+        Phase::Damping(DampingReason::NonFiniteState)
+    ));
     // R2 with the state still broken does not leave damping.
     s.tap(r2);
     assert!(matches!(s.runner.phase(), Phase::Damping(_)));

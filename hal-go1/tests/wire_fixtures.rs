@@ -17,12 +17,20 @@ fn load(name: &str) -> Value {
 }
 
 fn unhex(s: &str) -> Vec<u8> {
-    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
 }
 
 fn vector_hex(name: &str) -> Vec<u8> {
     let v = load("vectors.json");
-    let vec = v["vectors"].as_array().unwrap().iter().find(|x| x["name"] == name).unwrap();
+    let vec = v["vectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["name"] == name)
+        .unwrap();
     unhex(vec["hex"].as_str().unwrap())
 }
 
@@ -31,24 +39,39 @@ fn captured_lc02_datagrams_parse_and_rebuild_byte_identically() {
     let d = load("udp_datagrams.json");
     let mut typed = 0;
     let mut self_tests = 0;
-    let all = d["datagrams"].as_array().unwrap().iter().chain(std::iter::once(&d["self_test"]));
+    let all = d["datagrams"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .chain(std::iter::once(&d["self_test"]));
     for dg in all {
         let bytes = unhex(dg["hex"].as_str().unwrap());
         assert_eq!(bytes.len() as u64, dg["len"].as_u64().unwrap());
-        let Ok(Datagram::Short { seqno, channel, payload }) = datagram::parse(&bytes) else {
+        let Ok(Datagram::Short {
+            seqno,
+            channel,
+            payload,
+        }) = datagram::parse(&bytes)
+        else {
             panic!("not LC02: {}", dg["hex"]);
         };
         let h = &dg["header"];
         assert_eq!(u64::from(seqno), h["seqno"].as_u64().unwrap());
         assert_eq!(channel, h["channel"].as_str().unwrap());
         let mut rebuilt = vec![0u8; bytes.len()];
-        assert_eq!(datagram::write_short(&mut rebuilt, seqno, channel, payload), Ok(bytes.len()));
+        assert_eq!(
+            datagram::write_short(&mut rebuilt, seqno, channel, payload),
+            Ok(bytes.len())
+        );
         assert_eq!(rebuilt, bytes);
         if channel == datagram::SELF_TEST_CHANNEL {
             assert_eq!(payload, datagram::SELF_TEST_PAYLOAD);
             self_tests += 1;
         } else {
-            assert_eq!(payload, vector_hex(dg["payload_equals_vector"].as_str().unwrap()));
+            assert_eq!(
+                payload,
+                vector_hex(dg["payload_equals_vector"].as_str().unwrap())
+            );
             let ty = BridgeType::for_channel(channel).unwrap();
             assert!(BridgeMessage::decode(ty, payload).is_ok());
             typed += 1;
@@ -71,13 +94,29 @@ fn blob_messages() -> Vec<(String, Vec<u8>, Vec<Vec<u8>>, u32)> {
         .unwrap()
         .iter()
         .map(|m| {
-            let fp = u64::from_str_radix(m["type_fingerprint"].as_str().unwrap().trim_start_matches("0x"), 16).unwrap();
+            let fp = u64::from_str_radix(
+                m["type_fingerprint"]
+                    .as_str()
+                    .unwrap()
+                    .trim_start_matches("0x"),
+                16,
+            )
+            .unwrap();
             let size = m["msg_size"].as_u64().unwrap() as usize;
             let payload = blob_payload(fp, size - 8);
-            let datagrams: Vec<Vec<u8>> =
-                m["datagrams"].as_array().unwrap().iter().map(|d| unhex(d["hex"].as_str().unwrap())).collect();
+            let datagrams: Vec<Vec<u8>> = m["datagrams"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|d| unhex(d["hex"].as_str().unwrap()))
+                .collect();
             let seqno = m["datagrams"][0]["header"]["seqno"].as_u64().unwrap() as u32;
-            (m["channel"].as_str().unwrap().to_string(), payload, datagrams, seqno)
+            (
+                m["channel"].as_str().unwrap().to_string(),
+                payload,
+                datagrams,
+                seqno,
+            )
         })
         .collect()
 }
@@ -91,7 +130,8 @@ fn captured_lc03_fragments_are_what_our_sender_writes() {
         assert_eq!(n as usize, datagrams.len(), "{channel}");
         let mut buf = vec![0u8; datagram::MAX_DATAGRAM_LEN];
         for (no, captured) in datagrams.iter().enumerate() {
-            let len = datagram::write_fragment(&mut buf, *seqno, channel, payload, no as u16).unwrap();
+            let len =
+                datagram::write_fragment(&mut buf, *seqno, channel, payload, no as u16).unwrap();
             assert_eq!(&buf[..len], captured.as_slice(), "{channel} fragment {no}");
         }
     }
@@ -109,11 +149,20 @@ fn threshold_probes_follow_the_same_split() {
         if datagram::fits_short(channel, len) {
             assert_eq!(captured.len(), 1);
         } else {
-            assert_eq!(captured.len(), datagram::fragment_count(channel, len).unwrap() as usize);
+            assert_eq!(
+                captured.len(),
+                datagram::fragment_count(channel, len).unwrap() as usize
+            );
         }
         for (no, c) in captured.iter().enumerate() {
             let n = if captured.len() == 1 {
-                datagram::write_short(&mut buf, c["header"]["seqno"].as_u64().unwrap() as u32, channel, &payload).unwrap()
+                datagram::write_short(
+                    &mut buf,
+                    c["header"]["seqno"].as_u64().unwrap() as u32,
+                    channel,
+                    &payload,
+                )
+                .unwrap()
             } else {
                 let seq = c["header"]["seqno"].as_u64().unwrap() as u32;
                 datagram::write_fragment(&mut buf, seq, channel, &payload, no as u16).unwrap()
@@ -150,7 +199,9 @@ fn reassembles_captured_messages_in_any_order_with_duplicates() {
         let now = Instant::now();
         let mut done = None;
         for (k, &i) in order.iter().enumerate() {
-            let out = r.push(1u32, &frags[i], now, want_all).map(|c| (c.channel.to_string(), c.payload.to_vec()));
+            let out = r
+                .push(1u32, &frags[i], now, want_all)
+                .map(|c| (c.channel.to_string(), c.payload.to_vec()));
             if k + 1 < order.len() {
                 assert!(out.is_none(), "{order:?}: completed early");
             }
@@ -173,8 +224,16 @@ fn interleaved_fragments_of_several_messages_and_senders() {
     let mut r = Reassembler::new(ReassemblyLimits::default());
     let now = Instant::now();
     // Two senders each publishing blob140k with the same seqno, plus blob100k, interleaved.
-    let schedule: Vec<(u32, &Fragment)> =
-        vec![(1, &b[0]), (2, &b[1]), (1, &a[0]), (2, &b[0]), (1, &b[2]), (1, &a[1]), (2, &b[2]), (1, &b[1])];
+    let schedule: Vec<(u32, &Fragment)> = vec![
+        (1, &b[0]),
+        (2, &b[1]),
+        (1, &a[0]),
+        (2, &b[0]),
+        (1, &b[2]),
+        (1, &a[1]),
+        (2, &b[2]),
+        (1, &b[1]),
+    ];
     let mut completed = Vec::new();
     for (src, f) in schedule {
         if let Some(c) = r.push(src, f, now, want_all) {
@@ -194,7 +253,10 @@ fn interleaved_fragments_of_several_messages_and_senders() {
 fn a_lost_fragment_times_out_and_frees_its_slot() {
     let blobs = blob_messages();
     let frags = fragments_of(&blobs[1].2);
-    let limits = ReassemblyLimits { timeout: Duration::from_millis(100), ..Default::default() };
+    let limits = ReassemblyLimits {
+        timeout: Duration::from_millis(100),
+        ..Default::default()
+    };
     let mut r = Reassembler::new(limits);
     let t0 = Instant::now();
     assert!(r.push(1u8, &frags[0], t0, want_all).is_none());
@@ -206,19 +268,28 @@ fn a_lost_fragment_times_out_and_frees_its_slot() {
     assert_eq!(r.pending(), 0);
     assert_eq!(r.stats().timed_out, 1);
     // The late fragment starts a new partial message instead of completing the old one.
-    assert!(r.push(1u8, &frags[1], t0 + Duration::from_millis(151), want_all).is_none());
+    assert!(r
+        .push(1u8, &frags[1], t0 + Duration::from_millis(151), want_all)
+        .is_none());
 }
 
 #[test]
 fn a_fragment_flood_keeps_memory_bounded_and_still_completes_fresh_messages() {
     let blobs = blob_messages();
     let frags = fragments_of(&blobs[1].2);
-    let limits = ReassemblyLimits { max_concurrent: 3, max_message_size: 200_000, timeout: Duration::from_secs(10) };
+    let limits = ReassemblyLimits {
+        max_concurrent: 3,
+        max_message_size: 200_000,
+        timeout: Duration::from_secs(10),
+    };
     let mut r = Reassembler::new(limits);
     let now = Instant::now();
     // 10,000 distinct incomplete messages (only fragment 1 of each).
     for seq in 0..10_000u32 {
-        let f = Fragment { seqno: seq, ..frags[1] };
+        let f = Fragment {
+            seqno: seq,
+            ..frags[1]
+        };
         assert!(r.push(7u16, &f, now, want_all).is_none());
         assert!(r.pending() <= 3);
         assert!(r.reserved_bytes() <= 3 * 200_000);
@@ -238,35 +309,59 @@ fn oversized_inconsistent_and_unwanted_fragments_are_dropped() {
     let frags = fragments_of(&blobs[1].2);
     let now = Instant::now();
 
-    let small = ReassemblyLimits { max_message_size: 100_000, ..Default::default() };
+    let small = ReassemblyLimits {
+        max_message_size: 100_000,
+        ..Default::default()
+    };
     let mut r = Reassembler::new(small);
     for f in &frags {
         assert!(r.push(0u8, f, now, want_all).is_none());
     }
-    assert_eq!(r.stats().too_large, 1, "later fragments skipped via the ignore list");
+    assert_eq!(
+        r.stats().too_large,
+        1,
+        "later fragments skipped via the ignore list"
+    );
     assert_eq!(r.reserved_bytes(), 0);
 
     let mut r = Reassembler::new(ReassemblyLimits::default());
     assert!(r.push(0u8, &frags[1], now, want_all).is_none());
-    let liar = Fragment { msg_size: frags[0].msg_size + 1, ..frags[0] };
+    let liar = Fragment {
+        msg_size: frags[0].msg_size + 1,
+        ..frags[0]
+    };
     assert!(r.push(0u8, &liar, now, want_all).is_none());
     assert_eq!(r.stats().inconsistent, 1);
 
     // Camera-like traffic: fragment 0 names an unwanted channel; the rest is skipped cheaply.
     let mut r = Reassembler::new(ReassemblyLimits::default());
-    assert!(r.push(0u8, &frags[1], now, |c| c == "state_estimator_data").is_none());
-    assert!(r.push(0u8, &frags[0], now, |c| c == "state_estimator_data").is_none());
+    assert!(r
+        .push(0u8, &frags[1], now, |c| c == "state_estimator_data")
+        .is_none());
+    assert!(r
+        .push(0u8, &frags[0], now, |c| c == "state_estimator_data")
+        .is_none());
     assert_eq!(r.pending(), 0);
-    assert!(r.push(0u8, &frags[2], now, |c| c == "state_estimator_data").is_none());
-    assert_eq!(r.pending(), 0, "fragment after an unwanted fragment 0 is not stored");
+    assert!(r
+        .push(0u8, &frags[2], now, |c| c == "state_estimator_data")
+        .is_none());
+    assert_eq!(
+        r.pending(),
+        0,
+        "fragment after an unwanted fragment 0 is not stored"
+    );
     assert_eq!(r.stats().unwanted, 1);
 }
 
 #[test]
 fn truncated_garbage_and_oversized_datagrams_never_panic() {
     let d = load("udp_datagrams.json");
-    let mut seeds: Vec<Vec<u8>> =
-        d["datagrams"].as_array().unwrap().iter().map(|x| unhex(x["hex"].as_str().unwrap())).collect();
+    let mut seeds: Vec<Vec<u8>> = d["datagrams"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| unhex(x["hex"].as_str().unwrap()))
+        .collect();
     let blobs = blob_messages();
     seeds.push(blobs[1].2[2].clone());
     seeds.push(blobs[0].2[1][..200].to_vec());
@@ -282,7 +377,10 @@ fn truncated_garbage_and_oversized_datagrams_never_panic() {
     let mut parsed_ok = 0;
     for seed in &seeds {
         for n in 0..seed.len().min(64) {
-            assert!(datagram::parse(&seed[..n]).is_err() || n >= 9, "prefix {n} accepted");
+            assert!(
+                datagram::parse(&seed[..n]).is_err() || n >= 9,
+                "prefix {n} accepted"
+            );
         }
         for _ in 0..3000 {
             let mut m = seed.clone();
@@ -298,7 +396,9 @@ fn truncated_garbage_and_oversized_datagrams_never_panic() {
                     parsed_ok += 1;
                     let _ = r.push(1u8, &f, now, want_all);
                 }
-                Ok(Datagram::Short { payload, channel, .. }) => {
+                Ok(Datagram::Short {
+                    payload, channel, ..
+                }) => {
                     parsed_ok += 1;
                     if let Some(ty) = BridgeType::for_channel(channel) {
                         let _ = BridgeMessage::decode(ty, payload);
@@ -308,10 +408,16 @@ fn truncated_garbage_and_oversized_datagrams_never_panic() {
             }
         }
     }
-    assert!(parsed_ok > 0, "mutations must also exercise the accept path");
+    assert!(
+        parsed_ok > 0,
+        "mutations must also exercise the accept path"
+    );
     // Fixed garbage
     assert_eq!(datagram::parse(b""), Err(DatagramError::Truncated));
-    assert!(matches!(datagram::parse(b"GARBAGE!GARBAGE!"), Err(DatagramError::UnknownMagic(_))));
+    assert!(matches!(
+        datagram::parse(b"GARBAGE!GARBAGE!"),
+        Err(DatagramError::UnknownMagic(_))
+    ));
     let mut lc03 = b"LC03".to_vec();
     lc03.extend_from_slice(&[0; 15]);
     assert_eq!(datagram::parse(&lc03), Err(DatagramError::Truncated));
@@ -322,7 +428,10 @@ fn truncated_garbage_and_oversized_datagrams_never_panic() {
     bad[12..16].copy_from_slice(&5u32.to_be_bytes()); // offset 5
     bad[16..18].copy_from_slice(&1u16.to_be_bytes());
     bad[18..20].copy_from_slice(&2u16.to_be_bytes());
-    assert_eq!(datagram::parse(&bad), Err(DatagramError::InconsistentFragment));
+    assert_eq!(
+        datagram::parse(&bad),
+        Err(DatagramError::InconsistentFragment)
+    );
     // An oversized (> 64 KiB) buffer is handled like any other.
     let mut huge = vec![0u8; 200_000];
     huge[..4].copy_from_slice(b"LC02");
@@ -377,21 +486,39 @@ fn damaged_logs_give_errors_not_panics() {
     for cut in [first_len + 10, first_len + 40, first_len + 200] {
         let mut r = LogReader::new(&bytes[..cut]);
         assert!(r.next_event().unwrap().is_some());
-        assert!(matches!(r.next_event(), Err(LogError::Truncated)), "cut at {cut}");
+        assert!(
+            matches!(r.next_event(), Err(LogError::Truncated)),
+            "cut at {cut}"
+        );
     }
     let mut bad_magic = bytes[..first_len].to_vec();
     bad_magic[0] ^= 1;
-    assert!(matches!(LogReader::new(bad_magic.as_slice()).next_event(), Err(LogError::BadMagic(_))));
+    assert!(matches!(
+        LogReader::new(bad_magic.as_slice()).next_event(),
+        Err(LogError::BadMagic(_))
+    ));
     let mut neg_channel = bytes[..first_len].to_vec();
     neg_channel[20..24].copy_from_slice(&(-5i32).to_be_bytes());
-    assert!(matches!(LogReader::new(neg_channel.as_slice()).next_event(), Err(LogError::BadChannelLen(-5))));
+    assert!(matches!(
+        LogReader::new(neg_channel.as_slice()).next_event(),
+        Err(LogError::BadChannelLen(-5))
+    ));
     let mut neg_data = bytes[..first_len].to_vec();
     neg_data[24..28].copy_from_slice(&(-1i32).to_be_bytes());
-    assert!(matches!(LogReader::new(neg_data.as_slice()).next_event(), Err(LogError::BadDataLen(-1))));
+    assert!(matches!(
+        LogReader::new(neg_data.as_slice()).next_event(),
+        Err(LogError::BadDataLen(-1))
+    ));
     // A forged 60 MB length in a tiny file: an error, without reserving 60 MB.
     let mut forged = bytes[..first_len].to_vec();
     forged[24..28].copy_from_slice(&60_000_000i32.to_be_bytes());
-    assert!(matches!(LogReader::new(forged.as_slice()).next_event(), Err(LogError::Truncated)));
+    assert!(matches!(
+        LogReader::new(forged.as_slice()).next_event(),
+        Err(LogError::Truncated)
+    ));
     let mut e = LogEvent::default();
-    assert!(!LogReader::new(&b""[..]).read_into(&mut e).unwrap(), "empty file: clean end");
+    assert!(
+        !LogReader::new(&b""[..]).read_into(&mut e).unwrap(),
+        "empty file: clean end"
+    );
 }

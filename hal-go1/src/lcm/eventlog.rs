@@ -20,7 +20,10 @@ pub struct LogLimits {
 impl Default for LogLimits {
     /// liblcm's eventlog rejects channels of 1000 bytes or more; 64 MiB holds any camera frame.
     fn default() -> Self {
-        LogLimits { max_channel_len: 999, max_data_len: 64 << 20 }
+        LogLimits {
+            max_channel_len: 999,
+            max_data_len: 64 << 20,
+        }
     }
 }
 
@@ -39,7 +42,9 @@ impl fmt::Display for LogError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             LogError::Io(e) => write!(f, "I/O error: {e}"),
-            LogError::BadMagic(m) => write!(f, "bad event magic {m:#010x} (not an LCM log, or corrupt)"),
+            LogError::BadMagic(m) => {
+                write!(f, "bad event magic {m:#010x} (not an LCM log, or corrupt)")
+            }
             LogError::BadChannelLen(n) => write!(f, "bad channel length {n}"),
             LogError::BadDataLen(n) => write!(f, "bad data length {n}"),
             LogError::ChannelNotUtf8 => write!(f, "channel name is not UTF-8"),
@@ -78,7 +83,10 @@ pub struct LogReader<R> {
 
 impl<R: Read> LogReader<R> {
     pub fn new(inner: R) -> Self {
-        LogReader { inner, limits: LogLimits::default() }
+        LogReader {
+            inner,
+            limits: LogLimits::default(),
+        }
     }
 
     pub fn with_limits(inner: R, limits: LogLimits) -> Self {
@@ -99,7 +107,8 @@ impl<R: Read> LogReader<R> {
                 Err(e) => return Err(e.into()),
             }
         }
-        let u32_at = |i: usize| u32::from_be_bytes([header[i], header[i + 1], header[i + 2], header[i + 3]]);
+        let u32_at =
+            |i: usize| u32::from_be_bytes([header[i], header[i + 1], header[i + 2], header[i + 3]]);
         let i64_at = |i: usize| i64::from_be_bytes(header[i..i + 8].try_into().unwrap_or([0; 8]));
         let magic = u32_at(0);
         if magic != EVENT_MAGIC {
@@ -125,7 +134,11 @@ impl<R: Read> LogReader<R> {
     /// The next event, or `None` at a clean end of file.
     pub fn next_event(&mut self) -> Result<Option<LogEvent>, LogError> {
         let mut e = LogEvent::default();
-        Ok(if self.read_into(&mut e)? { Some(e) } else { None })
+        Ok(if self.read_into(&mut e)? {
+            Some(e)
+        } else {
+            None
+        })
     }
 }
 
@@ -154,12 +167,18 @@ pub struct LogWriter<W> {
 
 impl<W: Write> LogWriter<W> {
     pub fn new(inner: W) -> Self {
-        LogWriter { inner, next_eventnum: 0 }
+        LogWriter {
+            inner,
+            next_eventnum: 0,
+        }
     }
 
     pub fn write_event(&mut self, utime: i64, channel: &str, data: &[u8]) -> io::Result<()> {
         if channel.is_empty() || channel.len() > LogLimits::default().max_channel_len {
-            return Err(io::Error::new(io::ErrorKind::InvalidInput, "bad channel length"));
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "bad channel length",
+            ));
         }
         let data_len = i32::try_from(data.len())
             .map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "event data over 2 GiB"))?;

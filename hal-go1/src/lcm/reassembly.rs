@@ -25,7 +25,11 @@ impl Default for ReassemblyLimits {
     /// 4 MiB covers the Go1's camera messages (278 kB); 4 partial messages; 250 ms, far longer
     /// than a burst of fragments takes on a LAN and short enough to free slots after a loss.
     fn default() -> Self {
-        ReassemblyLimits { max_message_size: 4 << 20, max_concurrent: 4, timeout: Duration::from_millis(250) }
+        ReassemblyLimits {
+            max_message_size: 4 << 20,
+            max_concurrent: 4,
+            timeout: Duration::from_millis(250),
+        }
     }
 }
 
@@ -75,7 +79,10 @@ mod heapless_str {
             }
             let mut bytes = [0u8; MAX_CHANNEL_LEN];
             bytes[..b.len()].copy_from_slice(b);
-            Some(Name { len: b.len() as u8, bytes })
+            Some(Name {
+                len: b.len() as u8,
+                bytes,
+            })
         }
         pub fn as_str(&self) -> &str {
             // Built from a &str, so always valid UTF-8.
@@ -120,7 +127,14 @@ impl<K: Copy + Eq> Reassembler<K> {
                 started: now,
             })
             .collect();
-        Reassembler { limits, slots, ignored: [None; IGNORED_MEMORY], ignored_next: 0, stats: ReassemblyStats::default(), last_completed: None }
+        Reassembler {
+            limits,
+            slots,
+            ignored: [None; IGNORED_MEMORY],
+            ignored_next: 0,
+            stats: ReassemblyStats::default(),
+            last_completed: None,
+        }
     }
 
     pub fn stats(&self) -> ReassemblyStats {
@@ -173,7 +187,9 @@ impl<K: Copy + Eq> Reassembler<K> {
         if self.is_ignored(source, frag.seqno) {
             return None;
         }
-        if frag.msg_size as usize > self.limits.max_message_size || frag.fragments_in_msg as usize > MAX_FRAGMENTS {
+        if frag.msg_size as usize > self.limits.max_message_size
+            || frag.fragments_in_msg as usize > MAX_FRAGMENTS
+        {
             self.stats.too_large += 1;
             self.ignore(source, frag.seqno);
             return None;
@@ -243,7 +259,9 @@ impl<K: Copy + Eq> Reassembler<K> {
     }
 
     fn find(&self, source: K, seqno: u32) -> Option<usize> {
-        self.slots.iter().position(|s| s.in_use && s.source == Some(source) && s.seqno == seqno)
+        self.slots
+            .iter()
+            .position(|s| s.in_use && s.source == Some(source) && s.seqno == seqno)
     }
 
     /// A free slot, or the oldest one evicted.

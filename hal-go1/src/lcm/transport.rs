@@ -39,7 +39,11 @@ pub struct Received<'a> {
 
 /// Where a completed message lives, decided inside the receive loop and borrowed after it.
 enum Ready {
-    Short { channel_len: usize, len: usize, seqno: u32 },
+    Short {
+        channel_len: usize,
+        len: usize,
+        seqno: u32,
+    },
     Reassembled,
 }
 
@@ -129,7 +133,10 @@ impl Lcm {
         // burst would then push out bridge state. The kernel caps this at net.core.rmem_max.
         sock.set_recv_buffer_size(self.url.recv_buf_size.unwrap_or(DEFAULT_RECV_BUF_SIZE))?;
         self.recv_buffer_size = sock.recv_buffer_size().unwrap_or(0);
-        sock.bind(&SockAddr::from(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, self.url.port)))?;
+        sock.bind(&SockAddr::from(SocketAddrV4::new(
+            Ipv4Addr::UNSPECIFIED,
+            self.url.port,
+        )))?;
         sock.join_multicast_v4(&self.url.group, &Ipv4Addr::UNSPECIFIED)?;
         sock.set_nonblocking(true)?;
         self.recv_socket = Some(sock.into());
@@ -148,13 +155,17 @@ impl Lcm {
         self.seqno = self.seqno.wrapping_add(1);
         let to_io = |e: datagram::BuildError| io::Error::new(io::ErrorKind::InvalidInput, e);
         if datagram::fits_short(channel, payload.len()) {
-            let n = datagram::write_short(&mut self.send_buf, seqno, channel, payload).map_err(to_io)?;
-            self.send_socket.send_to(&self.send_buf[..n], self.destination)?;
+            let n = datagram::write_short(&mut self.send_buf, seqno, channel, payload)
+                .map_err(to_io)?;
+            self.send_socket
+                .send_to(&self.send_buf[..n], self.destination)?;
         } else {
             let count = datagram::fragment_count(channel, payload.len()).map_err(to_io)?;
             for no in 0..count {
-                let n = datagram::write_fragment(&mut self.send_buf, seqno, channel, payload, no).map_err(to_io)?;
-                self.send_socket.send_to(&self.send_buf[..n], self.destination)?;
+                let n = datagram::write_fragment(&mut self.send_buf, seqno, channel, payload, no)
+                    .map_err(to_io)?;
+                self.send_socket
+                    .send_to(&self.send_buf[..n], self.destination)?;
             }
         }
         Ok(())
@@ -163,7 +174,9 @@ impl Lcm {
     /// Encodes and publishes a message (no allocation).
     pub fn publish_message<M: LcmMessage>(&mut self, channel: &str, msg: &M) -> io::Result<()> {
         let mut buf = [0u8; 1024];
-        let n = msg.encode(&mut buf).map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let n = msg
+            .encode(&mut buf)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
         self.publish(channel, &buf[..n])
     }
 
@@ -198,7 +211,10 @@ impl Lcm {
                     if left.is_zero() {
                         return Ok(false);
                     }
-                    Some(Timespec { tv_sec: left.as_secs() as i64, tv_nsec: i64::from(left.subsec_nanos()) })
+                    Some(Timespec {
+                        tv_sec: left.as_secs() as i64,
+                        tv_nsec: i64::from(left.subsec_nanos()),
+                    })
                 }
                 None => None,
             };
@@ -216,39 +232,67 @@ impl Lcm {
     /// self-test datagram, malformed datagrams and unwanted channels. `Ok(None)` on timeout.
     pub fn recv_until(&mut self, deadline: Option<Instant>) -> io::Result<Option<Received<'_>>> {
         if self.recv_socket.is_none() {
-            return Err(io::Error::new(io::ErrorKind::NotConnected, "subscribe() first"));
+            return Err(io::Error::new(
+                io::ErrorKind::NotConnected,
+                "subscribe() first",
+            ));
         }
         let ready = loop {
-            let Some(sock) = &self.recv_socket else { return Ok(None) };
+            let Some(sock) = &self.recv_socket else {
+                return Ok(None);
+            };
             if !Self::wait_readable(sock, deadline)? {
                 return Ok(None);
             }
             let (n, source) = match sock.recv_from(&mut self.recv_buf) {
                 Ok(x) => x,
                 // Readable but already drained (another reader on the socket): wait again.
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => continue,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+                    ) =>
+                {
+                    continue
+                }
                 Err(e) => return Err(e),
             };
             self.stats.datagrams += 1;
             self.last_source = source;
             match datagram::parse(&self.recv_buf[..n]) {
                 Err(_) => self.stats.malformed += 1,
-                Ok(Datagram::Short { seqno, channel, payload }) => {
+                Ok(Datagram::Short {
+                    seqno,
+                    channel,
+                    payload,
+                }) => {
                     if channel == SELF_TEST_CHANNEL && !self.deliver_self_test {
                         self.stats.self_tests += 1;
                     } else if channel == SELF_TEST_CHANNEL {
                         self.stats.self_tests += 1;
-                        break Ready::Short { channel_len: channel.len(), len: payload.len(), seqno };
+                        break Ready::Short {
+                            channel_len: channel.len(),
+                            len: payload.len(),
+                            seqno,
+                        };
                     } else if !Self::wanted(&self.filter, channel) {
                         self.stats.unwanted += 1;
                     } else {
-                        break Ready::Short { channel_len: channel.len(), len: payload.len(), seqno };
+                        break Ready::Short {
+                            channel_len: channel.len(),
+                            len: payload.len(),
+                            seqno,
+                        };
                     }
                 }
                 Ok(Datagram::Fragment(frag)) => {
                     self.stats.fragments += 1;
                     let filter = &self.filter;
-                    if self.reassembler.push(source, &frag, Instant::now(), |c| Self::wanted(filter, c)).is_some() {
+                    if self
+                        .reassembler
+                        .push(source, &frag, Instant::now(), |c| Self::wanted(filter, c))
+                        .is_some()
+                    {
                         break Ready::Reassembled;
                     }
                 }
@@ -258,15 +302,32 @@ impl Lcm {
         let received_at = Instant::now();
         let source = self.last_source;
         match ready {
-            Ready::Short { channel_len, len, seqno } => {
+            Ready::Short {
+                channel_len,
+                len,
+                seqno,
+            } => {
                 let base = datagram::SHORT_HEADER_LEN;
-                let channel = std::str::from_utf8(&self.recv_buf[base..base + channel_len]).unwrap_or("");
+                let channel =
+                    std::str::from_utf8(&self.recv_buf[base..base + channel_len]).unwrap_or("");
                 let start = base + channel_len + 1;
-                Ok(Some(Received { channel, payload: &self.recv_buf[start..start + len], seqno, source, received_at }))
+                Ok(Some(Received {
+                    channel,
+                    payload: &self.recv_buf[start..start + len],
+                    seqno,
+                    source,
+                    received_at,
+                }))
             }
             Ready::Reassembled => {
                 let done = self.reassembler.last_completed();
-                Ok(done.map(|(seqno, channel, payload)| Received { channel, payload, seqno, source, received_at }))
+                Ok(done.map(|(seqno, channel, payload)| Received {
+                    channel,
+                    payload,
+                    seqno,
+                    source,
+                    received_at,
+                }))
             }
         }
     }

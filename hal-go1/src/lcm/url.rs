@@ -24,7 +24,12 @@ pub struct UdpmUrl {
 
 impl Default for UdpmUrl {
     fn default() -> Self {
-        UdpmUrl { group: DEFAULT_GROUP, port: DEFAULT_PORT, ttl: 0, recv_buf_size: None }
+        UdpmUrl {
+            group: DEFAULT_GROUP,
+            port: DEFAULT_PORT,
+            ttl: 0,
+            recv_buf_size: None,
+        }
     }
 }
 
@@ -41,11 +46,19 @@ pub enum UrlError {
 impl fmt::Display for UrlError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            UrlError::UnsupportedProvider(p) => write!(f, "unsupported LCM provider {p:?}: only udpm:// is implemented"),
+            UrlError::UnsupportedProvider(p) => write!(
+                f,
+                "unsupported LCM provider {p:?}: only udpm:// is implemented"
+            ),
             UrlError::BadAddress(a) => write!(f, "bad multicast address {a:?}"),
-            UrlError::NotMulticast(a) => write!(f, "{a} is not an IPv4 multicast address (224.0.0.0/4)"),
+            UrlError::NotMulticast(a) => {
+                write!(f, "{a} is not an IPv4 multicast address (224.0.0.0/4)")
+            }
             UrlError::BadPort(p) => write!(f, "bad port {p:?}"),
-            UrlError::BadOption(o) => write!(f, "bad URL option {o:?} (known: ttl=0..255, recv_buf_size=BYTES)"),
+            UrlError::BadOption(o) => write!(
+                f,
+                "bad URL option {o:?} (known: ttl=0..255, recv_buf_size=BYTES)"
+            ),
         }
     }
 }
@@ -70,7 +83,9 @@ impl UdpmUrl {
             None => (target, None),
         };
         if !addr.is_empty() {
-            let group: Ipv4Addr = addr.parse().map_err(|_| UrlError::BadAddress(addr.to_string()))?;
+            let group: Ipv4Addr = addr
+                .parse()
+                .map_err(|_| UrlError::BadAddress(addr.to_string()))?;
             if !group.is_multicast() {
                 return Err(UrlError::NotMulticast(group));
             }
@@ -78,14 +93,24 @@ impl UdpmUrl {
         }
         if let Some(p) = port {
             if !p.is_empty() {
-                out.port = p.parse().ok().filter(|&n| n != 0).ok_or_else(|| UrlError::BadPort(p.to_string()))?;
+                out.port = p
+                    .parse()
+                    .ok()
+                    .filter(|&n| n != 0)
+                    .ok_or_else(|| UrlError::BadPort(p.to_string()))?;
             }
         }
-        for option in query.into_iter().flat_map(|q| q.split('&')).filter(|o| !o.is_empty()) {
+        for option in query
+            .into_iter()
+            .flat_map(|q| q.split('&'))
+            .filter(|o| !o.is_empty())
+        {
             let bad = || UrlError::BadOption(option.to_string());
             match option.split_once('=') {
                 Some(("ttl", v)) => out.ttl = v.parse().map_err(|_| bad())?,
-                Some(("recv_buf_size", v)) => out.recv_buf_size = Some(v.parse().map_err(|_| bad())?),
+                Some(("recv_buf_size", v)) => {
+                    out.recv_buf_size = Some(v.parse().map_err(|_| bad())?)
+                }
                 _ => return Err(bad()),
             }
         }
@@ -124,7 +149,10 @@ mod tests {
         let u = UdpmUrl::parse(PYTHON_DEPLOY_URL).unwrap();
         assert_eq!(u.ttl, 255);
         let u = UdpmUrl::parse("udpm://239.1.2.3:9000?ttl=1&recv_buf_size=2097152").unwrap();
-        assert_eq!((u.group, u.port, u.ttl, u.recv_buf_size), (Ipv4Addr::new(239, 1, 2, 3), 9000, 1, Some(2097152)));
+        assert_eq!(
+            (u.group, u.port, u.ttl, u.recv_buf_size),
+            (Ipv4Addr::new(239, 1, 2, 3), 9000, 1, Some(2097152))
+        );
         assert_eq!(UdpmUrl::parse(&u.to_string()).unwrap(), u);
     }
 

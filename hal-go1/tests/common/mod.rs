@@ -12,7 +12,10 @@ pub fn data_dir() -> PathBuf {
 }
 
 pub fn unhex(s: &str) -> Vec<u8> {
-    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
 }
 
 pub fn hex(b: &[u8]) -> String {
@@ -20,7 +23,9 @@ pub fn hex(b: &[u8]) -> String {
 }
 
 fn in_ci() -> bool {
-    std::env::var("CI").map(|v| v == "true" || v == "1").unwrap_or(false)
+    std::env::var("CI")
+        .map(|v| v == "true" || v == "1")
+        .unwrap_or(false)
 }
 
 /// True when the caller is already inside the namespace and should run the test body. Otherwise
@@ -30,7 +35,11 @@ pub fn enter_netns(test_name: &str) -> bool {
     if std::env::var_os("WTW_IN_NETNS").is_some() {
         return true;
     }
-    let usable = Command::new("unshare").args(["-n", "true"]).status().map(|s| s.success()).unwrap_or(false);
+    let usable = Command::new("unshare")
+        .args(["-n", "true"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
     if !usable {
         let msg = format!("SKIPPED {test_name}: `unshare -n` is not permitted here (needs root or user namespaces)");
         if in_ci() {
@@ -53,8 +62,14 @@ pub fn enter_netns(test_name: &str) -> bool {
     let stderr = String::from_utf8_lossy(&out.stderr);
     print!("{stdout}");
     eprint!("{stderr}");
-    assert!(out.status.success(), "{test_name} failed inside the namespace");
-    assert!(stdout.contains("1 passed"), "{test_name} did not run inside the namespace");
+    assert!(
+        out.status.success(),
+        "{test_name} failed inside the namespace"
+    );
+    assert!(
+        stdout.contains("1 passed"),
+        "{test_name} did not run inside the namespace"
+    );
     false
 }
 
@@ -69,11 +84,19 @@ pub struct RealLcm {
 }
 
 fn python_has_lcm(p: &PathBuf) -> bool {
-    Command::new(p).args(["-c", "import lcm"]).output().map(|o| o.status.success()).unwrap_or(false)
+    Command::new(p)
+        .args(["-c", "import lcm"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
 }
 
 fn which(name: &str) -> Option<PathBuf> {
-    std::env::var_os("PATH")?.to_str()?.split(':').map(|d| PathBuf::from(d).join(name)).find(|p| p.is_file())
+    std::env::var_os("PATH")?
+        .to_str()?
+        .split(':')
+        .map(|d| PathBuf::from(d).join(name))
+        .find(|p| p.is_file())
 }
 
 impl RealLcm {
@@ -89,7 +112,11 @@ impl RealLcm {
         pythons.push(root.join("target/lcm-venv/bin/python"));
         pythons.push(PathBuf::from("python3"));
         let python = pythons.into_iter().find(python_has_lcm);
-        RealLcm { python, logplayer: which("lcm-logplayer"), logger: which("lcm-logger") }
+        RealLcm {
+            python,
+            logplayer: which("lcm-logplayer"),
+            logger: which("lcm-logger"),
+        }
     }
 
     /// Skips (with a message) when a needed tool is missing, or fails under CI.
@@ -97,7 +124,8 @@ impl RealLcm {
         if have {
             return true;
         }
-        let msg = format!("SKIPPED: the real LCM ({what}) is not installed; run scripts/setup-lcm.sh");
+        let msg =
+            format!("SKIPPED: the real LCM ({what}) is not installed; run scripts/setup-lcm.sh");
         if in_ci() {
             panic!("{msg}; CI must run the interop tests");
         }
