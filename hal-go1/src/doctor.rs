@@ -1,7 +1,7 @@
 //! `wtw-go1 doctor`: checks what most often breaks LCM deployments and prints a verdict per check.
 
 use clap::ArgMatches;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::net::Ipv4Addr;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -176,9 +176,9 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
     // 4. Listen.
     println!("listening {seconds:.1} s ...");
     let mut stats: BTreeMap<String, ChannelStats> = BTreeMap::new();
-    let mut legs: Vec<LegControlData> = Vec::new();
-    let mut imus: Vec<StateEstimator> = Vec::new();
-    let mut rcs: Vec<RcCommand> = Vec::new();
+    let mut legs: VecDeque<LegControlData> = VecDeque::new();
+    let mut imus: VecDeque<StateEstimator> = VecDeque::new();
+    let mut rcs: VecDeque<RcCommand> = VecDeque::new();
     let end = Instant::now() + Duration::from_secs_f64(seconds);
     while let Some(m) = lcm.recv_until(Some(end))? {
         let s = stats.entry(m.channel.to_string()).or_default();
@@ -191,12 +191,14 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
         s.count += 1;
         let ok = match m.channel {
             channel::LEG_CONTROL_DATA => LegControlData::decode(m.payload)
-                .map(|x| legs.push(x))
+                .map(|x| legs.push_back(x))
                 .is_ok(),
             channel::STATE_ESTIMATOR_DATA => StateEstimator::decode(m.payload)
-                .map(|x| imus.push(x))
+                .map(|x| imus.push_back(x))
                 .is_ok(),
-            channel::RC_COMMAND => RcCommand::decode(m.payload).map(|x| rcs.push(x)).is_ok(),
+            channel::RC_COMMAND => RcCommand::decode(m.payload)
+                .map(|x| rcs.push_back(x))
+                .is_ok(),
             channel::PD_PLUSTAU_TARGETS => {
                 wtw_hal_go1::lcm::PdTauTargets::decode(m.payload).is_ok()
             }
@@ -207,13 +209,13 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
         // Bounded memory: keep at most 10 s of 500 Hz samples.
         if legs.len() > 5000 {
-            legs.remove(0);
+            legs.pop_front();
         }
         if imus.len() > 5000 {
-            imus.remove(0);
+            imus.pop_front();
         }
         if rcs.len() > 5000 {
-            rcs.remove(0);
+            rcs.pop_front();
         }
     }
     for ch in [
@@ -273,7 +275,8 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
     }
 
     // 5. Joint readings.
-    if let Some(last) = legs.last() {
+    if let Some(last) = legs.back() {
+        let legs: Vec<LegControlData> = legs.iter().copied().collect();
         check_joints(&mut r, last, &legs);
         let unfilled = last.p.iter().chain(&last.v).all(|&x| x == 0.0)
             && last.timestamp_us == 0
@@ -293,7 +296,8 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
             },
         );
     }
-    if let Some(last) = imus.last() {
+    if let Some(last) = imus.back() {
+        let imus: Vec<StateEstimator> = imus.iter().copied().collect();
         let qn = last.quat.iter().map(|x| x * x).sum::<f32>().sqrt();
         let a = last.aBody.iter().map(|x| x * x).sum::<f32>().sqrt();
         if (qn - 1.0).abs() > 0.05 {
@@ -346,7 +350,7 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
             &format!("contact_estimate = {feet:?} (raw footForce, FR FL RR RL; ~200+ in stance)"),
         );
     }
-    if let Some(last) = rcs.last() {
+    if let Some(last) = rcs.back() {
         let sticks_ok = last
             .left_stick
             .iter()

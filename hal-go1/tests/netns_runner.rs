@@ -121,6 +121,7 @@ fn fake_bridge(
 fn run_scenario(
     script: BridgeScript,
     run_for: Duration,
+    session_log: Option<std::path::PathBuf>,
 ) -> (Observed, wtw_hal_go1::run_loop::LoopReport) {
     let url = UdpmUrl::parse(common::TEST_URL).unwrap();
     let mut reader = LcmSensorReader::new(url).unwrap();
@@ -137,6 +138,7 @@ fn run_scenario(
     }));
     let bridge = fake_bridge(script, done.clone(), seen.clone());
     let cfg = LoopConfig {
+        session_log,
         run_for: Some(run_for),
         status: false,
         ..LoopConfig::default()
@@ -166,7 +168,28 @@ fn ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence() {
         r2_at: vec![Duration::from_millis(300), Duration::from_millis(800)],
         flood: false,
     };
-    let (seen, report) = run_scenario(script, Duration::from_millis(3000));
+    let log_path = std::env::temp_dir().join(format!("wtw-session-{}.lcmlog", std::process::id()));
+    let (seen, report) = run_scenario(script, Duration::from_millis(3000), Some(log_path.clone()));
+    // The per-session log holds every bridge message read and every target sent.
+    let log = std::fs::read(&log_path).unwrap();
+    std::fs::remove_file(&log_path).ok();
+    let events: Vec<_> = wtw_hal_go1::lcm::eventlog::LogReader::new(log.as_slice())
+        .map(|e| e.unwrap())
+        .collect();
+    let logged_targets = events
+        .iter()
+        .filter(|e| e.channel == "pd_plustau_targets")
+        .count();
+    assert_eq!(logged_targets as u64, report.published);
+    assert!(
+        events
+            .iter()
+            .filter(|e| e.channel == "leg_control_data")
+            .count()
+            > 1000
+    );
+    assert!(events.iter().all(|e| BridgeType::for_channel(&e.channel)
+        .is_some_and(|t| BridgeMessage::decode(t, &e.data).is_ok())));
     let running: Vec<_> = seen
         .targets
         .iter()
@@ -229,7 +252,7 @@ fn a_packet_flood_does_not_stall_the_control_tick() {
         r2_at: vec![],
         flood: true,
     };
-    let (seen, report) = run_scenario(script, Duration::from_millis(2000));
+    let (seen, report) = run_scenario(script, Duration::from_millis(2000), None);
     // 15 MB/s of camera fragments and garbage beside the bridge traffic: still ~50 Hz, on fresh state.
     assert!(
         seen.targets.len() >= 90,
