@@ -472,9 +472,12 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        let mut j = 0;
-        while j + 8 <= m {
-            let r: [*const f32; 8] = core::array::from_fn(|k| base.add((j + k) * n));
+        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
+        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
+        // streams restarting at every 8-row block.
+        let groups = m / 8;
+        for g in 0..groups {
+            let r: [*const f32; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
             let mut s = dot8(r, head);
             if !tail.is_empty() {
                 let t = dot8(r.map(|p| p.add(h)), tail);
@@ -483,10 +486,11 @@ mod x86 {
                 }
             }
             for k in 0..8 {
-                y[j + k] = bias[j + k] + s[k];
+                let row = g + k * groups;
+                y[row] = bias[row] + s[k];
             }
-            j += 8;
         }
+        let mut j = 8 * groups;
         while j < m {
             let r = base.add(j * n);
             y[j] = bias[j] + dot1(r, head) + dot1(r.add(h), tail);
@@ -568,9 +572,12 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        let mut j = 0;
-        while j + 8 <= m {
-            let r: [*const F16; 8] = core::array::from_fn(|k| base.add((j + k) * n));
+        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
+        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
+        // streams restarting at every 8-row block.
+        let groups = m / 8;
+        for g in 0..groups {
+            let r: [*const F16; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
             let mut s = dot8_f16(r, head);
             if !tail.is_empty() {
                 let t = dot8_f16(r.map(|p| p.add(h)), tail);
@@ -579,10 +586,11 @@ mod x86 {
                 }
             }
             for k in 0..8 {
-                y[j + k] = bias[j + k] + s[k];
+                let row = g + k * groups;
+                y[row] = bias[row] + s[k];
             }
-            j += 8;
         }
+        let j = 8 * groups;
         if j < m {
             let r = &rows[j * n..m * n];
             super::portable_matvec_f16(r, head, tail, &bias[j..m], &mut y[j..m], n);
@@ -603,9 +611,12 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        let mut j = 0;
-        while j + 8 <= m {
-            let r: [*const i8; 8] = core::array::from_fn(|k| base.add((j + k) * n));
+        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
+        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
+        // streams restarting at every 8-row block.
+        let groups = m / 8;
+        for g in 0..groups {
+            let r: [*const i8; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
             let mut s = dot8_i8(r, head);
             if !tail.is_empty() {
                 let t = dot8_i8(r.map(|p| p.add(h)), tail);
@@ -614,10 +625,11 @@ mod x86 {
                 }
             }
             for k in 0..8 {
-                y[j + k] = bias[j + k] + scales[j + k] * s[k];
+                let row = g + k * groups;
+                y[row] = bias[row] + scales[row] * s[k];
             }
-            j += 8;
         }
+        let j = 8 * groups;
         if j < m {
             let r = &rows[j * n..m * n];
             super::portable_matvec_i8(r, &scales[j..m], head, tail, &bias[j..m], &mut y[j..m], n);
