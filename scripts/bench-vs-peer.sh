@@ -21,7 +21,9 @@ import json, os
 def median(path):
     return json.load(open(path))["median"]["point_estimate"] / 1000.0
 c = "target/criterion"
-ours = {k: median(f"{c}/{k}/new/estimates.json") for k in ["control_step/f32", "adaptation/f32", "body/f32", "weight_stream_floor"]}
+ids = ["control_step/f32", "control_step/f16", "control_step/int8", "control_step/f32_2threads",
+       "adaptation/f32", "body/f32", "weight_stream_floor"]
+ours = {k: median(f"{c}/{k}/new/estimates.json") for k in ids if os.path.exists(f"{c}/{k}/new/estimates.json")}
 print("\n| benchmark | median µs |\n|---|---|")
 for k, v in ours.items():
     print(f"| {k} | {v:.1f} |")
@@ -34,7 +36,8 @@ if os.path.exists("target/peer-before.json"):
     oad = (b["ort_adapt_us"] + a["ort_adapt_us"]) / 2
     drift = abs(b["ort_full_us"] - a["ort_full_us"]) / ort
     print(f"peer ORT full {b['ort_full_us']:.1f} / {a['ort_full_us']:.1f} µs (drift {100*drift:.0f} %), numpy {npy:.1f} µs, ORT adaptation {oad:.1f} µs")
-    print(f"control_step / ORT full = {ours['control_step/f32'] / ort:.2f}")
+    for k in [i for i in ids if i.startswith("control_step/") and i in ours]:
+        print(f"{k} / ORT full = {ours[k] / ort:.2f}  (ORT is {ort / ours[k]:.2f}x slower)")
     print(f"(adaptation + body) / ORT full = {full / ort:.2f}")
     print(f"control_step / numpy full = {ours['control_step/f32'] / npy:.2f}")
     print(f"adaptation / ORT adaptation = {ours['adaptation/f32'] / oad:.2f}")
