@@ -38,33 +38,17 @@ impl Activation {
     }
 }
 
-/// ELU(x) = x for x > 0, e^x − 1 otherwise, without branches or calls so the hidden layers'
-/// activations vectorise (a scalar `expm1f` per value cost ~15 µs of a WTW tick).
+/// ELU(x) = x for x > 0, e^x − 1 otherwise, with `expm1f` as PyTorch computes it.
 ///
-/// e^x − 1 for x ≤ 0: x = k·ln2 + r with |r| ≤ ln2/2 (Cody–Waite split of ln2), e^r − 1 by its
-/// Taylor series to r⁷ (truncation < 2e-8 relative), then 2^k·(e^r − 1) + (2^k − 1). At k = 0 this
-/// is the series itself, so small |x| keep full relative precision. Within 2e-7 relative of
-/// `libm::expm1f` (tested), far below the 1e-4 tolerance the networks are held to.
-#[inline(always)]
+/// A faster branch-free polynomial version (within 2e-7 of `expm1f`) was tried and reverted: it
+/// saved no measurable time per tick, and closed-loop policies are chaotic enough that a 1e-7
+/// change in activations moved the Go2 reference turning run's mean yaw rate by 0.06 rad/s.
+#[inline]
 pub fn elu(x: f32) -> f32 {
-    const LN2_HI: f32 = 0.693_145_75;
-    const LN2_LO: f32 = 1.428_606_8e-6;
-    let z = x.clamp(-87.0, 0.0);
-    // k = round(z / ln2); z ≤ 0, so truncating −z/ln2 + ½ (≥ 0) is floor, i.e. rounding.
-    let k = -((0.5 - z * core::f32::consts::LOG2_E) as i32 as f32);
-    let r = (z - k * LN2_HI) - k * LN2_LO;
-    let p = r
-        * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0
-                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
-    let two_k = f32::from_bits(((k as i32 + 127) as u32) << 23);
-    let em1 = two_k * p + (two_k - 1.0);
     if x > 0.0 {
         x
     } else {
-        em1
+        libm::expm1f(x)
     }
 }
 
@@ -491,48 +475,3 @@ pub type WtwAdaptation<'a, W = f32> = Mlp3<'a, 2100, 256, 128, 2, W>;
 pub type WtwBody<'a, W = f32> = Mlp4<'a, 2102, 512, 256, 128, 12, W>;
 /// The WTW Go1 actuator network: [e_t, e_t−1, e_t−2, v_t, v_t−1, v_t−2] → 32 → 32 → τ, softsign.
 pub type ActuatorNet<'a> = Mlp3<'a, 6, 32, 32, 1>;
-
-#[cfg(test)]
-mod elu_tests {
-    use super::elu;
-
-    #[test]
-    fn elu_matches_libm_expm1() {
-        let mut worst = 0.0f64;
-        let mut x = -100.0f32;
-        while x < 5.0 {
-            let want = if x > 0.0 {
-                x as f64
-            } else {
-                libm::expm1(x as f64)
-            };
-            let got = elu(x) as f64;
-            let rel = (got - want).abs() / want.abs().max(1e-30);
-            worst = worst.max(if want == 0.0 { got.abs() } else { rel });
-            x += 0.000_731;
-        }
-        for x in [
-            0.0f32,
-            -0.0,
-            -1e-30,
-            -1e-8,
-            -1e-3,
-            -0.3465,
-            -0.3466,
-            -20.0,
-            -87.0,
-            -1e30,
-            f32::NEG_INFINITY,
-        ] {
-            let want = libm::expm1(x as f64);
-            let got = elu(x) as f64;
-            assert!(
-                (got - want).abs() <= 2e-7 * want.abs().max(1e-38) + 1e-45,
-                "elu({x}) = {got}, want {want}"
-            );
-        }
-        assert!(worst < 2e-7, "max relative error {worst:e}");
-        // NaN stays NaN, so the controller's output check sees it.
-        assert!(elu(f32::NAN).is_nan());
-    }
-}
