@@ -337,7 +337,19 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
         {
             break;
         }
-        let deadline = due + cfg.grace;
+        // The watchdog gets its own deadline: the moment the last leg message becomes
+        // `watchdog_periods` old (plus 100 µs against µs truncation), so damping is commanded
+        // then, not up to a period later at the next grid tick. Once per silence.
+        let watchdog_at = last_leg_at
+            .map(|t| {
+                t + cfg.period * runner.config().watchdog_periods.max(1) as u32
+                    + Duration::from_micros(100)
+            })
+            .filter(|w| last_tick.is_none_or(|lt| *w > lt));
+        let deadline = match watchdog_at {
+            Some(w) => w.min(due + cfg.grace),
+            None => due + cfg.grace,
+        };
         let mut trigger = None;
         while let Some((input, at)) = reader.read(deadline)? {
             if logs.session.is_some() || logs.l2.is_some() {
@@ -405,6 +417,8 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
         status.update(now, runner, &report);
         due = match trigger {
             Some(at) => at + cfg.period - cfg.lead,
+            // An early watchdog tick leaves the grid where it was.
+            None if now < due => due,
             None => due + cfg.period,
         };
         if due + cfg.period < done {

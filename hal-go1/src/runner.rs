@@ -105,7 +105,8 @@ pub struct TickEvents {
 pub struct RunnerConfig {
     /// Control period [µs] (reference 20 ms).
     pub period_us: i64,
-    /// Periods without new leg/IMU data before damping.
+    /// Periods without new leg/IMU data before damping (the I/O loop runs a tick at exactly that
+    /// age, so damping is commanded 3 periods after the last message, not up to 4).
     pub watchdog_periods: i64,
     /// Gains of hold and ramp targets (the reference's, and the bridge's own).
     pub hold_kp: f32,

@@ -224,9 +224,12 @@ fn ticks_at_50_hz_on_fresh_state_and_damps_within_three_periods_of_silence() {
         "watchdog: bridge silent -> first damping command after {:.1} ms",
         to_damping.as_secs_f64() * 1e3
     );
-    // The last state arrived up to 2 ms before `stop`; 3 periods (60 ms) of silence, plus the
-    // 4 ms deadline grace and scheduling slack.
-    assert!(to_damping <= Duration::from_millis(70), "{to_damping:?}");
+    // The last state was published up to 2 ms before `stop`; the loop's watchdog deadline fires
+    // when it is 3 periods (60 ms) old. Not earlier (no false trip), and not a period later.
+    assert!(
+        to_damping >= Duration::from_millis(55) && to_damping <= Duration::from_millis(64),
+        "{to_damping:?}"
+    );
     // Damping goes on being published at 50 Hz.
     let after = seen
         .targets

@@ -48,6 +48,11 @@ pub fn enter_netns(test_name: &str) -> bool {
         eprintln!("{msg}");
         return false;
     }
+    // One namespace child at a time: the timing tests must not share the 2 cores with each other.
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _turn = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     let exe = std::env::current_exe().unwrap();
     let script = r#"ip link set lo up && ip route add 239.0.0.0/8 dev lo && exec "$0" --exact "$1" --nocapture --test-threads=1"#;
     let out = Command::new("unshare")
