@@ -22,6 +22,23 @@ for target in $targets; do
     weights_blob) cp fuzz/seeds/actuator_net.wtwb "$corpus/" ;;
     weights_safetensors) head -c 4096 tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors > "$corpus/head" ;;
     weights_torchscript) cp tests/data/go1/wtw_actuator_net_unitree_go1.pt "$corpus/" ;;
+    lcm_*) python3 - "$target" "$corpus" <<'PY'
+import json, sys, os
+target, corpus = sys.argv[1], sys.argv[2]
+def put(name, hexstr):
+    open(os.path.join(corpus, name), "wb").write(bytes.fromhex(hexstr))
+if target == "lcm_decode":
+    for v in json.load(open("tests/data/lcm/vectors.json"))["vectors"]:
+        put(v["name"].replace("/", "_"), v["hex"])
+elif target == "lcm_datagram":
+    for i, d in enumerate(json.load(open("tests/data/lcm/udp_datagrams.json"))["datagrams"]):
+        h = d.get("hex") if isinstance(d, dict) else None
+        if h:
+            put(f"datagram{i}", h)
+elif target == "lcm_eventlog":
+    open(os.path.join(corpus, "head.lcmlog"), "wb").write(open("tests/data/lcm/go1_sample.lcmlog", "rb").read()[:4096])
+PY
+    ;;
   esac
   [ -d "fuzz/seeds/$target" ] && cp fuzz/seeds/"$target"/* "$corpus/" 2>/dev/null
   log=$(mktemp)

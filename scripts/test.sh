@@ -8,6 +8,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== workspace tests"
 cargo test --workspace --features wtw-core/std
+echo "== no_std builds of the LCM codec and the core"
+cargo build -q -p wtw-hal-go1 --no-default-features --lib
 echo "== no_std, libc-free link"
 bash scripts/nostd-link.sh
 echo "== C ABI from C and C++"
