@@ -94,6 +94,8 @@ fn cli() -> Cli {
                 .arg(Arg::new("clock-order").long("clock-order").value_name("deploy|sim").default_value("deploy")
                     .help("gait clock relative to the frame: reference deploy lag, or training order (F14)"))
                 .arg(Arg::new("tilt-limit").long("tilt-limit").value_name("RAD").value_parser(value_parser!(f32)))
+                .arg(Arg::new("threads").long("threads").value_name("1|2").value_parser(value_parser!(u32)).default_value("1")
+                    .help("2: split each network's first layer across a second, persistent thread"))
                 .arg(Arg::new("lateral-scale").long("lateral-scale").value_name("M/S").value_parser(value_parser!(f32))
                     .help("vy at full stick in lat_vel mode [default 0.36, the reference's, flaw F3]"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
@@ -267,13 +269,10 @@ fn replay(a: &ArgMatches) -> Res {
 }
 
 fn run(a: &ArgMatches) -> Res {
-    use wtw_core::controller::{ClockOrder, Controller, ControllerOptions, HistoryFill};
+    use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};
     use wtw_core::mlp::Kernel;
     use wtw_core::policy::WtwPolicy;
     use wtw_core::weights::owned::OwnedTensors;
-    use wtw_hal_go1::rc::RcConfig;
-    use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
-    use wtw_hal_go1::runner::{Runner, RunnerConfig};
 
     let load = |p: &str| {
         OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"))
@@ -320,6 +319,29 @@ fn run(a: &ArgMatches) -> Res {
     if let Some(t) = a.get_one::<f32>("tilt-limit") {
         options.tilt_limit = *t;
     }
+    match a.get_one::<u32>("threads").copied().unwrap_or(1) {
+        1 => run_controller(a, policy, options),
+        2 => {
+            let worker = wtw_core::mlp::threads::Worker::new()?;
+            run_controller(a, policy.split_first_layers(&worker), options)
+        }
+        n => Err(format!("--threads {n}: expected 1 or 2").into()),
+    }
+}
+
+/// The runner for any policy (one or two threads): controller, RC, LCM loop, report.
+fn run_controller<P: wtw_core::policy::Policy>(
+    a: &ArgMatches,
+    policy: P,
+    options: wtw_core::controller::ControllerOptions,
+) -> Res {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    use wtw_core::controller::Controller;
+    use wtw_hal_go1::rc::RcConfig;
+    use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
+    use wtw_hal_go1::runner::{Runner, RunnerConfig};
+
     let robot = wtw_core::GO1_WTW;
     let controller = Controller::<_, 30>::new(policy, robot, options)
         .map_err(|e| format!("controller: {e:?}"))?;
@@ -328,6 +350,11 @@ fn run(a: &ArgMatches) -> Res {
         rc.lateral_scale = *s;
     }
     let mut runner = Runner::new(RunnerConfig::from_robot(&robot), rc, controller);
+    // Ctrl-C / SIGTERM end the loop cleanly: damping is published, logs are flushed.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
     let url = url_of(a)?;
     let mut reader = LcmSensorReader::new(url)?;
     let mut writer = LcmTargetWriter::new(url)?;
@@ -339,6 +366,7 @@ fn run(a: &ArgMatches) -> Res {
         status: !a.get_flag("no-status"),
         session_log: a.get_one::<String>("log").map(PathBuf::from),
         l2_log_dir: a.get_one::<String>("log-dir").map(PathBuf::from),
+        stop: Some(stop),
         ..LoopConfig::default()
     };
     eprintln!("[wtw-go1] run on {url}: waiting for bridge state (leg_control_data, state_estimator_data, rc_command)");

@@ -217,6 +217,14 @@ pub struct LoopConfig {
     pub session_log: Option<PathBuf>,
     /// L2 logs go to new files in this folder.
     pub l2_log_dir: Option<PathBuf>,
+    /// Set (e.g. by SIGINT/SIGTERM) to end the loop at the next tick.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Damping commands published after the loop ends, one period apart, so the bridge (which
+    /// holds the last target forever, upstream flaw F6) is not left holding a pose when the
+    /// runner exits. 0 leaves the last target in place.
+    pub exit_damping_ticks: u32,
+    /// kd of those damping commands [N·m·s/rad].
+    pub exit_damping_kd: f32,
 }
 
 impl Default for LoopConfig {
@@ -230,6 +238,9 @@ impl Default for LoopConfig {
             status: true,
             session_log: None,
             l2_log_dir: None,
+            stop: None,
+            exit_damping_ticks: 25,
+            exit_damping_kd: wtw_core::GO1_WTW.safe_kd,
         }
     }
 }
@@ -334,6 +345,10 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
     loop {
         if cfg.max_ticks.is_some_and(|n| report.ticks >= n)
             || end.is_some_and(|e| Instant::now() >= e)
+            || cfg
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
         {
             break;
         }
@@ -425,6 +440,21 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
             // More than a period behind (a stall): resynchronise instead of bursting.
             report.overruns += 1;
             due = done + cfg.period;
+        }
+    }
+    // Leave the robot in the safe state, not holding the last pose at kp 20.
+    let damping = wtw_core::JointTargets::damping(cfg.exit_damping_kd);
+    for k in 0..cfg.exit_damping_ticks {
+        let pd = crate::runner::to_pd_targets(&damping, now_utime());
+        writer.write(&pd)?;
+        report.published += 1;
+        if logs.session.is_some() {
+            if let Ok(n) = pd.encode(&mut pd_buf) {
+                logs.write(channel::PD_PLUSTAU_TARGETS, &pd_buf[..n]);
+            }
+        }
+        if k + 1 < cfg.exit_damping_ticks {
+            std::thread::sleep(cfg.period);
         }
     }
     for w in [logs.session.as_mut(), logs.l2.as_mut()]
