@@ -458,6 +458,40 @@ mod x86 {
         s
     }
 
+    /// Drives an 8-row dot kernel over eight long streams: group g takes rows g, g + m/8,
+    /// g + 2m/8, …, so each weight stream walks m/8 consecutive rows (what hardware prefetchers
+    /// follow best) instead of all eight restarting at every 8-row block. `emit(row, sum)` gets
+    /// each row's dot product with `head ‖ tail`; returns the rows covered, 8·⌊m/8⌋.
+    ///
+    /// SAFETY: `base` points to `m` rows of `n` elements; `n == head.len() + tail.len()`.
+    #[inline(always)]
+    unsafe fn eight_streams<T>(
+        base: *const T,
+        m: usize,
+        n: usize,
+        h: usize,
+        head: &[f32],
+        tail: &[f32],
+        dot: impl Fn([*const T; 8], &[f32]) -> [f32; 8],
+        mut emit: impl FnMut(usize, f32),
+    ) -> usize {
+        let groups = m / 8;
+        for g in 0..groups {
+            let r: [*const T; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
+            let mut s = dot(r, head);
+            if !tail.is_empty() {
+                let t = dot(r.map(|p| p.add(h)), tail);
+                for k in 0..8 {
+                    s[k] += t[k];
+                }
+            }
+            for (k, sum) in s.into_iter().enumerate() {
+                emit(g + k * groups, sum);
+            }
+        }
+        8 * groups
+    }
+
     /// SAFETY: AVX2 and FMA must be available; `rows.len() >= y.len()·n`, `bias.len() >= y.len()`,
     /// `n == head.len() + tail.len()` (checked by the caller).
     #[target_feature(enable = "avx2,fma")]
@@ -472,25 +506,18 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
-        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
-        // streams restarting at every 8-row block.
-        let groups = m / 8;
-        for g in 0..groups {
-            let r: [*const f32; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
-            let mut s = dot8(r, head);
-            if !tail.is_empty() {
-                let t = dot8(r.map(|p| p.add(h)), tail);
-                for k in 0..8 {
-                    s[k] += t[k];
-                }
-            }
-            for k in 0..8 {
-                let row = g + k * groups;
-                y[row] = bias[row] + s[k];
-            }
-        }
-        let mut j = 8 * groups;
+        let mut j = eight_streams(
+            base,
+            m,
+            n,
+            h,
+            head,
+            tail,
+            |r, x| dot8(r, x),
+            |row, sum| {
+                y[row] = bias[row] + sum;
+            },
+        );
         while j < m {
             let r = base.add(j * n);
             y[j] = bias[j] + dot1(r, head) + dot1(r.add(h), tail);
@@ -572,25 +599,18 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
-        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
-        // streams restarting at every 8-row block.
-        let groups = m / 8;
-        for g in 0..groups {
-            let r: [*const F16; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
-            let mut s = dot8_f16(r, head);
-            if !tail.is_empty() {
-                let t = dot8_f16(r.map(|p| p.add(h)), tail);
-                for k in 0..8 {
-                    s[k] += t[k];
-                }
-            }
-            for k in 0..8 {
-                let row = g + k * groups;
-                y[row] = bias[row] + s[k];
-            }
-        }
-        let j = 8 * groups;
+        let j = eight_streams(
+            base,
+            m,
+            n,
+            h,
+            head,
+            tail,
+            |r, x| dot8_f16(r, x),
+            |row, sum| {
+                y[row] = bias[row] + sum;
+            },
+        );
         if j < m {
             let r = &rows[j * n..m * n];
             super::portable_matvec_f16(r, head, tail, &bias[j..m], &mut y[j..m], n);
@@ -611,25 +631,18 @@ mod x86 {
         let h = head.len();
         let m = y.len();
         let base = rows.as_ptr();
-        // Eight long streams: group g reads rows g, g + m/8, g + 2m/8, ..., so each weight stream
-        // walks m/8 consecutive rows (what hardware prefetchers follow best) instead of the
-        // streams restarting at every 8-row block.
-        let groups = m / 8;
-        for g in 0..groups {
-            let r: [*const i8; 8] = core::array::from_fn(|k| base.add((g + k * groups) * n));
-            let mut s = dot8_i8(r, head);
-            if !tail.is_empty() {
-                let t = dot8_i8(r.map(|p| p.add(h)), tail);
-                for k in 0..8 {
-                    s[k] += t[k];
-                }
-            }
-            for k in 0..8 {
-                let row = g + k * groups;
-                y[row] = bias[row] + scales[row] * s[k];
-            }
-        }
-        let j = 8 * groups;
+        let j = eight_streams(
+            base,
+            m,
+            n,
+            h,
+            head,
+            tail,
+            |r, x| dot8_i8(r, x),
+            |row, sum| {
+                y[row] = bias[row] + scales[row] * sum;
+            },
+        );
         if j < m {
             let r = &rows[j * n..m * n];
             super::portable_matvec_i8(r, &scales[j..m], head, tail, &bias[j..m], &mut y[j..m], n);
