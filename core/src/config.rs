@@ -106,6 +106,8 @@ impl RobotConfig {
 /// `go2.yaml`): the same SDK joint order and default pose as the Go1, action scale 0.25 on every
 /// joint (no hip reduction), the MJCF joint ranges, and observation scales 2 / 2 / 0.25 on the
 /// (vx, vy, yaw rate) commands. Pair it with [`crate::observation::LeggedGymFrame`].
+// The ranges are the MJCF's numbers as written there (1.0472, 1.5708, …), not π/3, π/2.
+#[allow(clippy::approx_constant)]
 pub const GO2_LEGGED_GYM: RobotConfig = RobotConfig {
     joint_map: GO1_JOINT_MAP,
     default_pose: [
