@@ -210,6 +210,13 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
         &self.actions
     }
 
+    /// Pulls the policy's weights into the cache; call it while waiting for the next sensor
+    /// reading (a tick's weights do not stay cached across a 20 ms period), so the next `step`
+    /// does not pay for DRAM. Changes no state.
+    pub fn warm(&self) {
+        self.policy.warm()
+    }
+
     /// The safe state's targets: damping only.
     pub fn safe_targets(&self) -> JointTargets {
         JointTargets::damping(self.config.safe_kd)

@@ -28,6 +28,9 @@ pub trait Policy {
     /// Values of history the policy reads (frames × frame length).
     const HISTORY_LEN: usize;
     fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError>;
+
+    /// Pulls the weights into the cache before the next `infer` (see `Network::warm`).
+    fn warm(&self) {}
 }
 
 /// An adaptation module `A: history → latent` and a body `B: [history, latent] → actions`,
@@ -69,6 +72,11 @@ where
         out.latent_len = n;
         Ok(())
     }
+
+    fn warm(&self) {
+        self.adaptation.warm();
+        self.body.warm();
+    }
 }
 
 /// A body only (no adaptation module): `history → actions`.
@@ -82,6 +90,10 @@ impl<B: Network<HIST, NUM_JOINTS>, const HIST: usize> Policy for PlainPolicy<B, 
     fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError> {
         out.latent_len = 0;
         self.body.forward_split(history, &[], &mut out.actions)
+    }
+
+    fn warm(&self) {
+        self.body.warm()
     }
 }
 

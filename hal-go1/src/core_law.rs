@@ -12,6 +12,9 @@ impl<P: Policy, const F: usize> ControlLaw for Controller<P, F> {
     fn step(&mut self, sensors: &SensorFrame, command: &Command) -> JointTargets {
         Controller::step(self, sensors, command)
     }
+    fn warm(&self) {
+        Controller::warm(self)
+    }
     fn fault(&self) -> Option<LawFault> {
         Controller::fault(self).map(|f| match f {
             Fault::Tilt => LawFault::Tilt,

@@ -94,6 +94,8 @@ fn cli() -> Cli {
                 .arg(Arg::new("clock-order").long("clock-order").value_name("deploy|sim").default_value("deploy")
                     .help("gait clock relative to the frame: reference deploy lag, or training order (F14)"))
                 .arg(Arg::new("tilt-limit").long("tilt-limit").value_name("RAD").value_parser(value_parser!(f32)))
+                .arg(Arg::new("warm-lead-ms").long("warm-lead-ms").value_name("MS").value_parser(value_parser!(f64)).default_value("2")
+                    .help("pull the policy's weights into the cache this long before each tick (0: off)"))
                 .arg(Arg::new("threads").long("threads").value_name("1|2").value_parser(value_parser!(u32)).default_value("1")
                     .help("2: split each network's first layer across a second, persistent thread"))
                 .arg(Arg::new("lateral-scale").long("lateral-scale").value_name("M/S").value_parser(value_parser!(f32))
@@ -367,6 +369,13 @@ fn run_controller<P: wtw_core::policy::Policy>(
         session_log: a.get_one::<String>("log").map(PathBuf::from),
         l2_log_dir: a.get_one::<String>("log-dir").map(PathBuf::from),
         stop: Some(stop),
+        warm_lead: Duration::from_secs_f64(
+            a.get_one::<f64>("warm-lead-ms")
+                .copied()
+                .unwrap_or(2.0)
+                .clamp(0.0, 19.0)
+                / 1e3,
+        ),
         ..LoopConfig::default()
     };
     eprintln!("[wtw-go1] run on {url}: waiting for bridge state (leg_control_data, state_estimator_data, rc_command)");

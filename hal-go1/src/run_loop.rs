@@ -225,6 +225,9 @@ pub struct LoopConfig {
     pub exit_damping_ticks: u32,
     /// kd of those damping commands [N·m·s/rad].
     pub exit_damping_kd: f32,
+    /// This long before a tick is due, the control law warms up (pulls the policy's weights into
+    /// the cache, ~0.15 ms of streaming); zero disables it.
+    pub warm_lead: Duration,
 }
 
 impl Default for LoopConfig {
@@ -241,6 +244,7 @@ impl Default for LoopConfig {
             stop: None,
             exit_damping_ticks: 25,
             exit_damping_kd: wtw_core::GO1_WTW.safe_kd,
+            warm_lead: Duration::from_millis(2),
         }
     }
 }
@@ -260,6 +264,8 @@ pub struct LoopReport {
     /// Ticks more than one period late (grid resynchronised).
     pub overruns: u64,
     pub published: u64,
+    /// Times the control law was warmed before a tick.
+    pub warmups: u64,
 }
 
 impl LoopReport {
@@ -272,7 +278,7 @@ impl LoopReport {
         };
         serde_json::json!({
             "ticks": self.ticks, "untriggered": self.untriggered, "overruns": self.overruns,
-            "published": self.published, "latency": h(&self.latency), "state_age": h(&self.state_age),
+            "published": self.published, "warmups": self.warmups, "latency": h(&self.latency), "state_age": h(&self.state_age),
             "period": h(&self.period),
         })
     }
@@ -330,6 +336,7 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
         untriggered: 0,
         overruns: 0,
         published: 0,
+        warmups: 0,
     };
     let mut logs = Logs {
         session: cfg.session_log.as_deref().map(open_log).transpose()?,
@@ -366,7 +373,30 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
             None => due + cfg.grace,
         };
         let mut trigger = None;
-        while let Some((input, at)) = reader.read(deadline)? {
+        // Warm the law once per period, `warm_lead` before the tick is due, while waiting.
+        let warm_at = due
+            .checked_sub(cfg.warm_lead)
+            .filter(|_| !cfg.warm_lead.is_zero());
+        let mut warmed = warm_at.is_none();
+        loop {
+            let read_until = match warm_at {
+                Some(w) if !warmed => deadline.min(w),
+                _ => deadline,
+            };
+            let Some((input, at)) = reader.read(read_until)? else {
+                if !warmed {
+                    runner.warm();
+                    report.warmups += 1;
+                    warmed = true;
+                    continue;
+                }
+                break;
+            };
+            if !warmed && warm_at.is_some_and(|w| Instant::now() >= w) {
+                runner.warm();
+                report.warmups += 1;
+                warmed = true;
+            }
             if logs.session.is_some() || logs.l2.is_some() {
                 if let Some((c, b)) = raw_of(reader) {
                     logs.write(&c, &b);

@@ -40,6 +40,8 @@ pub trait ControlLaw {
     fn step(&mut self, sensors: &SensorFrame, command: &Command) -> JointTargets;
     /// The latched fault, if the law is in its safe state.
     fn fault(&self) -> Option<LawFault>;
+    /// Called while waiting for the next state: e.g. pull the policy's weights into the cache.
+    fn warm(&self) {}
 }
 
 /// Why the runner is damping.
@@ -228,6 +230,11 @@ impl<L: ControlLaw> Runner<L> {
     pub fn logging(&self) -> bool {
         self.logging
     }
+    /// Lets the control law prepare for the next tick (see [`ControlLaw::warm`]).
+    pub fn warm(&self) {
+        self.law.warm()
+    }
+
     pub fn config(&self) -> &RunnerConfig {
         &self.config
     }

@@ -72,3 +72,59 @@ fn a_stopped_loop_publishes_damping_last() {
             .all(|&k| (k - robot.safe_kd as f64).abs() < 1e-9));
     }
 }
+
+#[test]
+fn the_law_is_warmed_once_per_period_before_the_tick() {
+    use std::cell::Cell;
+    struct Counting(Cell<u32>);
+    impl ControlLaw for Counting {
+        fn reset(&mut self) -> JointTargets {
+            JointTargets::damping(1.0)
+        }
+        fn step(&mut self, s: &SensorFrame, _: &Command) -> JointTargets {
+            JointTargets {
+                q_des: s.q,
+                qd_des: [0.0; 12],
+                kp: [20.0; 12],
+                kd: [0.5; 12],
+                tau_ff: [0.0; 12],
+            }
+        }
+        fn fault(&self) -> Option<LawFault> {
+            None
+        }
+        fn warm(&self) {
+            self.0.set(self.0.get() + 1);
+        }
+    }
+    let robot = wtw_core::GO1_WTW;
+    let mut runner = Runner::new(
+        RunnerConfig::from_robot(&robot),
+        RcConfig::default(),
+        Counting(Cell::new(0)),
+    );
+    let cfg = LoopConfig {
+        max_ticks: Some(5),
+        status: false,
+        exit_damping_ticks: 0,
+        period: Duration::from_millis(5),
+        grace: Duration::from_millis(1),
+        warm_lead: Duration::from_millis(2),
+        ..LoopConfig::default()
+    };
+    let report = run_loop_with(
+        &mut Silent,
+        &mut Recorder::default(),
+        &mut runner,
+        &cfg,
+        |_| None,
+    )
+    .unwrap();
+    assert_eq!(report.ticks, 5);
+    // One warm-up per tick (the first tick may come before its warm-up time).
+    assert!(
+        (4..=5).contains(&report.warmups),
+        "warmups {}",
+        report.warmups
+    );
+}

@@ -64,6 +64,10 @@ pub trait Layer<const IN: usize, const OUT: usize> {
     /// WTW body read `[history, latent]` without copying the 2100-value history.
     fn forward_split(&self, head: &[f32], tail: &[f32], y: &mut [f32; OUT])
         -> Result<(), MlpError>;
+
+    /// Reads one value per cache line of the weights, so the next call finds them cached
+    /// (a runner calls this while it waits for the next state; see [`Network::warm`]).
+    fn warm(&self) {}
 }
 
 /// A network from IN inputs to OUT outputs.
@@ -77,6 +81,10 @@ pub trait Network<const IN: usize, const OUT: usize> {
 
     /// Multiply-adds per call (for reports).
     fn macs(&self) -> usize;
+
+    /// Pulls every layer's weights into the cache ahead of a call: a tick's 7.3 MB do not stay
+    /// cached between 50 Hz ticks, and streaming them while idle takes them off the critical path.
+    fn warm(&self) {}
 }
 
 /// Networks that can be loaded from a sequence of tensors (weight [OUT, IN], then bias [OUT],
@@ -325,6 +333,20 @@ impl<const IN: usize, const OUT: usize, W: Storage> Layer<IN, OUT> for Linear<'_
         );
         Ok(())
     }
+
+    fn warm(&self) {
+        touch_cache_lines(self.weight);
+        touch_cache_lines(self.scales);
+        touch_cache_lines(self.bias);
+    }
+}
+
+/// Reads one element per 64-byte line of `v` (the reads cannot be optimised away).
+pub fn touch_cache_lines<T: Copy>(v: &[T]) {
+    let step = (64 / core::mem::size_of::<T>().max(1)).max(1);
+    for x in v.iter().step_by(step) {
+        core::hint::black_box(*x);
+    }
 }
 
 /// Per layer: the weight [OUT, IN] in storage `W`, for int8 then its row scales [OUT] (f32),
@@ -380,6 +402,9 @@ pub struct Output<L> {
 }
 
 impl<const IN: usize, const OUT: usize, L: Layer<IN, OUT>> Network<IN, OUT> for Output<L> {
+    fn warm(&self) {
+        self.layer.warm()
+    }
     fn forward_split(
         &self,
         head: &[f32],
@@ -418,6 +443,10 @@ where
     L: Layer<IN, H>,
     R: Network<H, OUT>,
 {
+    fn warm(&self) {
+        self.layer.warm();
+        self.rest.warm();
+    }
     fn forward_split(
         &self,
         head: &[f32],

@@ -184,6 +184,10 @@ impl SendPtr {
 impl<'a, const IN: usize, const OUT: usize, W: Storage + Sync> Layer<IN, OUT>
     for Split<'_, Linear<'a, IN, OUT, W>>
 {
+    fn warm(&self) {
+        self.layer.warm()
+    }
+
     fn forward_split(
         &self,
         head: &[f32],
