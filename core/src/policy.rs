@@ -3,7 +3,7 @@
 
 use crate::mlp::{Activation, Kernel, MlpError, Network, Storage, WtwAdaptation, WtwBody, F16};
 use crate::types::NUM_JOINTS;
-use crate::weights::{load_network, TensorSource, WeightError};
+use crate::weights::{load_network, module_prefix, TensorSource, WeightError};
 
 /// Longest latent a policy may report.
 pub const MAX_LATENT: usize = 4;
@@ -123,6 +123,22 @@ impl<'a, W: Storage> WtwPolicyOf<'a, W> {
         Ok(AdaptedPolicy::new(a, b))
     }
 
+    /// Builds the policy from an adaptation and a body source, each loaded with the module
+    /// prefix its names carry ([`module_prefix`]): two single-module files, one merged file
+    /// given twice, or any mix.
+    pub fn load_modules(
+        adaptation: &dyn TensorSource<'a>,
+        body: &dyn TensorSource<'a>,
+    ) -> Result<Self, WeightError> {
+        Self::load(
+            adaptation,
+            module_prefix(adaptation, "adaptation."),
+            body,
+            module_prefix(body, "body."),
+            Kernel::detect(),
+        )
+    }
+
     /// Builds the WTW policy from one blob holding `adaptation.*` and `body.*` tensors.
     pub fn from_blob(blob: &crate::weights::blob::Blob<'a>) -> Result<Self, WeightError> {
         Self::load(blob, "adaptation.", blob, "body.", Kernel::detect())
@@ -137,13 +153,7 @@ impl<'a, W: Storage> WtwPolicyOf<'a, W> {
         adaptation: &'a crate::weights::owned::QuantizedTensors,
         body: &'a crate::weights::owned::QuantizedTensors,
     ) -> Result<Self, WeightError> {
-        Self::load(
-            &adaptation.source(),
-            adaptation.common_prefix("adaptation."),
-            &body.source(),
-            body.common_prefix("body."),
-            Kernel::detect(),
-        )
+        Self::load_modules(&adaptation.source(), &body.source())
     }
 }
 
@@ -155,13 +165,7 @@ impl<'a> WtwPolicy<'a> {
         adaptation: &'a crate::weights::owned::OwnedTensors,
         body: &'a crate::weights::owned::OwnedTensors,
     ) -> Result<Self, WeightError> {
-        Self::load(
-            &adaptation.source(),
-            adaptation.common_prefix("adaptation."),
-            &body.source(),
-            body.common_prefix("body."),
-            Kernel::detect(),
-        )
+        Self::load_modules(&adaptation.source(), &body.source())
     }
 }
 

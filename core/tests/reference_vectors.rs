@@ -209,3 +209,36 @@ fn safetensors_writer_round_trips() {
     let back = wtw_core::weights::safetensors::read(&bytes).unwrap();
     assert_eq!(a, back);
 }
+
+#[test]
+fn one_merged_file_or_two_module_files_load_the_same_policy() {
+    let (a, b) = (adaptation(), standin_body());
+    let mut merged = a.clone();
+    merged.extend(b.clone());
+    // Upstream-style files whose names carry no module prefix.
+    let bare_a = wtw_core::weights::owned::OwnedTensors {
+        tensors: a
+            .tensors
+            .iter()
+            .map(|t| wtw_core::weights::owned::OwnedTensor {
+                name: t.name.trim_start_matches("adaptation.").into(),
+                ..t.clone()
+            })
+            .collect(),
+    };
+    let case = &json("wtw-standin-body/reference_vectors_full_step.json")["cases"][9];
+    let h: Vec<f32> = floats(&case["obs_history"])
+        .iter()
+        .map(|&v| v as f32)
+        .collect();
+    for (name, pa, pb) in [
+        ("two files", &a, &b),
+        ("merged twice", &merged, &merged),
+        ("bare adaptation", &bare_a, &b),
+    ] {
+        let policy = WtwPolicy::from_owned(pa, pb).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut out = PolicyOutput::default();
+        policy.infer(&h, &mut out).unwrap();
+        assert_close(name, &out.actions, &floats(&case["actions_f64"]));
+    }
+}

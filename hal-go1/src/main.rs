@@ -272,7 +272,6 @@ fn replay(a: &ArgMatches) -> Res {
 
 fn run(a: &ArgMatches) -> Res {
     use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};
-    use wtw_core::mlp::Kernel;
     use wtw_core::policy::WtwPolicy;
     use wtw_core::weights::owned::OwnedTensors;
 
@@ -288,21 +287,8 @@ fn run(a: &ArgMatches) -> Res {
         Some(p) => load(p)?,
         None => body.clone(),
     };
-    let prefix = |t: &OwnedTensors, want: &'static str| {
-        if t.tensors.iter().any(|x| x.name.starts_with(want)) {
-            want
-        } else {
-            ""
-        }
-    };
-    let policy = WtwPolicy::load(
-        &adaptation.source(),
-        prefix(&adaptation, "adaptation."),
-        &body.source(),
-        prefix(&body, "body."),
-        Kernel::detect(),
-    )
-    .map_err(|e| format!("building the policy: {e}"))?;
+    let policy = WtwPolicy::from_owned(&adaptation, &body)
+        .map_err(|e| format!("building the policy: {e}"))?;
     let mut options = ControllerOptions::default();
     options.history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,

@@ -2,7 +2,7 @@
 //! one exists the honest default is `zero` (every action 0: the default pose under PD).
 
 use std::path::Path;
-use wtw_core::mlp::{Kernel, MlpError};
+use wtw_core::mlp::MlpError;
 use wtw_core::policy::{Policy, PolicyOutput, WtwPolicy};
 use wtw_core::weights::owned::OwnedTensors;
 
@@ -117,20 +117,7 @@ impl PolicySpec {
 
 impl PolicyWeights {
     fn policy(&self) -> Result<WtwPolicy<'_>, String> {
-        let prefix = |t: &OwnedTensors, p: &'static str| {
-            if t.tensors.iter().all(|x| x.name.starts_with(p)) {
-                p
-            } else {
-                ""
-            }
-        };
-        WtwPolicy::load(
-            &self.adaptation.source(),
-            prefix(&self.adaptation, "adaptation."),
-            &self.body.source(),
-            prefix(&self.body, "body."),
-            Kernel::detect(),
-        )
-        .map_err(|e| format!("loading the policy {}: {e}", self.label))
+        WtwPolicy::from_owned(&self.adaptation, &self.body)
+            .map_err(|e| format!("loading the policy {}: {e}", self.label))
     }
 }

@@ -341,6 +341,19 @@ impl<'a, 's> TensorCursor<'a, 's> {
     }
 }
 
+/// The name prefix to load one module with: `want` (e.g. `"body."`) if any tensor of `source`
+/// carries it — a merged file holding several modules — else `""` (a file of one module whose
+/// names have no prefix, such as upstream `.jit` files).
+pub fn module_prefix(source: &dyn TensorSource<'_>, want: &'static str) -> &'static str {
+    let carries = (0..source.tensor_count())
+        .any(|i| source.tensor(i).is_some_and(|t| t.name.starts_with(want)));
+    if carries {
+        want
+    } else {
+        ""
+    }
+}
+
 /// Builds network `N` from the tensors of `source` whose names start with `prefix`
 /// (e.g. `"adaptation."`, `"body."`, or `""` for all), checking every shape and that no
 /// tensor is left over.

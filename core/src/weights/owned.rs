@@ -173,16 +173,6 @@ impl OwnedTensors {
         OwnedTensors { tensors }
     }
 
-    /// `prefix` if every tensor name starts with it, else `""` (for loading a module whose file
-    /// may or may not name its tensors with the module prefix).
-    pub fn common_prefix(&self, prefix: &'static str) -> &'static str {
-        if !self.tensors.is_empty() && self.tensors.iter().all(|t| t.name.starts_with(prefix)) {
-            prefix
-        } else {
-            ""
-        }
-    }
-
     /// Appends another set of tensors.
     pub fn extend(&mut self, other: OwnedTensors) {
         self.tensors.extend(other.tensors);
@@ -278,15 +268,6 @@ impl QuantizedTensors {
     /// Appends another set of tensors.
     pub fn extend(&mut self, other: QuantizedTensors) {
         self.tensors.extend(other.tensors);
-    }
-
-    /// `prefix` if every tensor name starts with it, else `""`.
-    pub fn common_prefix(&self, prefix: &'static str) -> &'static str {
-        if !self.tensors.is_empty() && self.tensors.iter().all(|t| t.name.starts_with(prefix)) {
-            prefix
-        } else {
-            ""
-        }
     }
 
     /// Bytes of tensor data (what a tick streams).
