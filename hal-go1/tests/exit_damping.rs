@@ -29,7 +29,11 @@ impl WriteTargets for Recorder {
     }
 }
 
-struct Hold;
+/// Holds the measured pose and counts warm-ups.
+#[derive(Default)]
+struct Hold {
+    warmups: std::cell::Cell<u32>,
+}
 impl ControlLaw for Hold {
     fn reset(&mut self) -> JointTargets {
         JointTargets::damping(1.0)
@@ -46,12 +50,19 @@ impl ControlLaw for Hold {
     fn fault(&self) -> Option<LawFault> {
         None
     }
+    fn warm(&self) {
+        self.warmups.set(self.warmups.get() + 1);
+    }
 }
 
 #[test]
 fn a_stopped_loop_publishes_damping_last() {
     let robot = wtw_core::GO1_WTW;
-    let mut runner = Runner::new(RunnerConfig::from_robot(&robot), RcConfig::default(), Hold);
+    let mut runner = Runner::new(
+        RunnerConfig::from_robot(&robot),
+        RcConfig::default(),
+        Hold::default(),
+    );
     let stop = Arc::new(AtomicBool::new(true)); // already asked to stop: zero control ticks
     let cfg = LoopConfig {
         stop: Some(stop),
@@ -75,33 +86,11 @@ fn a_stopped_loop_publishes_damping_last() {
 
 #[test]
 fn the_law_is_warmed_once_per_period_before_the_tick() {
-    use std::cell::Cell;
-    struct Counting(Cell<u32>);
-    impl ControlLaw for Counting {
-        fn reset(&mut self) -> JointTargets {
-            JointTargets::damping(1.0)
-        }
-        fn step(&mut self, s: &SensorFrame, _: &Command) -> JointTargets {
-            JointTargets {
-                q_des: s.q,
-                qd_des: [0.0; 12],
-                kp: [20.0; 12],
-                kd: [0.5; 12],
-                tau_ff: [0.0; 12],
-            }
-        }
-        fn fault(&self) -> Option<LawFault> {
-            None
-        }
-        fn warm(&self) {
-            self.0.set(self.0.get() + 1);
-        }
-    }
     let robot = wtw_core::GO1_WTW;
     let mut runner = Runner::new(
         RunnerConfig::from_robot(&robot),
         RcConfig::default(),
-        Counting(Cell::new(0)),
+        Hold::default(),
     );
     let cfg = LoopConfig {
         max_ticks: Some(5),

@@ -58,6 +58,16 @@ pub enum MlpError {
     InputLength { expected: usize, found: usize },
 }
 
+/// `Err` unless the split input `head ‖ tail` has exactly `expected` values.
+pub(crate) fn check_input_len(expected: usize, head: &[f32], tail: &[f32]) -> Result<(), MlpError> {
+    let found = head.len() + tail.len();
+    if found == expected {
+        Ok(())
+    } else {
+        Err(MlpError::InputLength { expected, found })
+    }
+}
+
 /// One affine layer `y = W·x + b` with `W` of shape [OUT, IN].
 pub trait Layer<const IN: usize, const OUT: usize> {
     /// Applies the layer to the input `head ‖ tail` (lengths summing to IN). The split lets the
@@ -315,13 +325,7 @@ impl<const IN: usize, const OUT: usize, W: Storage> Layer<IN, OUT> for Linear<'_
         tail: &[f32],
         y: &mut [f32; OUT],
     ) -> Result<(), MlpError> {
-        let found = head.len() + tail.len();
-        if found != IN {
-            return Err(MlpError::InputLength {
-                expected: IN,
-                found,
-            });
-        }
+        check_input_len(IN, head, tail)?;
         W::matvec(
             self.kernel,
             self.weight,

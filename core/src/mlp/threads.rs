@@ -8,7 +8,7 @@
 //! between 50 Hz ticks (the first layer of a tick after a park pays one futex wake-up).
 //! If another thread is already using the worker, the caller simply computes all rows itself.
 
-use super::{Layer, Linear, MlpError, Storage};
+use super::{check_input_len, Layer, Linear, MlpError, Storage};
 use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -194,13 +194,7 @@ impl<'a, const IN: usize, const OUT: usize, W: Storage + Sync> Layer<IN, OUT>
         tail: &[f32],
         y: &mut [f32; OUT],
     ) -> Result<(), MlpError> {
-        let found = head.len() + tail.len();
-        if found != IN {
-            return Err(MlpError::InputLength {
-                expected: IN,
-                found,
-            });
-        }
+        check_input_len(IN, head, tail)?;
         // Split on a multiple of 8 rows (the kernels' block).
         let mid = (OUT / 2).div_ceil(8) * 8;
         let mid = mid.min(OUT);
