@@ -377,11 +377,16 @@ mod x86 {
         _mm_cvtss_f32(s)
     }
 
-    /// Eight dot products of `x` with rows r0..r7: eight weight streams in flight at once, which
-    /// is what keeps a memory-bound matrix-vector product near the machine's read bandwidth.
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn dot8(r: [*const f32; 8], x: &[f32]) -> [f32; 8] {
+    /// The eight-row FMA loop shared by every weight storage type: `load8` widens eight weights
+    /// at a pointer into f32 lanes, `widen` one weight (for the tail shorter than 8).
+    /// Inlined into each target-feature kernel, so the loads and FMAs compile with its features.
+    #[inline(always)]
+    unsafe fn dot8_by<T: Copy>(
+        r: [*const T; 8],
+        x: &[f32],
+        load8: impl Fn(*const T) -> __m256,
+        widen: impl Fn(T) -> f32,
+    ) -> [f32; 8] {
         let n = x.len();
         let xp = x.as_ptr();
         let mut acc = [_mm256_setzero_ps(); 8];
@@ -389,7 +394,7 @@ mod x86 {
         while i + 8 <= n {
             let xv = _mm256_loadu_ps(xp.add(i));
             for k in 0..8 {
-                acc[k] = _mm256_fmadd_ps(_mm256_loadu_ps(r[k].add(i)), xv, acc[k]);
+                acc[k] = _mm256_fmadd_ps(load8(r[k].add(i)), xv, acc[k]);
             }
             i += 8;
         }
@@ -400,11 +405,19 @@ mod x86 {
         while i < n {
             let xi = *xp.add(i);
             for (k, o) in out.iter_mut().enumerate() {
-                *o += *r[k].add(i) * xi;
+                *o += widen(*r[k].add(i)) * xi;
             }
             i += 1;
         }
         out
+    }
+
+    /// Eight dot products of `x` with rows r0..r7: eight weight streams in flight at once, which
+    /// is what keeps a memory-bound matrix-vector product near the machine's read bandwidth.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn dot8(r: [*const f32; 8], x: &[f32]) -> [f32; 8] {
+        dot8_by(r, x, |p| _mm256_loadu_ps(p), |w| w)
     }
 
     #[inline]
@@ -529,61 +542,24 @@ mod x86 {
     #[inline]
     #[target_feature(enable = "avx2,fma,f16c")]
     unsafe fn dot8_f16(r: [*const F16; 8], x: &[f32]) -> [f32; 8] {
-        let n = x.len();
-        let xp = x.as_ptr();
-        let mut acc = [_mm256_setzero_ps(); 8];
-        let mut i = 0;
-        while i + 8 <= n {
-            let xv = _mm256_loadu_ps(xp.add(i));
-            for k in 0..8 {
-                let w = _mm256_cvtph_ps(_mm_loadu_si128(r[k].add(i) as *const __m128i));
-                acc[k] = _mm256_fmadd_ps(w, xv, acc[k]);
-            }
-            i += 8;
-        }
-        let mut out = [0.0f32; 8];
-        for k in 0..8 {
-            out[k] = hsum(acc[k]);
-        }
-        while i < n {
-            let xi = *xp.add(i);
-            for (k, o) in out.iter_mut().enumerate() {
-                *o += (*r[k].add(i)).to_f32() * xi;
-            }
-            i += 1;
-        }
-        out
+        dot8_by(
+            r,
+            x,
+            |p| _mm256_cvtph_ps(_mm_loadu_si128(p as *const __m128i)),
+            |w| w.to_f32(),
+        )
     }
 
     /// Eight int8 rows against `x` (unscaled sums): `vpmovsxbd` + `vcvtdq2ps` per 8 weights.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn dot8_i8(r: [*const i8; 8], x: &[f32]) -> [f32; 8] {
-        let n = x.len();
-        let xp = x.as_ptr();
-        let mut acc = [_mm256_setzero_ps(); 8];
-        let mut i = 0;
-        while i + 8 <= n {
-            let xv = _mm256_loadu_ps(xp.add(i));
-            for k in 0..8 {
-                let q = _mm_loadl_epi64(r[k].add(i) as *const __m128i);
-                let w = _mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(q));
-                acc[k] = _mm256_fmadd_ps(w, xv, acc[k]);
-            }
-            i += 8;
-        }
-        let mut out = [0.0f32; 8];
-        for k in 0..8 {
-            out[k] = hsum(acc[k]);
-        }
-        while i < n {
-            let xi = *xp.add(i);
-            for (k, o) in out.iter_mut().enumerate() {
-                *o += *r[k].add(i) as f32 * xi;
-            }
-            i += 1;
-        }
-        out
+        dot8_by(
+            r,
+            x,
+            |p| _mm256_cvtepi32_ps(_mm256_cvtepi8_epi32(_mm_loadl_epi64(p as *const __m128i))),
+            |w| w as f32,
+        )
     }
 
     /// SAFETY: AVX2, FMA and F16C must be available; lengths as for [`matvec`].
