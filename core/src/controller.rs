@@ -276,11 +276,7 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
             self.latch(Fault::NonFiniteOutput);
             return None;
         }
-        self.last_actions = self.actions;
-        self.actions = clip_actions(&self.config, &out.actions);
-        let (targets, limited) = targets_from_actions(&self.config, &self.actions);
-        self.report.limited_joints = limited;
-        Some(targets)
+        Some(self.map_actions(&out.actions))
     }
 
     fn check_inputs(&mut self, sensors: &SensorFrame) -> Option<Fault> {
@@ -309,16 +305,35 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
 
     /// One control tick. Never panics; on any fault returns damping until [`Controller::reset`].
     pub fn step(&mut self, sensors: &SensorFrame, command: &Command) -> JointTargets {
-        self.report.clamped_commands = ClampMask::default();
-        self.report.limited_joints = 0;
-        if self.fault.is_some() {
+        if self.observe(sensors, command).is_err() {
             return self.safe_targets();
         }
+        match self.infer_and_map() {
+            Some(t) => t,
+            None => self.safe_targets(),
+        }
+    }
+
+    /// Steps 1–5 of a tick without running the policy: checks the inputs, clamps the command,
+    /// builds the frame, advances the clock and appends the frame. Returns the history the
+    /// policy reads next (oldest frame first), or the latched fault.
+    ///
+    /// With [`Controller::act`] this is `step` split open for a learner that evaluates many
+    /// controllers' policies as one batch (and samples exploratory actions): the observation
+    /// and action code stay this one implementation.
+    pub fn observe(&mut self, sensors: &SensorFrame, command: &Command) -> Result<&[f32], Fault> {
+        self.report.clamped_commands = ClampMask::default();
+        self.report.limited_joints = 0;
+        if let Some(f) = self.fault {
+            return Err(f);
+        }
         if let Some(f) = self.check_inputs(sensors) {
-            return self.latch(f);
+            self.latch(f);
+            return Err(f);
         }
         let Some((cmd, clamped)) = clamp_command(&self.config, command) else {
-            return self.latch(Fault::NonFiniteCommand);
+            self.latch(Fault::NonFiniteCommand);
+            return Err(Fault::NonFiniteCommand);
         };
         self.report.clamped_commands = clamped;
         let timing = GaitTiming {
@@ -358,9 +373,37 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
         }
         self.report.gait_index = self.clock.index();
         self.report.desired_contacts = self.clock.desired_contacts(&timing);
-        match self.infer_and_map() {
-            Some(t) => t,
-            None => self.safe_targets(),
+        Ok(self.history.window())
+    }
+
+    /// Steps 6–7 with actions computed outside the controller (see [`Controller::observe`]):
+    /// `raw` in policy order, before clipping. Non-finite actions latch
+    /// [`Fault::NonFiniteOutput`]; a latched fault returns damping.
+    pub fn act(&mut self, raw: &[f32; NUM_JOINTS]) -> JointTargets {
+        if self.fault.is_some() {
+            return self.safe_targets();
         }
+        if raw.iter().any(|v| !v.is_finite()) {
+            return self.latch(Fault::NonFiniteOutput);
+        }
+        self.report.policy = PolicyOutput {
+            actions: *raw,
+            ..PolicyOutput::default()
+        };
+        self.map_actions(raw)
+    }
+
+    /// Clip, shift a_t → a_{t−1}, map to targets.
+    fn map_actions(&mut self, raw: &[f32; NUM_JOINTS]) -> JointTargets {
+        self.last_actions = self.actions;
+        self.actions = clip_actions(&self.config, raw);
+        let (targets, limited) = targets_from_actions(&self.config, &self.actions);
+        self.report.limited_joints = limited;
+        targets
+    }
+
+    /// a_{t−1}: the clipped action sent the tick before, policy order.
+    pub fn last_actions(&self) -> &[f32; NUM_JOINTS] {
+        &self.last_actions
     }
 }

@@ -107,8 +107,13 @@ pub type WtwPolicyF16<'a> = WtwPolicyOf<'a, F16>;
 /// The WTW policy with int8 weights and per-row scales (a quarter of the bytes).
 pub type WtwPolicyI8<'a> = WtwPolicyOf<'a, i8>;
 
-impl<'a, W: Storage> WtwPolicyOf<'a, W> {
-    /// Builds the WTW policy from two tensor sources (they may be the same source, with
+impl<'a, A, B, const HIST: usize, const LAT: usize, const BODY_IN: usize>
+    AdaptedPolicy<A, B, HIST, LAT, BODY_IN>
+where
+    A: Network<HIST, LAT> + crate::mlp::Load<'a>,
+    B: Network<BODY_IN, NUM_JOINTS> + crate::mlp::Load<'a>,
+{
+    /// Builds the policy (ELU networks) from two tensor sources (they may be the same source, with
     /// `adaptation.*` and `body.*` names, or two files whose names have no prefix). The weight
     /// tensors must be stored as `W` (int8: each followed by its row scales).
     pub fn load(
@@ -139,11 +144,13 @@ impl<'a, W: Storage> WtwPolicyOf<'a, W> {
         )
     }
 
-    /// Builds the WTW policy from one blob holding `adaptation.*` and `body.*` tensors.
-    pub fn from_blob(blob: &crate::weights::blob::Blob<'a>) -> Result<Self, WeightError> {
+    /// Builds the policy from one source holding `adaptation.*` and `body.*` tensors (a blob).
+    pub fn from_blob(blob: &dyn TensorSource<'a>) -> Result<Self, WeightError> {
         Self::load(blob, "adaptation.", blob, "body.", Kernel::detect())
     }
+}
 
+impl<'a, W: Storage> WtwPolicyOf<'a, W> {
     /// Builds the policy from two modules quantised at load time
     /// ([`OwnedTensors::to_f16`](crate::weights::owned::OwnedTensors::to_f16) /
     /// [`to_int8`](crate::weights::owned::OwnedTensors::to_int8), or `to_f32`), names with or
@@ -216,3 +223,41 @@ impl<'a, W: Storage + Sync> WtwPolicyOf<'a, W> {
         )
     }
 }
+
+/// A policy trained on the last `P::HISTORY_LEN` values of history run by a controller that keeps
+/// `FULL` values (e.g. a 5-frame policy on the WTW 30-frame controller): it reads the newest
+/// frames, the tail of the oldest-first window. The robot runner, simulator and LCM bridge then
+/// need no second controller type for a reduced policy.
+#[derive(Clone, Copy, Debug)]
+pub struct RecentFrames<P, const FULL: usize>(pub P);
+
+impl<P: Policy, const FULL: usize> Policy for RecentFrames<P, FULL> {
+    const HISTORY_LEN: usize = FULL;
+
+    fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError> {
+        if history.len() != FULL || P::HISTORY_LEN > FULL {
+            return Err(MlpError::InputLength {
+                expected: FULL,
+                found: history.len(),
+            });
+        }
+        self.0.infer(&history[FULL - P::HISTORY_LEN..], out)
+    }
+
+    fn warm(&self) {
+        self.0.warm()
+    }
+}
+
+/// Frames of history the reduced ("small") configuration trains with.
+pub const SMALL_FRAMES: usize = 5;
+/// The reduced configuration the project trains on 2 cores (`sim-harness/configs/small.json`):
+/// 5 × 70 history; adaptation 350 → 64 → 32 → 2, body 352 → 128 → 128 → 64 → 12, ELU. Load it
+/// with [`AdaptedPolicy::from_blob`] / [`AdaptedPolicy::load_modules`].
+pub type SmallPolicy<'a, W = f32> = AdaptedPolicy<
+    crate::mlp::Mlp3<'a, 350, 64, 32, 2, W>,
+    crate::mlp::Mlp4<'a, 352, 128, 128, 64, 12, W>,
+    350,
+    2,
+    352,
+>;

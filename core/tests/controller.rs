@@ -289,3 +289,43 @@ fn a_legged_gym_robot_is_configuration_the_same_controller_runs() {
     s.timestamp_us = 2;
     assert!(c.step(&s, &cmd).is_damping());
 }
+
+/// `observe` + the policy outside + `act` is `step`, bit for bit: the split a batched learner
+/// uses runs the same observation and action code as the robot.
+#[test]
+fn observe_then_act_is_step() {
+    use wtw_core::policy::{Policy, PolicyOutput};
+    let t = tensors();
+    let mut whole = controller(&t, ControllerOptions::default());
+    let mut split = controller(&t, ControllerOptions::default());
+    let policy = WtwPolicy::from_owned(&t.0, &t.1).unwrap();
+    assert_eq!(whole.reset(), split.reset());
+    let cmd = Command {
+        vx: 0.7,
+        ..Command::IDLE_TROT
+    };
+    for k in 1..40 {
+        let mut s = standing(k);
+        s.q[2] += 0.01 * (k as f32).sin();
+        s.rpy[0] = 0.02 * (k as f32).cos();
+        let a = whole.step(&s, &cmd);
+        let history = split.observe(&s, &cmd).unwrap().to_vec();
+        assert_eq!(history.as_slice(), whole.history());
+        let mut out = PolicyOutput::default();
+        policy.infer(&history, &mut out).unwrap();
+        let b = split.act(&out.actions);
+        assert_eq!(a, b, "tick {k}");
+        assert_eq!(whole.actions(), split.actions());
+        assert_eq!(whole.last_actions(), split.last_actions());
+    }
+    // Bad actions from outside latch the same fault the policy's own NaN would.
+    let mut nan = [0.0f32; 12];
+    nan[4] = f32::NAN;
+    assert!(split.observe(&standing(50), &cmd).is_ok());
+    assert_eq!(split.act(&nan), split.safe_targets());
+    assert_eq!(split.fault(), Some(Fault::NonFiniteOutput));
+    assert_eq!(
+        split.observe(&standing(51), &cmd),
+        Err(Fault::NonFiniteOutput)
+    );
+}

@@ -23,6 +23,9 @@ pub struct EvalConfig {
     pub heat_vx: Vec<f32>,
     pub heat_yaw: Vec<f32>,
     pub actuator: ActuatorModel,
+    /// Length of the trot acceptance runs (vx 0, 0.5, 1.0) [s].
+    pub acceptance_seconds: f64,
+    pub footswing_heights: Vec<f32>,
 }
 
 impl Default for EvalConfig {
@@ -39,6 +42,8 @@ impl Default for EvalConfig {
             heat_vx: vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0],
             heat_yaw: vec![-2.0, -1.0, 0.0, 1.0, 2.0],
             actuator: ActuatorModel::Pd,
+            acceptance_seconds: 20.0,
+            footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
         }
     }
 }
@@ -58,6 +63,140 @@ fn one_run(
     seed: u64,
 ) -> Result<Metrics, String> {
     one_run_with_latency(policy, cfg, terrain, patch, seed, 0.0, 0.0)
+}
+
+/// The paper's flat-ground trot figures (r_vx, r_wz, r_cf, r_cv, survival).
+pub const PAPER_TROT_FLAT: [f64; 5] = [0.95, 0.89, 0.97, 0.98, 1.00];
+
+/// The commanded-behaviour tables: trot for `acceptance_seconds` at vx 0, 0.5, 1.0 (mean over
+/// seeds, with the ratio to the paper's figures), then frequency and footswing following.
+fn behaviour_tables(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    progress: &dyn Fn(&str),
+) -> Result<(String, String), String> {
+    let mut md = String::new();
+    let mut csv =
+        String::from("table,command,survival,r_vx,r_wz,r_cf,r_cv,mean_vx,step_hz,apex_m\n");
+    let long = EvalConfig {
+        seconds: cfg.acceptance_seconds,
+        ..cfg.clone()
+    };
+    let trot = |vx: f32, freq: f32, footswing: Option<f32>| CommandPatch {
+        gait: Some("trot".into()),
+        vx: Some(vx),
+        freq: Some(freq),
+        footswing,
+        ..CommandPatch::default()
+    };
+    let mean_over_seeds = |c: &EvalConfig, patch: &CommandPatch| -> Result<Vec<f64>, String> {
+        let mut sums = vec![0.0; 8];
+        for seed in 0..c.seeds.max(1) {
+            let m = one_run(policy, c, &Terrain::default(), patch.clone(), seed)?;
+            let v = [
+                m.survival,
+                m.r_vx,
+                m.r_wz,
+                m.r_cf,
+                m.r_cv,
+                m.mean_vx,
+                m.step_frequency_hz,
+                m.swing_apex_m,
+            ];
+            for (s, x) in sums.iter_mut().zip(v) {
+                *s += x / c.seeds.max(1) as f64;
+            }
+        }
+        Ok(sums)
+    };
+    let _ = writeln!(
+        md,
+        "## Trot acceptance ({} s, flat, 3 Hz, mean over seeds)\n",
+        cfg.acceptance_seconds
+    );
+    let _ = writeln!(md, "| vx cmd | survival | mean vx | r_vx | r_wz | r_cf | r_cv | r_vx…r_cv, survival as × paper |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    for vx in [0.0f32, 0.5, 1.0] {
+        progress(&format!("acceptance: trot vx {vx}"));
+        let v = mean_over_seeds(&long, &trot(vx, 3.0, None))?;
+        let ours = [v[1], v[2], v[3], v[4], v[0]];
+        let ratios: Vec<String> = ours
+            .iter()
+            .zip(PAPER_TROT_FLAT)
+            .map(|(o, p)| format!("{:.2}", o / p))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {vx} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {} |",
+            v[0],
+            v[5],
+            v[1],
+            v[2],
+            v[3],
+            v[4],
+            ratios.join(" / ")
+        );
+        let _ = writeln!(
+            csv,
+            "acceptance,vx={vx},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
+        );
+    }
+    let p = PAPER_TROT_FLAT;
+    let _ = writeln!(
+        md,
+        "| paper (trot, flat) | {:.2} | – | {:.2} | {:.2} | {:.2} | {:.2} | 1 |",
+        p[4], p[0], p[1], p[2], p[3]
+    );
+
+    let _ = writeln!(
+        md,
+        "\n## Frequency command (trot, vx 0.5 m/s, mean over seeds)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| f cmd [Hz] | measured steps/s per foot | r_cf | r_cv | survival |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for &f in &cfg.frequencies {
+        progress(&format!("frequency {f} Hz"));
+        let v = mean_over_seeds(cfg, &trot(0.5, f, None))?;
+        let _ = writeln!(
+            md,
+            "| {f} | {:.2} | {:.3} | {:.3} | {:.3} |",
+            v[6], v[3], v[4], v[0]
+        );
+        let _ = writeln!(
+            csv,
+            "frequency,f={f},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Footswing-height command (trot, vx 0.5 m/s, 3 Hz, mean over seeds)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| footswing cmd [m] | measured swing apex [m] | r_cf | r_cv | survival |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for &h in &cfg.footswing_heights {
+        progress(&format!("footswing {h} m"));
+        let v = mean_over_seeds(cfg, &trot(0.5, 3.0, Some(h)))?;
+        let _ = writeln!(
+            md,
+            "| {h} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            v[7], v[3], v[4], v[0]
+        );
+        let _ = writeln!(
+            csv,
+            "footswing,h={h},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
+        );
+    }
+    let _ = writeln!(md);
+    Ok((md, csv))
 }
 
 fn one_run_with_latency(
@@ -106,6 +245,10 @@ pub fn run_eval(
         "{} s per run, {} seed(s), actuator {:?}. Metrics as in docs/sim-harness.md (1 = perfect).\n",
         cfg.seconds, cfg.seeds, cfg.actuator
     );
+
+    let (behaviour, csv) = behaviour_tables(policy, cfg, progress)?;
+    md.push_str(&behaviour);
+    write(out, "behaviour.csv", &csv)?;
 
     // Robustness table.
     let terrains = [

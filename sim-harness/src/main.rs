@@ -44,15 +44,28 @@ enum Cmd {
     Run(RunArgs),
     /// The paper's evaluation sweep (robustness, power, velocity heat maps) for one policy.
     Eval(EvalArgs),
+    /// Train a gait-conditioned policy with PPO (docs/training.md); writes log.csv, curves.png,
+    /// policy.wtwb and a resumable checkpoint into --out.
+    Train {
+        /// Training settings (JSON; see sim-harness/configs/).
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Continue from the checkpoint in --out.
+        #[arg(long)]
+        resume: bool,
+    },
     /// List the built-in scenarios.
     Scenarios,
 }
 
 #[derive(Args)]
 struct PolicyArgs {
-    /// `zero` (every action 0: the default pose under PD; stands, does not walk), or a WTW
-    /// weights file (blob/safetensors/.jit): a body, or a whole policy with adaptation.* and body.*.
-    #[arg(long, default_value = "zero")]
+    /// `default` (the project's trained trot policy, embedded), `zero` (every action 0: the
+    /// default pose under PD; stands, does not walk), or a weights file (blob/safetensors/.jit):
+    /// a WTW body, or a whole policy with adaptation.* and body.* (WTW or the small trained shape).
+    #[arg(long, default_value = "default")]
     policy: String,
     /// Adaptation module for a body-only --policy file.
     #[arg(long)]
@@ -143,6 +156,26 @@ fn main() -> ExitCode {
         } => infer(&adaptation, &body, &input),
         Cmd::Run(args) => run(&args),
         Cmd::Eval(args) => eval(&args),
+        Cmd::Train {
+            config,
+            out,
+            resume,
+        } => wtw_sim::train::train(&config, &out, resume, true).map(|s| {
+            outln!("| iterations | env steps | wall [s] | env steps/s | optimiser samples/s | rollout share | episode [s] | time-outs |");
+            outln!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+            outln!(
+                "| {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.2} |",
+                s.iterations,
+                s.env_steps,
+                s.wall_s,
+                s.env_steps_per_s,
+                s.optimizer_samples_per_s,
+                s.rollout_fraction,
+                s.mean_episode_s,
+                s.timeout_fraction
+            );
+            outln!("written to {}", out.display());
+        }),
         Cmd::Scenarios => {
             for (name, text) in wtw_sim::scenario::BUILTIN {
                 let d = Scenario::from_json(text)
@@ -330,7 +363,8 @@ fn run_legged_gym(args: &RunArgs) -> Result<(), String> {
             args.robot
         ));
     }
-    if args.policy.policy != "zero" || args.plot.is_some() {
+    let go1_policy_given = !matches!(args.policy.policy.as_str(), "default" | "zero");
+    if go1_policy_given || args.plot.is_some() {
         return Err("--policy and --plot apply to go1; a robot file names its own policy".into());
     }
     let robot = wtw_sim::legged_gym::LeggedGymRobot::load(&args.robot)?;

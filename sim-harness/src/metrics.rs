@@ -7,7 +7,11 @@
 //!   the code's tracking_contacts_shaped_force, sign-corrected and normalised);
 //! - r_cv: ΣC·exp(−‖v‖²/10) / ΣC, with the 3-D foot speed (stance feet do not move);
 //! - survival: the fraction of the scheduled time before a fall;
-//! - mean mechanical power: the time mean of Σ_j max(τ_j·q̇_j, 0) [W].
+//! - mean mechanical power: the time mean of Σ_j max(τ_j·q̇_j, 0) [W];
+//! - step frequency: touchdowns (contact force rising through 1 N) per foot per second, to
+//!   compare with the commanded gait frequency;
+//! - swing apex: the mean over swings of the highest foot-sole height between lift-off and
+//!   touchdown, to compare with the commanded footswing height.
 //!
 //! C is the controller's desired contact (the gait clock's smoothed schedule), so a policy that
 //! ignores its gait input scores low on r_cf/r_cv even when it stands well.
@@ -32,6 +36,8 @@ pub struct TickSample {
     pub desired_contact: [f64; 4],
     pub foot_force: [f64; 4],
     pub foot_speed: [f64; 4],
+    /// Foot sole height above the ground [m] (the foot sphere's lowest point).
+    pub foot_height: [f64; 4],
     pub mech_power: f64,
 }
 
@@ -48,6 +54,11 @@ pub struct MetricsAccumulator {
     height: f64,
     vx: f64,
     wz: f64,
+    in_contact: [bool; 4],
+    swing_max: [f64; 4],
+    touchdowns: u64,
+    apex_sum: f64,
+    started: bool,
 }
 
 /// The summary of one run.
@@ -62,6 +73,10 @@ pub struct Metrics {
     pub mean_base_height_m: f64,
     pub mean_vx: f64,
     pub mean_yaw_rate: f64,
+    /// Touchdowns per foot per second [Hz].
+    pub step_frequency_hz: f64,
+    /// Mean swing apex of the foot sole [m] (0 if no foot swung).
+    pub swing_apex_m: f64,
     pub ticks: u64,
 }
 
@@ -78,6 +93,22 @@ impl MetricsAccumulator {
             self.cv_num += c * (-s.foot_speed[k].powi(2) / SIGMA_FOOT_VEL).exp();
             self.cv_den += c;
         }
+        for k in 0..4 {
+            let contact = s.foot_force[k] > crate::runner::CONTACT_FORCE_N;
+            if !self.started {
+                self.in_contact[k] = contact;
+            } else if contact && !self.in_contact[k] {
+                self.touchdowns += 1;
+                self.apex_sum += self.swing_max[k];
+            }
+            if contact {
+                self.swing_max[k] = 0.0;
+            } else {
+                self.swing_max[k] = self.swing_max[k].max(s.foot_height[k]);
+            }
+            self.in_contact[k] = contact;
+        }
+        self.started = true;
         self.power += s.mech_power;
         self.height += s.base_height;
         self.vx += s.vx;
@@ -98,6 +129,12 @@ impl MetricsAccumulator {
             mean_base_height_m: self.height / n,
             mean_vx: self.vx / n,
             mean_yaw_rate: self.wz / n,
+            step_frequency_hz: self.touchdowns as f64 / 4.0 / (n * crate::runner::CONTROL_DT),
+            swing_apex_m: if self.touchdowns > 0 {
+                self.apex_sum / self.touchdowns as f64
+            } else {
+                0.0
+            },
             ticks: self.n,
         }
     }
@@ -155,6 +192,34 @@ mod tests {
         let m = bad.finish(1.0);
         assert!((m.r_vx - (-1.0f64).exp()).abs() < 1e-12);
         assert!(m.r_cf < 1e-10 && m.r_cv < 0.5);
+    }
+
+    #[test]
+    fn a_2_hz_trot_with_8_cm_swings_measures_as_such() {
+        // 2 s at 50 Hz; each diagonal pair swings for 0.25 s of every 0.5 s, apex 8 cm.
+        let mut acc = MetricsAccumulator::default();
+        for tick in 0..100 {
+            let t = tick as f64 * 0.02;
+            let phase = (t * 2.0).fract();
+            let mut s = TickSample::default();
+            for k in 0..4 {
+                let p = (phase + if k == 0 || k == 3 { 0.0 } else { 0.5 }).fract();
+                if p < 0.5 {
+                    s.foot_force[k] = 60.0;
+                } else {
+                    s.foot_height[k] = 0.08 * (std::f64::consts::PI * (p - 0.5) / 0.5).sin();
+                }
+            }
+            acc.add(&s);
+        }
+        let m = acc.finish(1.0);
+        // Touchdowns within the 2 s: 3 or 4 per foot depending on the phase at the edges.
+        assert!(
+            (1.4..=2.0).contains(&m.step_frequency_hz),
+            "{}",
+            m.step_frequency_hz
+        );
+        assert!((m.swing_apex_m - 0.08).abs() < 0.005, "{}", m.swing_apex_m);
     }
 
     #[test]

@@ -289,3 +289,124 @@ pub fn write_heatmap(
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// Panels of the training curves: (title, columns of `log.csv` drawn in it).
+const TRAINING_PANELS: &[(&str, &[&str])] = &[
+    ("reward per step", &["reward_per_step"]),
+    ("episode length [s]", &["episode_s"]),
+    (
+        "tracking terms [per s, weighted]",
+        &["r_tracking_lin_vel", "r_tracking_ang_vel"],
+    ),
+    (
+        "gait terms [per s, weighted]",
+        &[
+            "r_tracking_contacts_shaped_force",
+            "r_tracking_contacts_shaped_vel",
+            "r_feet_clearance_cmd_linear",
+            "r_raibert_heuristic",
+        ],
+    ),
+    (
+        "curriculum reach |vx| [m/s]",
+        &[
+            "reach_vx_trot",
+            "reach_vx_pronk",
+            "reach_vx_pace",
+            "reach_vx_bound",
+        ],
+    ),
+    ("action std, KL ×10", &["action_std", "kl_x10"]),
+];
+
+/// `curves.png` from a training `log.csv`: one panel per [`TRAINING_PANELS`] entry, against
+/// environment steps.
+pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
+    ensure_font()?;
+    let text = std::fs::read_to_string(log_csv).map_err(err)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or("plot: empty log")?.split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .filter(|r: &Vec<f64>| r.len() == header.len())
+        .collect();
+    if rows.len() < 2 {
+        return Err("plot: fewer than two logged iterations".into());
+    }
+    let col = |name: &str| -> Option<Vec<f64>> {
+        if name == "kl_x10" {
+            let k = header.iter().position(|h| *h == "kl")?;
+            return Some(rows.iter().map(|r| r[k] * 10.0).collect());
+        }
+        let k = header.iter().position(|h| *h == name)?;
+        Some(rows.iter().map(|r| r[k]).collect())
+    };
+    let x: Vec<f64> = col("env_steps")
+        .ok_or("plot: log has no env_steps")?
+        .iter()
+        .map(|v| v / 1e6)
+        .collect();
+    let root = BitMapBackend::new(png, (1200, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((3, 2));
+    let colors = [BLUE, RED, GREEN, MAGENTA];
+    for (area, (title, names)) in panels.iter().zip(TRAINING_PANELS) {
+        let series: Vec<(&str, Vec<f64>)> = names
+            .iter()
+            .filter_map(|n| col(n).map(|v| (*n, v)))
+            .filter(|(_, v)| v.iter().any(|y| y.is_finite() && *y != 0.0))
+            .collect();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in &series {
+            for &y in v.iter().filter(|y| y.is_finite()) {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+        if !lo.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.05).max(1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .caption(*title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..x[x.len() - 1].max(1e-6), (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("env steps [M]")
+            .draw()
+            .map_err(err)?;
+        for (k, (name, v)) in series.iter().enumerate() {
+            let c = colors[k % colors.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    x.iter()
+                        .zip(v)
+                        .filter(|(_, y)| y.is_finite())
+                        .map(|(a, b)| (*a, *b)),
+                    c,
+                ))
+                .map_err(err)?
+                .label(name.trim_start_matches("r_").to_string())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], c));
+        }
+        if series.len() > 1 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

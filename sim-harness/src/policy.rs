@@ -1,13 +1,18 @@
-//! Which policy drives the Go1 controller. A trained WTW policy file drops in as a path; until
-//! one exists the honest default is `zero` (every action 0: the default pose under PD).
+//! Which policy drives the Go1 controller: `default` (the project's trained policy, embedded in
+//! the binary), `zero` (every action 0: the default pose under PD), or a weights file — the
+//! published WTW shape (30 × 70 history) or the reduced shape the project trains
+//! ([`SmallPolicy`], 5 × 70, run on the newest frames of the same 30-frame controller).
 
 use std::path::Path;
 use wtw_core::mlp::MlpError;
-use wtw_core::policy::{Policy, PolicyOutput, WtwPolicy};
+use wtw_core::policy::{Policy, PolicyOutput, RecentFrames, SmallPolicy, WtwPolicy};
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
 pub const DEFAULT_ADAPTATION: &str = "tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors";
+
+/// The trained default policy (`policies/go1-trot-small/`, see its README): a WTWB blob.
+pub const DEFAULT_POLICY: &[u8] = include_bytes!("../../policies/go1-trot-small/policy.wtwb");
 
 /// A policy with the WTW history length (30 × 70), chosen at run time.
 // Copy matters more than size here: a run copies the policy once, never per tick.
@@ -19,6 +24,8 @@ pub enum Go1Policy<'a> {
     Zero,
     /// Adaptation module + body (a trained policy, or the random stand-in body).
     Wtw(WtwPolicy<'a>),
+    /// The reduced trained shape, reading the newest 5 of the 30 frames.
+    Small(RecentFrames<SmallPolicy<'a>, 2100>),
 }
 
 impl Policy for Go1Policy<'_> {
@@ -37,6 +44,15 @@ impl Policy for Go1Policy<'_> {
                 Ok(())
             }
             Go1Policy::Wtw(p) => p.infer(history, out),
+            Go1Policy::Small(p) => p.infer(history, out),
+        }
+    }
+
+    fn warm(&self) {
+        match self {
+            Go1Policy::Zero => {}
+            Go1Policy::Wtw(p) => p.warm(),
+            Go1Policy::Small(p) => p.warm(),
         }
     }
 }
@@ -63,7 +79,12 @@ impl PolicySpec {
         if policy == "zero" {
             return Ok(PolicySpec::Zero);
         }
-        let file = OwnedTensors::from_file(Path::new(policy))?;
+        let file = if policy == "default" {
+            OwnedTensors::from_bytes(DEFAULT_POLICY)
+                .map_err(|e| format!("the embedded default policy: {e}"))?
+        } else {
+            OwnedTensors::from_file(Path::new(policy))?
+        };
         let has = |p: &str| file.tensors.iter().any(|t| t.name.starts_with(p));
         let weights = if has("adaptation.") && has("body.") {
             let split = |p: &str| OwnedTensors {
@@ -95,7 +116,7 @@ impl PolicySpec {
     pub fn policy(&self) -> Result<Go1Policy<'_>, String> {
         match self {
             PolicySpec::Zero => Ok(Go1Policy::Zero),
-            PolicySpec::Files(w) => w.policy().map(Go1Policy::Wtw),
+            PolicySpec::Files(w) => w.policy(),
         }
     }
 
@@ -110,14 +131,25 @@ impl PolicySpec {
     pub fn disclaimer(&self) -> &'static str {
         match self {
             PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
+            PolicySpec::Files(w) if w.label == "default" => "policy default: the project's PPO-trained trot policy (policies/go1-trot-small, 5-frame history; trained in MuJoCo only, never on a robot).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }
 }
 
 impl PolicyWeights {
-    fn policy(&self) -> Result<WtwPolicy<'_>, String> {
-        WtwPolicy::from_owned(&self.adaptation, &self.body)
-            .map_err(|e| format!("loading the policy {}: {e}", self.label))
+    /// The published shape if the tensors fit it, else the reduced trained shape.
+    fn policy(&self) -> Result<Go1Policy<'_>, String> {
+        let wtw = match WtwPolicy::from_owned(&self.adaptation, &self.body) {
+            Ok(p) => return Ok(Go1Policy::Wtw(p)),
+            Err(e) => e,
+        };
+        match SmallPolicy::load_modules(&self.adaptation.source(), &self.body.source()) {
+            Ok(p) => Ok(Go1Policy::Small(RecentFrames(p))),
+            Err(small) => Err(format!(
+                "loading the policy {}: not the WTW shape ({wtw}) nor the small trained shape ({small})",
+                self.label
+            )),
+        }
     }
 }

@@ -189,6 +189,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
             desired_contact: desired,
             foot_force: truth.foot_force,
             foot_speed: truth.foot_speed,
+            foot_height: truth.foot_height,
             mech_power: truth.mech_power,
         };
         acc.add(&sample);

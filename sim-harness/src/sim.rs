@@ -72,11 +72,38 @@ pub struct TruthSample {
     pub foot_force: [f64; NUM_FEET],
     /// 3-D foot speed per foot, SDK order [m/s].
     pub foot_speed: [f64; NUM_FEET],
+    /// Foot sole height above z = 0 per foot, SDK order [m].
+    pub foot_height: [f64; NUM_FEET],
     /// Torques applied in the last physics step, SDK order.
     pub torque: [f64; NUM_JOINTS],
     /// Mean over the last control period of Σ_j max(τ_j·q̇_j, 0) [W].
     pub mech_power: f64,
     /// The trunk touched something other than the robot.
+    pub trunk_contact: bool,
+}
+
+/// Ground truth for training rewards. Joint and foot arrays in SDK order; world frame unless
+/// said otherwise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrainState {
+    pub base_pos: [f64; 3],
+    /// Base orientation (w, x, y, z).
+    pub quat: [f64; 4],
+    pub lin_vel_body: [f64; 3],
+    pub ang_vel_body: [f64; 3],
+    pub q: [f64; NUM_JOINTS],
+    pub qd: [f64; NUM_JOINTS],
+    /// Torques of the last physics step.
+    pub torque: [f64; NUM_JOINTS],
+    pub foot_pos: [[f64; 3]; NUM_FEET],
+    pub foot_vel: [[f64; 3]; NUM_FEET],
+    /// ‖contact force‖ per foot [N].
+    pub foot_force: [f64; NUM_FEET],
+    /// Normal contact force per foot [N] (vertical on flat ground).
+    pub foot_force_normal: [f64; NUM_FEET],
+    /// Thigh and calf bodies (of 8) touching the world with more than 0.1 N.
+    pub leg_collisions: u32,
+    /// The trunk touches the world with more than 1 N.
     pub trunk_contact: bool,
 }
 
@@ -95,6 +122,10 @@ pub struct Go1Sim {
     power_acc: f64,
     power_steps: u32,
     ids: Ids,
+    /// Training randomisation of the drives (1 and 0 outside training).
+    motor_strength: f64,
+    motor_offset: [f64; NUM_JOINTS],
+    nominal_trunk_mass: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -105,9 +136,13 @@ struct Ids {
     foot_geoms: [usize; NUM_FEET],
     accel_adr: usize,
     touch_adr: [usize; NUM_FEET],
+    /// Per geom: the thigh/calf body slot (0..8) it belongs to, if any; feet excluded.
+    leg_slot: Vec<Option<u8>>,
 }
 
 const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+/// Radius of the Go1 foot sphere [m] (the MJCF's foot geom).
+pub const FOOT_RADIUS: f64 = 0.02;
 
 impl Go1Sim {
     /// Builds the Go1 on `terrain`, standing still in the WTW default pose at 0.34 m.
@@ -142,8 +177,12 @@ impl Go1Sim {
             last_torque: [0.0; NUM_JOINTS],
             power_acc: 0.0,
             power_steps: 0,
+            motor_strength: 1.0,
+            motor_offset: [0.0; NUM_JOINTS],
+            nominal_trunk_mass: 0.0,
             ids,
         };
+        sim.nominal_trunk_mass = sim.data.model().body_mass()[sim.ids.trunk_body];
         sim.reset();
         Ok(sim)
     }
@@ -239,8 +278,15 @@ impl Go1Sim {
                 self.applied = t;
             }
         }
-        let (q, qd) = self.joint_state();
-        let tau = self.actuators.torques(&self.applied, &q, &qd);
+        let (mut q, qd) = self.joint_state();
+        for (qj, off) in q.iter_mut().zip(self.motor_offset) {
+            *qj += off;
+        }
+        let mut tau = self.actuators.torques(&self.applied, &q, &qd);
+        if self.motor_strength != 1.0 {
+            let lim = self.options.torque_limit;
+            tau = tau.map(|t| (t * self.motor_strength).clamp(-lim, lim));
+        }
         self.data.ctrl_mut().copy_from_slice(&tau);
         self.data.step();
         // Power with the velocity after the step (the torque acted over it).
@@ -291,7 +337,9 @@ impl Go1Sim {
         };
         self.power_acc = 0.0;
         self.power_steps = 0;
+        let xpos = self.data.geom_xpos();
         for (k, &g) in self.ids.foot_geoms.iter().enumerate() {
+            s.foot_height[k] = xpos[g][2] - FOOT_RADIUS;
             if let Ok(v) = self
                 .data
                 .try_object_velocity(MjtObjBase::mjOBJ_GEOM, g, false)
@@ -315,6 +363,101 @@ impl Go1Sim {
                 s.trunk_contact = true;
             }
         }
+        s
+    }
+
+    /// Training resets: joints at `q` (SDK order), base at `(x, y)` with `yaw`, at the initial
+    /// height, moving with `base_vel` (world linear, body angular), targets back to the default
+    /// pose and the delay line emptied (the reference zeroes its lag buffer).
+    pub fn reset_to(&mut self, q: &[f64; NUM_JOINTS], xy: [f64; 2], yaw: f64, base_vel: [f64; 6]) {
+        self.reset();
+        let qpos = self.data.qpos_mut();
+        qpos[..7].copy_from_slice(&[
+            xy[0],
+            xy[1],
+            INITIAL_HEIGHT,
+            (0.5 * yaw).cos(),
+            0.0,
+            0.0,
+            (0.5 * yaw).sin(),
+        ]);
+        qpos[7..19].copy_from_slice(q);
+        self.data.qvel_mut()[..6].copy_from_slice(&base_vel);
+        self.data.forward();
+    }
+
+    /// Drive randomisation: torque × `strength`, and each joint's encoder off by `offset` [rad]
+    /// (the error the drive sees is q − q_des + offset).
+    pub fn set_motor_randomization(&mut self, strength: f64, offset: [f64; NUM_JOINTS]) {
+        self.motor_strength = if strength.is_finite() { strength } else { 1.0 };
+        self.motor_offset = offset.map(|o| if o.is_finite() { o } else { 0.0 });
+    }
+
+    /// Trunk mass = nominal + `delta` [kg] (payload randomisation).
+    pub fn set_added_trunk_mass(&mut self, delta: f64) {
+        let b = self.ids.trunk_body;
+        let mass = (self.nominal_trunk_mass + delta).max(0.1);
+        // SAFETY: one mass value changes; no size, index or address table does.
+        let model = unsafe { self.data.model_mut() };
+        if let Some(m) = model.body_mass_mut().get_mut(b) {
+            *m = mass;
+        }
+    }
+
+    /// World gravity [m/s²] (gravity-offset randomisation).
+    pub fn set_gravity(&mut self, g: [f64; 3]) {
+        self.data.model_opt_mut().gravity = g;
+    }
+
+    /// Everything the training rewards and terminations read, at this instant.
+    pub fn train_state(&self) -> TrainState {
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+        let mut s = TrainState {
+            base_pos: [qpos[0], qpos[1], qpos[2]],
+            quat,
+            lin_vel_body: rotate_inverse(quat, [qvel[0], qvel[1], qvel[2]]),
+            ang_vel_body: [qvel[3], qvel[4], qvel[5]],
+            qd: std::array::from_fn(|j| qvel[6 + j]),
+            q: std::array::from_fn(|j| qpos[7 + j]),
+            torque: self.last_torque,
+            ..TrainState::default()
+        };
+        let xpos = self.data.geom_xpos();
+        for (k, &g) in self.ids.foot_geoms.iter().enumerate() {
+            s.foot_pos[k] = xpos[g];
+            if let Ok(v) = self
+                .data
+                .try_object_velocity(MjtObjBase::mjOBJ_GEOM, g, false)
+            {
+                s.foot_vel[k] = [v[3], v[4], v[5]];
+            }
+        }
+        let mut leg_force = [0.0f64; 8];
+        for (i, c) in self.data.contact().iter().enumerate() {
+            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+            let external = |g: usize| g < self.ids.robot_geoms_start;
+            let robot = match (external(g1), external(g2)) {
+                (true, false) => g2,
+                (false, true) => g1,
+                _ => continue,
+            };
+            let Ok(f) = self.data.try_contact_force(i) else {
+                continue;
+            };
+            // Contact frame: f[0] along the normal (world z on flat ground).
+            let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+            if let Some(k) = self.ids.foot_geoms.iter().position(|&fg| fg == robot) {
+                s.foot_force[k] += norm;
+                s.foot_force_normal[k] += f[0].abs();
+            } else if let Some(Some(slot)) = self.ids.leg_slot.get(robot) {
+                leg_force[*slot as usize] += norm;
+            } else if self.ids.trunk_geoms.contains(&robot) && norm > 1.0 {
+                s.trunk_contact = true;
+            }
+        }
+        s.leg_collisions = leg_force.iter().filter(|&&f| f > 0.1).count() as u32;
         s
     }
 
@@ -412,7 +555,22 @@ impl Ids {
             foot_geoms[k] = id(MjtObjBase::mjOBJ_GEOM, foot)?;
             touch_adr[k] = adr[id(MjtObjBase::mjOBJ_SENSOR, &format!("{foot}_touch"))?] as usize;
         }
+        let leg_bodies: Vec<usize> = ["FR", "FL", "RR", "RL"]
+            .iter()
+            .flat_map(|leg| [format!("{leg}_thigh"), format!("{leg}_calf")])
+            .map(|name| id(MjtObjBase::mjOBJ_BODY, &name))
+            .collect::<Result<_, _>>()?;
+        let leg_slot = (0..geom_body.len())
+            .map(|g| {
+                if foot_geoms.contains(&g) {
+                    return None;
+                }
+                let b = geom_body[g] as usize;
+                leg_bodies.iter().position(|&lb| lb == b).map(|k| k as u8)
+            })
+            .collect();
         Ok(Ids {
+            leg_slot,
             trunk_body,
             trunk_geoms,
             robot_geoms_start,

@@ -20,6 +20,8 @@ fn run_json_last_line_has_the_issue_keys_and_plots_are_written() {
     let dir_s = dir.to_str().unwrap();
     let (ok, stdout) = wtw_sim(&[
         "run",
+        "--policy",
+        "zero",
         "--scenario",
         "stand",
         "--seconds",

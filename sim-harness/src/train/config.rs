@@ -1,0 +1,452 @@
+//! Every training setting in one place (cleanrl style): a JSON file maps onto [`TrainConfig`];
+//! a missing key takes the value below, an unknown key is an error. The defaults are the
+//! reference code's (`../shared/spec/training.md`, the `parameters.pkl` column) except where a
+//! comment says otherwise; `configs/small.json` is the reduced 2-core configuration.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub seed: u64,
+    pub env: EnvConfig,
+    pub commands: CommandConfig,
+    pub curriculum: CurriculumConfig,
+    pub rewards: RewardConfig,
+    pub domain_rand: DomainRandConfig,
+    pub network: NetworkConfig,
+    pub ppo: PpoConfig,
+    pub run: RunSettings,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            seed: 1,
+            env: EnvConfig::default(),
+            commands: CommandConfig::default(),
+            curriculum: CurriculumConfig::default(),
+            rewards: RewardConfig::default(),
+            domain_rand: DomainRandConfig::default(),
+            network: NetworkConfig::default(),
+            ppo: PpoConfig::default(),
+            run: RunSettings::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Simulated robots stepped in parallel (reference 4000).
+    pub num_envs: usize,
+    /// Episode length in control steps (20 s).
+    pub episode_steps: u32,
+    /// Start the first episodes at random lengths (`init_at_random_ep_len`).
+    pub random_initial_episode_length: bool,
+    /// Target lag [s]: 6 physics steps in the reference.
+    pub action_delay_s: f64,
+    /// "pd" (kp 20, kd 0.5, the deploy's law) or "net" (the WTW actuator network, as trained).
+    pub actuator: String,
+    /// Terminate below this base height [m].
+    pub terminal_body_height: f64,
+    /// Terminate beyond this roll/pitch [rad]. The reference has none (falls end by trunk
+    /// contact); this is the core controller's tilt trip, which would stop the tick anyway.
+    pub terminal_tilt: f64,
+    /// Observation noise, standard deviations of the sensor values (Gaussian; the reference
+    /// draws uniform ±a, std a/√3): roll/pitch [rad], joint angle [rad], joint rate [rad/s].
+    pub noise_rpy: f64,
+    pub noise_q: f64,
+    pub noise_qd: f64,
+    /// Reset randomisation: joints = default × U[1 − s, 1 + s], base velocity U[±v].
+    pub reset_joint_scale: f64,
+    pub reset_base_velocity: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            num_envs: 4000,
+            episode_steps: 1001,
+            random_initial_episode_length: true,
+            action_delay_s: 0.03,
+            actuator: "net".into(),
+            terminal_body_height: 0.05,
+            terminal_tilt: 1.0,
+            noise_rpy: 0.05 / 3f64.sqrt(),
+            noise_q: 0.01 / 3f64.sqrt(),
+            noise_qd: 1.5 / 3f64.sqrt(),
+            reset_joint_scale: 0.5,
+            reset_base_velocity: 0.5,
+        }
+    }
+}
+
+/// Ranges of the commands that are not on the curriculum grid (policy units).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    pub vy: [f64; 2],
+    pub body_height: [f64; 2],
+    pub frequency: [f64; 2],
+    pub duration: [f64; 2],
+    pub footswing_height: [f64; 2],
+    pub pitch: [f64; 2],
+    pub roll: [f64; 2],
+    pub stance_width: [f64; 2],
+    pub stance_length: [f64; 2],
+    pub aux_reward: [f64; 2],
+    /// Probability of each gait category: pronk, trot, pace, bound (the reference: ¼ each).
+    pub gait_weights: [f64; 4],
+    /// Commands are resampled every this many steps (10 s).
+    pub resample_steps: u32,
+    /// |(vx, vy)| at or below this is set to 0.
+    pub small_velocity: f64,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        CommandConfig {
+            vy: [-0.6, 0.6],
+            body_height: [-0.25, 0.15],
+            frequency: [2.0, 4.0],
+            duration: [0.5, 0.5],
+            footswing_height: [0.03, 0.35],
+            pitch: [-0.4, 0.4],
+            roll: [0.0, 0.0],
+            stance_width: [0.10, 0.45],
+            stance_length: [0.35, 0.45],
+            aux_reward: [0.0, 0.01],
+            gait_weights: [0.25; 4],
+            resample_steps: 500,
+            small_velocity: 0.2,
+        }
+    }
+}
+
+/// The per-gait grid curriculum over (vx, ωz).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CurriculumConfig {
+    pub vx_limit: f64,
+    pub yaw_limit: f64,
+    pub bins: usize,
+    pub initial_vx: f64,
+    pub initial_yaw: f64,
+    /// Success thresholds (mean per-step value of the term, as a fraction of its maximum).
+    pub threshold_lin_vel: f64,
+    pub threshold_ang_vel: f64,
+    pub threshold_contacts_force: f64,
+    pub threshold_contacts_vel: f64,
+    /// Weight added to a successful cell and to each cell of its 3 × 3 neighbourhood.
+    pub step: f64,
+}
+
+impl Default for CurriculumConfig {
+    fn default() -> Self {
+        CurriculumConfig {
+            vx_limit: 5.0,
+            yaw_limit: 5.0,
+            bins: 21,
+            initial_vx: 1.0,
+            initial_yaw: 1.0,
+            threshold_lin_vel: 0.8,
+            threshold_ang_vel: 0.7,
+            threshold_contacts_force: 0.9,
+            threshold_contacts_vel: 0.9,
+            step: 0.2,
+        }
+    }
+}
+
+/// Reward scales (before × dt). Zero disables a term.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    pub tracking_lin_vel: f64,
+    pub tracking_ang_vel: f64,
+    pub lin_vel_z: f64,
+    pub ang_vel_xy: f64,
+    pub torques: f64,
+    pub dof_vel: f64,
+    pub dof_acc: f64,
+    pub action_rate: f64,
+    pub collision: f64,
+    pub dof_pos_limits: f64,
+    pub jump: f64,
+    pub tracking_contacts_shaped_force: f64,
+    pub tracking_contacts_shaped_vel: f64,
+    pub feet_slip: f64,
+    pub feet_clearance_cmd_linear: f64,
+    pub action_smoothness_1: f64,
+    pub action_smoothness_2: f64,
+    pub raibert_heuristic: f64,
+    pub orientation_control: f64,
+    /// r = r⁺·exp(r⁻/σ).
+    pub sigma_rew_neg: f64,
+    /// Soft joint limits: this fraction of the span about its midpoint.
+    pub soft_dof_pos_limit: f64,
+    /// Nominal base height for the body-height command [m].
+    pub base_height_target: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            tracking_lin_vel: 1.0,
+            tracking_ang_vel: 0.5,
+            lin_vel_z: -0.02,
+            ang_vel_xy: -0.001,
+            torques: -1e-4,
+            dof_vel: -1e-4,
+            dof_acc: -2.5e-7,
+            action_rate: -0.01,
+            collision: -5.0,
+            dof_pos_limits: -10.0,
+            jump: 10.0,
+            tracking_contacts_shaped_force: 4.0,
+            tracking_contacts_shaped_vel: 4.0,
+            feet_slip: -0.04,
+            feet_clearance_cmd_linear: -30.0,
+            action_smoothness_1: -0.1,
+            action_smoothness_2: -0.1,
+            raibert_heuristic: -10.0,
+            orientation_control: -5.0,
+            sigma_rew_neg: 0.02,
+            soft_dof_pos_limit: 0.9,
+            base_height_target: 0.30,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DomainRandConfig {
+    /// Robot friction coefficient, per env at creation. MuJoCo takes the larger of two geoms'
+    /// coefficients where PhysX averages them, so the ground is set to (μ + 1)/2.
+    pub friction: [f64; 2],
+    /// Restitution has no MuJoCo equivalent for these soft contacts; the value is drawn and
+    /// observed by the critic (as in the reference) but does not change the physics.
+    pub restitution: [f64; 2],
+    pub added_mass: [f64; 2],
+    pub motor_strength: [f64; 2],
+    pub motor_offset: [f64; 2],
+    /// Motor strength/offset are redrawn every this many steps of episode time.
+    pub motor_resample_steps: u32,
+    /// Gravity offset per axis [m/s²], one draw for all envs every `gravity_interval` global
+    /// steps, back to zero `gravity_duration` steps later.
+    pub gravity_offset: [f64; 2],
+    pub gravity_interval: u64,
+    pub gravity_duration: u64,
+}
+
+impl Default for DomainRandConfig {
+    fn default() -> Self {
+        DomainRandConfig {
+            friction: [0.1, 3.0],
+            restitution: [0.0, 0.4],
+            added_mass: [-1.0, 3.0],
+            motor_strength: [0.9, 1.1],
+            motor_offset: [-0.02, 0.02],
+            motor_resample_steps: 201,
+            gravity_offset: [-2.0, 2.0],
+            gravity_interval: 401,
+            gravity_duration: 397,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkConfig {
+    /// Frames of 70-value history (policy input = frames × 70). Supported: 1, 5, 10, 15, 30.
+    pub history_frames: usize,
+    pub actor_hidden: Vec<usize>,
+    pub critic_hidden: Vec<usize>,
+    pub adaptation_hidden: Vec<usize>,
+    pub init_std: f64,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            history_frames: 30,
+            actor_hidden: vec![512, 256, 128],
+            critic_hidden: vec![512, 256, 128],
+            adaptation_hidden: vec![256, 128],
+            init_std: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    pub gamma: f64,
+    pub lam: f64,
+    pub steps_per_env: usize,
+    pub epochs: usize,
+    pub minibatches: usize,
+    pub clip: f64,
+    pub value_coef: f64,
+    pub entropy_coef: f64,
+    pub learning_rate: f64,
+    /// "adaptive" (÷1.5 above 2·desired_kl, ×1.5 below desired_kl/2) or "fixed".
+    pub schedule: String,
+    pub desired_kl: f64,
+    pub lr_bounds: [f64; 2],
+    pub max_grad_norm: f64,
+    /// Reward normalisation (running std of the discounted return). Off in the reference.
+    pub normalize_rewards: bool,
+    pub adaptation_lr: f64,
+    /// Fraction of each minibatch the adaptation regression trains on (the rest is its test).
+    pub adaptation_train_fraction: f64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            gamma: 0.99,
+            lam: 0.95,
+            steps_per_env: 24,
+            epochs: 5,
+            minibatches: 4,
+            clip: 0.2,
+            value_coef: 1.0,
+            entropy_coef: 0.01,
+            learning_rate: 1e-3,
+            schedule: "adaptive".into(),
+            desired_kl: 0.01,
+            lr_bounds: [1e-5, 1e-2],
+            max_grad_norm: 1.0,
+            normalize_rewards: false,
+            adaptation_lr: 1e-3,
+            adaptation_train_fraction: 0.8,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSettings {
+    /// Stop after this many PPO iterations …
+    pub max_iterations: u64,
+    /// … or this much wall time [s], whichever comes first (0 = no limit).
+    pub max_wall_s: f64,
+    /// Checkpoint (resumable) and export every this many iterations.
+    pub checkpoint_every: u64,
+    /// Worker threads for the environments and the learner (0 = all cores).
+    pub threads: usize,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            max_iterations: 100_000,
+            max_wall_s: 0.0,
+            checkpoint_every: 50,
+            threads: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        let cfg: TrainConfig =
+            serde_json::from_str(text).map_err(|e| format!("training config: {e}"))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("reading {}: {e}", path.display()))?;
+        Self::from_json(&text)
+    }
+
+    /// Rejects settings that would crash or silently do nothing.
+    pub fn validate(&self) -> Result<(), String> {
+        let e = |m: &str| Err(format!("training config: {m}"));
+        if self.env.num_envs == 0 || self.env.num_envs > 100_000 {
+            return e("env.num_envs must be in 1..=100000");
+        }
+        if self.env.episode_steps < 2 {
+            return e("env.episode_steps must be ≥ 2");
+        }
+        if !matches!(self.env.actuator.as_str(), "pd" | "net") {
+            return e("env.actuator must be \"pd\" or \"net\"");
+        }
+        if !matches!(self.network.history_frames, 1 | 5 | 10 | 15 | 30) {
+            return e("network.history_frames must be one of 1, 5, 10, 15, 30");
+        }
+        let nets = [
+            &self.network.actor_hidden,
+            &self.network.critic_hidden,
+            &self.network.adaptation_hidden,
+        ];
+        if nets
+            .iter()
+            .any(|h| h.is_empty() || h.iter().any(|&n| n == 0 || n > 8192))
+        {
+            return e("hidden layer sizes must be in 1..=8192, at least one layer");
+        }
+        let p = &self.ppo;
+        if p.steps_per_env == 0 || p.epochs == 0 || p.minibatches == 0 {
+            return e("ppo.steps_per_env, epochs and minibatches must be ≥ 1");
+        }
+        if self.env.num_envs * p.steps_per_env < p.minibatches * 2 {
+            return e("each minibatch needs at least 2 transitions");
+        }
+        if !matches!(p.schedule.as_str(), "adaptive" | "fixed") {
+            return e("ppo.schedule must be \"adaptive\" or \"fixed\"");
+        }
+        if !(0.0..1.0).contains(&p.gamma) || !(0.0..=1.0).contains(&p.lam) {
+            return e("ppo.gamma must be in [0, 1) and lam in [0, 1]");
+        }
+        if !(0.0 < p.adaptation_train_fraction && p.adaptation_train_fraction < 1.0) {
+            return e("ppo.adaptation_train_fraction must be in (0, 1)");
+        }
+        if self.curriculum.bins == 0 || self.curriculum.bins > 201 {
+            return e("curriculum.bins must be in 1..=201");
+        }
+        if self.commands.gait_weights.iter().any(|w| !(*w >= 0.0))
+            || self.commands.gait_weights.iter().sum::<f64>() <= 0.0
+        {
+            return e("commands.gait_weights must be ≥ 0 with a positive sum");
+        }
+        if self.commands.resample_steps == 0 || self.domain_rand.motor_resample_steps == 0 {
+            return e("resample intervals must be ≥ 1");
+        }
+        if self.run.checkpoint_every == 0 {
+            return e("run.checkpoint_every must be ≥ 1");
+        }
+        let ranges = [
+            self.commands.vy,
+            self.commands.body_height,
+            self.commands.frequency,
+            self.commands.duration,
+            self.commands.footswing_height,
+            self.commands.pitch,
+            self.commands.roll,
+            self.commands.stance_width,
+            self.commands.stance_length,
+            self.commands.aux_reward,
+            self.domain_rand.friction,
+            self.domain_rand.restitution,
+            self.domain_rand.added_mass,
+            self.domain_rand.motor_strength,
+            self.domain_rand.motor_offset,
+            self.domain_rand.gravity_offset,
+        ];
+        if ranges
+            .iter()
+            .any(|[lo, hi]| !(lo.is_finite() && hi.is_finite() && lo <= hi))
+        {
+            return e("every [lo, hi] range must be finite with lo ≤ hi");
+        }
+        if self.domain_rand.friction[0] <= -1.0 {
+            return e("domain_rand.friction must keep (μ + 1)/2 > 0");
+        }
+        Ok(())
+    }
+}

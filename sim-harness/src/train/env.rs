@@ -1,0 +1,480 @@
+//! Vectorised training environments: `num_envs` simulated Go1s, each driven through its own
+//! `wtw_core::Controller` (the deploy's observation, clock, clamp and action code), stepped in
+//! parallel with rayon. Only the policy evaluation is outside: the learner batches it across
+//! environments and feeds actions back through `Controller::act`.
+
+use super::config::TrainConfig;
+use super::curriculum::{GridCurriculum, IntervalScore, GAITS, GAIT_TIMING};
+use super::rewards::{self, StepInputs, TERM_NAMES};
+use crate::actuator::ActuatorModel;
+use crate::model::Terrain;
+use crate::rng::SplitMix64;
+use crate::sim::{rpy_from_quat, Go1Sim, SensorNoise, SensorSource, SimOptions, TargetSink};
+use rayon::prelude::*;
+use wtw_core::mlp::MlpError;
+use wtw_core::policy::{Policy, PolicyOutput};
+use wtw_core::types::{Command, NUM_JOINTS};
+use wtw_core::{Controller, ControllerOptions, GO1_WTW};
+
+/// Values of privileged observation: normalised friction and restitution.
+pub const PRIVILEGED_LEN: usize = 2;
+const NUM_TERMS: usize = TERM_NAMES.len();
+
+/// The controller's policy slot during training: the learner computes the actions, so this
+/// policy is never asked for one except at reset, where it returns zeros (the reference's
+/// actions after a reset).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LearnerActions<const LEN: usize>;
+
+impl<const LEN: usize> Policy for LearnerActions<LEN> {
+    const HISTORY_LEN: usize = LEN;
+    fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError> {
+        if history.len() != LEN {
+            return Err(MlpError::InputLength {
+                expected: LEN,
+                found: history.len(),
+            });
+        }
+        *out = PolicyOutput::default();
+        Ok(())
+    }
+}
+
+/// One finished episode, for the log.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EpisodeRecord {
+    pub steps: u32,
+    pub timed_out: bool,
+    /// Per-term sums of weighted reward over the episode, divided by its length in seconds
+    /// (comparable across episode lengths).
+    pub terms_per_s: [f64; NUM_TERMS],
+    pub reward_per_s: f64,
+}
+
+/// One simulated robot and its controller.
+pub struct Env<const F: usize, const LEN: usize> {
+    sim: Go1Sim,
+    controller: Controller<LearnerActions<LEN>, F>,
+    rng: SplitMix64,
+    pub command: Command,
+    gait: usize,
+    cell: usize,
+    episode_step: u32,
+    /// Steps since the last reset (the episode counter may start at a random length).
+    steps_run: u32,
+    friction: f64,
+    restitution: f64,
+    last_qd: [f64; NUM_JOINTS],
+    last_last_actions: [f32; NUM_JOINTS],
+    last_contact: [bool; 4],
+    interval: IntervalScore,
+    interval_steps: u32,
+    episode_terms: [f64; NUM_TERMS],
+    episode_reward: f64,
+    finished: Option<EpisodeRecord>,
+    /// Finished command intervals waiting for the curriculum: (gait, cell, score).
+    pub intervals: Vec<(usize, usize, IntervalScore)>,
+}
+
+/// What one step of one environment produced.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepResult {
+    pub reward: f64,
+    pub done: bool,
+    pub timed_out: bool,
+}
+
+fn uniform(rng: &mut SplitMix64, [lo, hi]: [f64; 2]) -> f64 {
+    lo + (hi - lo) * rng.uniform()
+}
+
+impl<const F: usize, const LEN: usize> Env<F, LEN> {
+    pub fn new(cfg: &TrainConfig, index: usize) -> Result<Self, String> {
+        let seed = cfg
+            .seed
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .wrapping_add(index as u64);
+        let mut rng = SplitMix64::new(seed);
+        let dr = &cfg.domain_rand;
+        let friction = uniform(&mut rng, dr.friction);
+        let restitution = uniform(&mut rng, dr.restitution);
+        let mut sim = Go1Sim::new(
+            &Terrain::default(),
+            SimOptions {
+                actuator: ActuatorModel::parse(&cfg.env.actuator)?,
+                action_delay_s: cfg.env.action_delay_s,
+                noise: SensorNoise {
+                    rpy: cfg.env.noise_rpy,
+                    gyro: 0.0,
+                    q: cfg.env.noise_q,
+                    qd: cfg.env.noise_qd,
+                },
+                seed,
+                ..SimOptions::default()
+            },
+        )?;
+        // PhysX averages the robot's and the ground's (1.0) coefficients; MuJoCo takes the
+        // terrain's (it has the higher priority), so the terrain carries the average.
+        sim.set_terrain_friction(0.5 * (friction + 1.0))?;
+        sim.set_added_trunk_mass(uniform(&mut rng, dr.added_mass));
+        let controller = Controller::new(
+            LearnerActions::<LEN>,
+            GO1_WTW,
+            ControllerOptions {
+                // The reference's tilt trip (1.6) would only fire after our termination.
+                tilt_limit: 1.6,
+                // Train with the deploy's clock order, so the policy sees what the robot gives it.
+                ..ControllerOptions::default()
+            },
+        )
+        .map_err(|e| format!("controller: {e:?}"))?;
+        Ok(Env {
+            sim,
+            controller,
+            rng,
+            command: Command::IDLE_TROT,
+            gait: 1,
+            cell: 0,
+            episode_step: 0,
+            steps_run: 0,
+            friction,
+            restitution,
+            last_qd: [0.0; NUM_JOINTS],
+            last_last_actions: [0.0; NUM_JOINTS],
+            last_contact: [true; 4],
+            interval: IntervalScore::default(),
+            interval_steps: 0,
+            episode_terms: [0.0; NUM_TERMS],
+            episode_reward: 0.0,
+            finished: None,
+            intervals: Vec::new(),
+        })
+    }
+
+    /// The critic's privileged observation (`training.md` § 8): [(μ − 0.5)·2, (e − 0.5)·2].
+    pub fn privileged(&self) -> [f32; PRIVILEGED_LEN] {
+        [
+            ((self.friction - 0.5) * 2.0) as f32,
+            ((self.restitution - 0.5) * 2.0) as f32,
+        ]
+    }
+
+    pub fn gait(&self) -> usize {
+        self.gait
+    }
+
+    fn sample_command(&mut self, cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
+        let c = &cfg.commands;
+        let total: f64 = c.gait_weights.iter().sum();
+        let mut u = self.rng.uniform() * total;
+        self.gait = 1;
+        for (g, &w) in c.gait_weights.iter().enumerate() {
+            if w > 0.0 && u < w {
+                self.gait = g;
+                break;
+            }
+            u -= w;
+        }
+        let (cell, vx, yaw) = curricula[self.gait].sample(&mut self.rng);
+        self.cell = cell;
+        let r = &mut self.rng;
+        let [phase, offset, bound] = GAIT_TIMING[self.gait];
+        let mut cmd = Command {
+            vx: vx as f32,
+            vy: uniform(r, c.vy) as f32,
+            yaw_rate: yaw as f32,
+            body_height: uniform(r, c.body_height) as f32,
+            frequency: uniform(r, c.frequency) as f32,
+            phase: phase as f32,
+            offset: offset as f32,
+            bound: bound as f32,
+            duration: uniform(r, c.duration) as f32,
+            footswing_height: uniform(r, c.footswing_height) as f32,
+            pitch: uniform(r, c.pitch) as f32,
+            roll: uniform(r, c.roll) as f32,
+            stance_width: uniform(r, c.stance_width) as f32,
+            stance_length: uniform(r, c.stance_length) as f32,
+            aux_reward: uniform(r, c.aux_reward) as f32,
+        };
+        if (cmd.vx as f64).hypot(cmd.vy as f64) <= c.small_velocity {
+            cmd.vx = 0.0;
+            cmd.vy = 0.0;
+        }
+        // Train on what the controller will clamp to, so rewards and observations agree.
+        self.command = wtw_core::observation::clamp_command(&GO1_WTW, &cmd)
+            .map(|c| c.0)
+            .unwrap_or(Command::IDLE_TROT);
+        self.interval = IntervalScore::default();
+        self.interval_steps = 0;
+    }
+
+    fn sample_motors(&mut self, cfg: &TrainConfig) {
+        let dr = &cfg.domain_rand;
+        let strength = uniform(&mut self.rng, dr.motor_strength);
+        let offset = std::array::from_fn(|_| uniform(&mut self.rng, dr.motor_offset));
+        self.sim.set_motor_randomization(strength, offset);
+    }
+
+    fn close_interval(&mut self, cfg: &TrainConfig) {
+        if self.interval_steps > 0 {
+            let n = cfg.commands.resample_steps.max(1) as f64;
+            let s = self.interval;
+            self.intervals.push((
+                self.gait,
+                self.cell,
+                IntervalScore {
+                    lin_vel: s.lin_vel / n,
+                    ang_vel: s.ang_vel / n,
+                    contacts_force: s.contacts_force / n,
+                    contacts_vel: s.contacts_vel / n,
+                },
+            ));
+        }
+    }
+
+    /// Starts an episode: new command, drives, pose; the controller reset as on the robot.
+    pub fn reset(&mut self, cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
+        self.sample_command(cfg, curricula);
+        self.sample_motors(cfg);
+        let q0 = GO1_WTW.default_pose_sdk();
+        let s = cfg.env.reset_joint_scale;
+        let q: [f64; NUM_JOINTS] =
+            std::array::from_fn(|j| q0[j] as f64 * uniform(&mut self.rng, [1.0 - s, 1.0 + s]));
+        let v = cfg.env.reset_base_velocity;
+        let base_vel = std::array::from_fn(|_| uniform(&mut self.rng, [-v, v]));
+        let yaw = uniform(&mut self.rng, [-std::f64::consts::PI, std::f64::consts::PI]);
+        self.sim.reset_to(&q, [0.0, 0.0], yaw, base_vel);
+        let first = self.controller.reset();
+        let _ = self.sim.write_targets(&first);
+        self.episode_step = 0;
+        self.steps_run = 0;
+        self.last_qd = [0.0; NUM_JOINTS];
+        self.last_last_actions = [0.0; NUM_JOINTS];
+        self.last_contact = [true; 4];
+        self.episode_terms = [0.0; NUM_TERMS];
+        self.episode_reward = 0.0;
+    }
+
+    /// Reads the sensors and builds this step's history into `obs` (`LEN` values).
+    pub fn observe(&mut self, obs: &mut [f32], cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
+        for _ in 0..2 {
+            let ok = match self.sim.read_sensors() {
+                Ok(sensors) => match self.controller.observe(&sensors, &self.command) {
+                    Ok(h) => {
+                        obs.copy_from_slice(h);
+                        true
+                    }
+                    Err(_) => false,
+                },
+                Err(_) => false,
+            };
+            if ok {
+                return;
+            }
+            // A fault (e.g. non-finite physics): start over, as a termination would.
+            self.reset(cfg, curricula);
+        }
+        obs.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// Applies `action` (raw, policy order), runs one control period, scores it, and resets the
+    /// environment if the episode ended. The next observation is taken by [`Env::observe`].
+    pub fn step(
+        &mut self,
+        action: &[f32; NUM_JOINTS],
+        gravity: [f64; 3],
+        cfg: &TrainConfig,
+        curricula: &[GridCurriculum; 4],
+        weights: &[f64; NUM_TERMS],
+    ) -> StepResult {
+        self.sim.set_gravity(gravity);
+        let last_actions_before = *self.controller.actions();
+        let targets = self.controller.act(action);
+        let _ = self.sim.write_targets(&targets);
+        self.sim.control_period();
+        let state = self.sim.train_state();
+        let report = *self.controller.last_report();
+        let (terms, contact) = rewards::compute(
+            &state,
+            &StepInputs {
+                cfg: &GO1_WTW,
+                command: &self.command,
+                gait_index: report.gait_index,
+                desired_contacts: report.desired_contacts,
+                actions: self.controller.actions(),
+                last_actions: &last_actions_before,
+                last_last_actions: &self.last_last_actions,
+                last_qd: &self.last_qd,
+                last_contact: self.last_contact,
+            },
+            &cfg.rewards,
+        );
+        self.last_last_actions = last_actions_before;
+        self.last_qd = state.qd;
+        self.last_contact = contact;
+        let weighted: [f64; NUM_TERMS] = std::array::from_fn(|k| terms.values[k] * weights[k]);
+        let mut reward = rewards::total(&weighted, cfg.rewards.sigma_rew_neg);
+        if !reward.is_finite() {
+            reward = 0.0;
+        }
+        for (acc, w) in self.episode_terms.iter_mut().zip(weighted) {
+            *acc += w;
+        }
+        self.episode_reward += reward;
+        // Curriculum statistics: each term as a fraction of its maximum.
+        self.interval.lin_vel += terms.values[0];
+        self.interval.ang_vel += terms.values[1];
+        self.interval.contacts_force += 1.0 + terms.values[11];
+        self.interval.contacts_vel += 1.0 + terms.values[12];
+        self.interval_steps += 1;
+
+        self.episode_step += 1;
+        self.steps_run += 1;
+        let rpy = rpy_from_quat(state.quat);
+        let fell = state.trunk_contact
+            || state.base_pos[2] < cfg.env.terminal_body_height
+            || rpy[0].abs() > cfg.env.terminal_tilt
+            || rpy[1].abs() > cfg.env.terminal_tilt
+            || !state.base_pos.iter().all(|v| v.is_finite());
+        let timed_out = !fell && self.episode_step >= cfg.env.episode_steps;
+        if fell || timed_out {
+            self.close_interval(cfg);
+            let secs = (self.steps_run as f64 * 0.02).max(0.02);
+            self.finished = Some(EpisodeRecord {
+                steps: self.steps_run,
+                timed_out,
+                terms_per_s: self.episode_terms.map(|t| t / secs),
+                reward_per_s: self.episode_reward / secs,
+            });
+            self.reset(cfg, curricula);
+        } else {
+            if self.episode_step % cfg.commands.resample_steps == 0 {
+                self.close_interval(cfg);
+                self.sample_command(cfg, curricula);
+            }
+            if self.episode_step % cfg.domain_rand.motor_resample_steps == 0 {
+                self.sample_motors(cfg);
+            }
+        }
+        StepResult {
+            reward,
+            done: fell || timed_out,
+            timed_out,
+        }
+    }
+}
+
+/// All environments, their curricula and the shared gravity offset.
+pub struct VecEnv<const F: usize, const LEN: usize> {
+    pub envs: Vec<Env<F, LEN>>,
+    pub curricula: [GridCurriculum; 4],
+    weights: [f64; NUM_TERMS],
+    global_step: u64,
+    gravity: [f64; 3],
+    rng: SplitMix64,
+    cfg: TrainConfig,
+}
+
+impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
+    pub fn new(cfg: &TrainConfig) -> Result<Self, String> {
+        let envs = (0..cfg.env.num_envs)
+            .into_par_iter()
+            .map(|i| Env::new(cfg, i))
+            .collect::<Result<Vec<_>, _>>()?;
+        let c = GridCurriculum::new(&cfg.curriculum);
+        let scales = rewards::scales(&cfg.rewards);
+        let mut v = VecEnv {
+            envs,
+            curricula: [c.clone(), c.clone(), c.clone(), c],
+            // Every scale × dt, as the reference does at start-up.
+            weights: scales.map(|s| s * 0.02),
+            global_step: 0,
+            gravity: [0.0, 0.0, -9.81],
+            rng: SplitMix64::new(cfg.seed ^ 0x6a09_e667_f3bc_c908),
+            cfg: cfg.clone(),
+        };
+        let curricula = v.curricula.clone();
+        let episode_steps = cfg.env.episode_steps;
+        let random_len = cfg.env.random_initial_episode_length;
+        v.envs.par_iter_mut().for_each(|e| {
+            e.reset(cfg, &curricula);
+            if random_len {
+                e.episode_step = (e.rng.uniform() * episode_steps as f64) as u32;
+            }
+        });
+        Ok(v)
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Observations of every environment into `obs` (`num_envs × LEN`) and `privileged`.
+    pub fn observe(&mut self, obs: &mut [f32], privileged: &mut [f32]) {
+        let cfg = &self.cfg;
+        let curricula = &self.curricula;
+        self.envs
+            .par_iter_mut()
+            .zip(obs.par_chunks_mut(LEN))
+            .zip(privileged.par_chunks_mut(PRIVILEGED_LEN))
+            .for_each(|((e, o), p)| {
+                e.observe(o, cfg, curricula);
+                p.copy_from_slice(&e.privileged());
+            });
+    }
+
+    /// Steps every environment with its action row; returns one result per environment and
+    /// the episodes that finished.
+    pub fn step(&mut self, actions: &[f32]) -> (Vec<StepResult>, Vec<EpisodeRecord>) {
+        let dr = &self.cfg.domain_rand;
+        // The shared gravity offset (`legged_robot.py:546-561`).
+        if dr.gravity_interval > 0 {
+            let phase = self.global_step % dr.gravity_interval;
+            if phase == 0 && self.global_step > 0 {
+                let mut g = [0.0; 3];
+                for x in g.iter_mut() {
+                    *x = uniform(&mut self.rng, dr.gravity_offset);
+                }
+                self.gravity = [g[0], g[1], g[2] - 9.81];
+            } else if phase == dr.gravity_duration {
+                self.gravity = [0.0, 0.0, -9.81];
+            }
+        }
+        self.global_step += 1;
+        let (cfg, curricula, weights, gravity) =
+            (&self.cfg, &self.curricula, &self.weights, self.gravity);
+        let results: Vec<StepResult> = self
+            .envs
+            .par_iter_mut()
+            .zip(actions.par_chunks(NUM_JOINTS))
+            .map(|(e, a)| {
+                let a: [f32; NUM_JOINTS] = std::array::from_fn(|j| a[j]);
+                e.step(&a, gravity, cfg, curricula, weights)
+            })
+            .collect();
+        let mut episodes = Vec::new();
+        for e in self.envs.iter_mut() {
+            if let Some(r) = e.finished.take() {
+                episodes.push(r);
+            }
+            for (gait, cell, score) in e.intervals.drain(..) {
+                self.curricula[gait].update(cell, &score, &self.cfg.curriculum);
+            }
+        }
+        (results, episodes)
+    }
+
+    /// Gait categories in use, with their curriculum coverage.
+    pub fn coverage(&self) -> Vec<(&'static str, f64, f64)> {
+        (0..4)
+            .filter(|&g| self.cfg.commands.gait_weights[g] > 0.0)
+            .map(|g| {
+                (
+                    GAITS[g],
+                    self.curricula[g].coverage(),
+                    self.curricula[g].reach_vx(),
+                )
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,135 @@
+//! `wtw-sim train` end to end on a tiny configuration: it writes its log, curves, policy and
+//! checkpoint; `--resume` continues the iteration count from the checkpoint; the exported policy
+//! loads in the core and drives `wtw-sim run`; bad configs fail with a message.
+
+use std::path::Path;
+use std::process::Command;
+
+fn wtw_sim(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tiny_config(dir: &Path, iterations: u64) -> String {
+    // The small shape (so the export runs in `wtw-sim run`), few envs, short rollouts.
+    let text = format!(
+        r#"{{
+  "seed": 3,
+  "env": {{ "num_envs": 4, "actuator": "pd", "episode_steps": 30 }},
+  "commands": {{ "gait_weights": [0.0, 1.0, 0.0, 0.0], "resample_steps": 10 }},
+  "network": {{ "history_frames": 5, "actor_hidden": [128, 128, 64],
+                "critic_hidden": [16], "adaptation_hidden": [64, 32] }},
+  "ppo": {{ "steps_per_env": 8, "epochs": 2, "minibatches": 2 }},
+  "run": {{ "max_iterations": {iterations}, "checkpoint_every": 1, "threads": 2 }}
+}}"#
+    );
+    let path = dir.join(format!("tiny-{iterations}.json"));
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn log_rows(dir: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let out_s = out.to_str().unwrap();
+
+    let (ok, stdout, stderr) =
+        wtw_sim(&["train", "--config", &tiny_config(&dir, 2), "--out", out_s]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("| iterations |"), "summary table: {stdout}");
+    for f in [
+        "log.csv",
+        "curves.png",
+        "policy.wtwb",
+        "checkpoint.json",
+        "config.json",
+        "summary.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let rows = log_rows(&out);
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[1][0], 2.0, "iteration column");
+    assert_eq!(rows[1][1], 64.0, "2 iterations × 4 envs × 8 steps");
+    assert!(
+        rows.iter().flatten().all(|v| v.is_finite()),
+        "non-finite value in the log"
+    );
+
+    // Resume to 3 iterations: one more row, the counters continue.
+    let (ok, stdout, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        &tiny_config(&dir, 3),
+        "--out",
+        out_s,
+        "--resume",
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let rows = log_rows(&out);
+    assert_eq!(rows.len(), 3);
+    assert_eq!(rows[2][0], 3.0);
+    assert_eq!(rows[2][1], 96.0);
+
+    // The exported policy drives the Go1 through the core controller.
+    let policy = out.join("policy.wtwb");
+    let (ok, stdout, stderr) = wtw_sim(&[
+        "run",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--scenario",
+        "stand",
+        "--seconds",
+        "1",
+        "--json",
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert!(
+        last["controller_us_p50"].as_f64().unwrap() > 0.0,
+        "the network ran: {last}"
+    );
+
+    // A changed config is refused on resume; a bad one is refused at once.
+    let changed = tiny_config(&dir, 3).replace("tiny-3", "tiny-3b");
+    let text = std::fs::read_to_string(tiny_config(&dir, 3))
+        .unwrap()
+        .replace("\"seed\": 3", "\"seed\": 4");
+    std::fs::write(&changed, text).unwrap();
+    let (ok, _, stderr) = wtw_sim(&["train", "--config", &changed, "--out", out_s, "--resume"]);
+    assert!(
+        !ok && stderr.contains("differs from the checkpoint"),
+        "{stderr}"
+    );
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{ "network": { "history_frames": 7 } }"#).unwrap();
+    let (ok, _, stderr) = wtw_sim(&["train", "--config", bad.to_str().unwrap(), "--out", out_s]);
+    assert!(!ok && stderr.contains("history_frames"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_embedded_default_policy_loads_and_runs() {
+    let (ok, stdout, stderr) = wtw_sim(&["run", "--scenario", "stand", "--seconds", "1", "--json"]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stdout.contains("policy default"), "{stdout}");
+}
