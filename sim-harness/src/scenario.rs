@@ -137,6 +137,7 @@ pub struct Scenario {
 /// Built-in scenarios: (name, JSON). Each is also a file in `sim-harness/scenarios/`.
 pub const BUILTIN: &[(&str, &str)] = &[
     ("stand", include_str!("../scenarios/stand.json")),
+    ("demo", include_str!("../scenarios/demo.json")),
     ("trot", include_str!("../scenarios/trot.json")),
     ("pronk", include_str!("../scenarios/pronk.json")),
     ("bound", include_str!("../scenarios/bound.json")),

@@ -450,3 +450,48 @@ impl TrainConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> TrainConfig {
+        let path = format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"));
+        TrainConfig::load(std::path::Path::new(&path)).unwrap()
+    }
+
+    #[test]
+    fn the_full_config_is_the_reference_and_small_differs_where_documented() {
+        let full = shipped("full.json");
+        let mut reference = TrainConfig::default();
+        reference.run.checkpoint_every = 400;
+        assert_eq!(full, reference);
+        let small = shipped("small.json");
+        assert_eq!(small.network.history_frames, 5);
+        assert_eq!(small.commands.gait_weights, [0.0, 1.0, 0.0, 0.0]);
+        // Rewards, curriculum and domain randomisation stay the reference's.
+        assert_eq!(small.rewards, reference.rewards);
+        assert_eq!(small.curriculum, reference.curriculum);
+        assert_eq!(small.domain_rand, reference.domain_rand);
+    }
+
+    #[test]
+    fn bad_configs_are_refused_with_the_key_named() {
+        for (text, key) in [
+            (r#"{"env": {"num_envs": 0}}"#, "num_envs"),
+            (r#"{"env": {"actuator": "hydraulic"}}"#, "actuator"),
+            (r#"{"network": {"actor_hidden": []}}"#, "hidden"),
+            (r#"{"ppo": {"schedule": "cosine"}}"#, "schedule"),
+            (r#"{"commands": {"frequency": [4.0, 2.0]}}"#, "range"),
+            (
+                r#"{"commands": {"gait_weights": [0, 0, 0, 0]}}"#,
+                "gait_weights",
+            ),
+            (r#"{"ppo": {"gamma": 1.5}}"#, "gamma"),
+            (r#"{"typo": 1}"#, "unknown field"),
+        ] {
+            let e = TrainConfig::from_json(text).unwrap_err();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+    }
+}
