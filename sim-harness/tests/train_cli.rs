@@ -75,6 +75,22 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
         "non-finite value in the log"
     );
 
+    // Seeded determinism: the same config trains to the same bytes.
+    let again = dir.join("again");
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        &tiny_config(&dir, 2),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(
+        std::fs::read(out.join("policy.wtwb")).unwrap()
+            == std::fs::read(again.join("policy.wtwb")).unwrap(),
+        "two runs of one seed exported different weights"
+    );
+
     // Resume to 3 iterations: one more row, the counters continue.
     let (ok, stdout, stderr) = wtw_sim(&[
         "train",

@@ -287,6 +287,10 @@ fn run<const F: usize, const LEN: usize>(
     let mut privileged = vec![0.0f32; envs * PRIVILEGED_LEN];
     venv.observe(&mut obs, &mut privileged);
     let mut ro = Rollout::new();
+    let mut reward_norm = cfg
+        .ppo
+        .normalize_rewards
+        .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma));
     let mut episodes: VecDeque<EpisodeRecord> = VecDeque::new();
     let total = cfg.run.max_iterations;
     let bar = progress_bar(progress, total, state.iteration);
@@ -322,8 +326,12 @@ fn run<const F: usize, const LEN: usize>(
             ro.means.extend_from_slice(&means);
             ro.values.extend_from_slice(&values);
             let (results, finished) = venv.step(&actions);
-            for r in &results {
-                ro.rewards.push(r.reward as f32);
+            for (e, r) in results.iter().enumerate() {
+                let scaled = match &mut reward_norm {
+                    Some(n) => n.scale(e, r.reward, r.done),
+                    None => r.reward,
+                };
+                ro.rewards.push(scaled as f32);
                 ro.dones.push(r.done);
                 ro.timeouts.push(r.timed_out);
                 reward_sum += r.reward;
@@ -448,6 +456,68 @@ fn run<const F: usize, const LEN: usize>(
     )
     .map_err(err)?;
     Ok(summary)
+}
+
+/// Reward normalisation as in the paper (off in the reference code): rewards divided by the
+/// running standard deviation of each env's discounted return (Welford over all envs' steps).
+/// The statistics restart on `--resume`.
+struct ReturnNormalizer {
+    returns: Vec<f64>,
+    gamma: f64,
+    count: f64,
+    mean: f64,
+    m2: f64,
+}
+
+impl ReturnNormalizer {
+    fn new(envs: usize, gamma: f64) -> Self {
+        ReturnNormalizer {
+            returns: vec![0.0; envs],
+            gamma,
+            count: 0.0,
+            mean: 0.0,
+            m2: 0.0,
+        }
+    }
+
+    fn scale(&mut self, env: usize, reward: f64, done: bool) -> f64 {
+        let Some(g) = self.returns.get_mut(env) else {
+            return reward;
+        };
+        *g = *g * self.gamma + reward;
+        let x = *g;
+        if done {
+            *g = 0.0;
+        }
+        self.count += 1.0;
+        let d = x - self.mean;
+        self.mean += d / self.count;
+        self.m2 += d * (x - self.mean);
+        let var = if self.count > 1.0 {
+            self.m2 / (self.count - 1.0)
+        } else {
+            1.0
+        };
+        reward / (var.sqrt() + 1e-8)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ReturnNormalizer;
+
+    #[test]
+    fn normalised_rewards_have_unit_scale_returns() {
+        let mut n = ReturnNormalizer::new(2, 0.99);
+        let mut last = 0.0;
+        for t in 0..5000 {
+            // Rewards of order 1e-3, as the reference's r⁺·exp(r⁻/σ).
+            let r = 1e-3 * (1.0 + (t as f64 * 0.37).sin());
+            last = n.scale(t % 2, r, t % 700 == 0);
+        }
+        // The return of 1e-3 rewards with γ 0.99 is ~0.1; its spread ~0.05: rewards scale ×~20.
+        assert!(last > 1e-3 && last < 1.0, "{last}");
+    }
 }
 
 fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::ProgressBar> {
