@@ -65,6 +65,12 @@ fn one_run(
     one_run_with_latency(policy, cfg, terrain, patch, seed, 0.0, 0.0)
 }
 
+/// One `behaviour.csv` row: table, command, then the eight means of [`behaviour_tables`].
+fn csv_row(csv: &mut String, table: &str, command: &str, v: &[f64]) {
+    let values: Vec<String> = v.iter().map(|x| format!("{x:.5}")).collect();
+    let _ = writeln!(csv, "{table},{command},{}", values.join(","));
+}
+
 /// The paper's flat-ground trot figures (r_vx, r_wz, r_cf, r_cv, survival).
 pub const PAPER_TROT_FLAT: [f64; 5] = [0.95, 0.89, 0.97, 0.98, 1.00];
 
@@ -136,11 +142,7 @@ fn behaviour_tables(
             v[4],
             ratios.join(" / ")
         );
-        let _ = writeln!(
-            csv,
-            "acceptance,vx={vx},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
-        );
+        csv_row(&mut csv, "acceptance", &format!("vx={vx}"), &v);
     }
     let p = PAPER_TROT_FLAT;
     let _ = writeln!(
@@ -166,11 +168,7 @@ fn behaviour_tables(
             "| {f} | {:.2} | {:.3} | {:.3} | {:.3} |",
             v[6], v[3], v[4], v[0]
         );
-        let _ = writeln!(
-            csv,
-            "frequency,f={f},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
-        );
+        csv_row(&mut csv, "frequency", &format!("f={f}"), &v);
     }
     let _ = writeln!(
         md,
@@ -189,11 +187,7 @@ fn behaviour_tables(
             "| {h} | {:.3} | {:.3} | {:.3} | {:.3} |",
             v[7], v[3], v[4], v[0]
         );
-        let _ = writeln!(
-            csv,
-            "footswing,h={h},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
-        );
+        csv_row(&mut csv, "footswing", &format!("h={h}"), &v);
     }
     let _ = writeln!(md);
     Ok((md, csv))

@@ -241,6 +241,23 @@ mod tests {
     use super::*;
     use wtw_core::GO1_WTW;
 
+    const ZEROS: [f32; 12] = [0.0; 12];
+
+    /// At rest, feet in contact, the previous step the same.
+    fn inputs(cmd: &Command) -> StepInputs<'_> {
+        StepInputs {
+            cfg: &GO1_WTW,
+            command: cmd,
+            gait_index: 0.25,
+            desired_contacts: [1.0; 4],
+            actions: &ZEROS,
+            last_actions: &ZEROS,
+            last_last_actions: &ZEROS,
+            last_qd: &[0.0; 12],
+            last_contact: [true; 4],
+        }
+    }
+
     fn standing() -> TrainState {
         // Feet under the hips at ground height (sphere centres 2 cm up), SDK order FR, FL, RR, RL.
         let foot = |x: f64, y: f64| [x, y, 0.02];
@@ -269,18 +286,7 @@ mod tests {
             frequency: 3.0,
             ..Command::IDLE_TROT
         };
-        let zeros = [0.0f32; 12];
-        let inp = StepInputs {
-            cfg: &GO1_WTW,
-            command: &cmd,
-            gait_index: 0.25,
-            desired_contacts: [1.0; 4],
-            actions: &zeros,
-            last_actions: &zeros,
-            last_last_actions: &zeros,
-            last_qd: &[0.0; 12],
-            last_contact: [true; 4],
-        };
+        let inp = inputs(&cmd);
         let (terms, contact) = compute(&standing(), &inp, &rw);
         assert_eq!(contact, [true; 4]);
         assert!((terms.values[0] - 1.0).abs() < 1e-12);
@@ -313,17 +319,9 @@ mod tests {
             vx: 1.0,
             ..Command::IDLE_TROT
         };
-        let zeros = [0.0f32; 12];
         let inp = StepInputs {
-            cfg: &GO1_WTW,
-            command: &cmd,
             gait_index: 0.0,
-            desired_contacts: [1.0; 4],
-            actions: &zeros,
-            last_actions: &zeros,
-            last_last_actions: &zeros,
-            last_qd: &[0.0; 12],
-            last_contact: [true; 4],
+            ..inputs(&cmd)
         };
         let (t, _) = compute(&standing(), &inp, &rw);
         assert!((t.values[0] - (-1.0f64 / 0.25).exp()).abs() < 1e-12);
