@@ -56,6 +56,13 @@ enum Cmd {
         #[arg(long)]
         resume: bool,
     },
+    /// Draw curves.png from a training log.csv (also while a training runs).
+    Curves {
+        #[arg(long)]
+        log: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// List the built-in scenarios.
     Scenarios,
 }
@@ -176,6 +183,8 @@ fn main() -> ExitCode {
             );
             outln!("written to {}", out.display());
         }),
+        Cmd::Curves { log, out } => wtw_sim::plot::write_training_curves(&log, &out)
+            .map(|()| outln!("written {}", out.display())),
         Cmd::Scenarios => {
             for (name, text) in wtw_sim::scenario::BUILTIN {
                 let d = Scenario::from_json(text)

@@ -308,12 +308,12 @@ const TRAINING_PANELS: &[(&str, &[&str])] = &[
         ],
     ),
     (
-        "curriculum reach |vx| [m/s]",
+        "curriculum coverage (fraction of grid cells)",
         &[
-            "reach_vx_trot",
-            "reach_vx_pronk",
-            "reach_vx_pace",
-            "reach_vx_bound",
+            "coverage_trot",
+            "coverage_pronk",
+            "coverage_pace",
+            "coverage_bound",
         ],
     ),
     ("action std, KL ×10", &["action_std", "kl_x10"]),
@@ -337,6 +337,9 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
     if rows.len() < 2 {
         return Err("plot: fewer than two logged iterations".into());
     }
+    // At most ~800 points per line: the picture is the same and the PNG stays small.
+    let stride = rows.len().div_ceil(800);
+    let rows: Vec<Vec<f64>> = rows.into_iter().step_by(stride).collect();
     let col = |name: &str| -> Option<Vec<f64>> {
         if name == "kl_x10" {
             let k = header.iter().position(|h| *h == "kl")?;
@@ -355,11 +358,19 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
     let panels = root.split_evenly((3, 2));
     let colors = [BLUE, RED, GREEN, MAGENTA];
     for (area, (title, names)) in panels.iter().zip(TRAINING_PANELS) {
-        let series: Vec<(&str, Vec<f64>)> = names
+        let mut series: Vec<(&str, Vec<f64>)> = names
             .iter()
             .filter_map(|n| col(n).map(|v| (*n, v)))
             .filter(|(_, v)| v.iter().any(|y| y.is_finite() && *y != 0.0))
             .collect();
+        // Curricula of gaits that were not trained stay at their initial value: drop flat series
+        // when another one moves.
+        let moves = |v: &Vec<f64>| v.iter().any(|y| (y - v[0]).abs() > 1e-9);
+        if series.iter().any(|(_, v)| moves(v)) {
+            series.retain(|(_, v)| moves(v));
+        } else {
+            series.truncate(1);
+        }
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (_, v) in &series {
             for &y in v.iter().filter(|y| y.is_finite()) {
@@ -370,7 +381,9 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
         if !lo.is_finite() {
             (lo, hi) = (0.0, 1.0);
         }
-        let pad = ((hi - lo) * 0.05).max(1e-6);
+        let pad = ((hi - lo) * 0.05)
+            .max(0.05 * hi.abs().max(lo.abs()))
+            .max(1e-6);
         let mut chart = ChartBuilder::on(area)
             .caption(*title, ("sans-serif", 18))
             .margin(8)
