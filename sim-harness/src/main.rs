@@ -55,6 +55,9 @@ enum Cmd {
         /// Continue from the checkpoint in --out.
         #[arg(long)]
         resume: bool,
+        /// Skip the evaluation of the exported policy at the end (into --out/eval).
+        #[arg(long)]
+        no_eval: bool,
     },
     /// Draw curves.png from a training log.csv (also while a training runs).
     Curves {
@@ -167,22 +170,8 @@ fn main() -> ExitCode {
             config,
             out,
             resume,
-        } => wtw_sim::train::train(&config, &out, resume, true).map(|s| {
-            outln!("| iterations | env steps | wall [s] | env steps/s | optimiser samples/s | rollout share | episode [s] | time-outs |");
-            outln!("|---:|---:|---:|---:|---:|---:|---:|---:|");
-            outln!(
-                "| {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.2} |",
-                s.iterations,
-                s.env_steps,
-                s.wall_s,
-                s.env_steps_per_s,
-                s.optimizer_samples_per_s,
-                s.rollout_fraction,
-                s.mean_episode_s,
-                s.timeout_fraction
-            );
-            outln!("written to {}", out.display());
-        }),
+            no_eval,
+        } => train(&config, &out, resume, !no_eval),
         Cmd::Curves { log, out } => wtw_sim::plot::write_training_curves(&log, &out)
             .map(|()| outln!("written {}", out.display())),
         Cmd::Scenarios => {
@@ -202,6 +191,53 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn train(config: &Path, out: &Path, resume: bool, evaluate: bool) -> Result<(), String> {
+    let s = wtw_sim::train::train(config, out, resume, true)?;
+    outln!("| iterations | env steps | wall [s] | env steps/s | optimiser samples/s | rollout share | episode [s] | time-outs |");
+    outln!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+    outln!(
+        "| {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {:.2} |",
+        s.iterations,
+        s.env_steps,
+        s.wall_s,
+        s.env_steps_per_s,
+        s.optimizer_samples_per_s,
+        s.rollout_fraction,
+        s.mean_episode_s,
+        s.timeout_fraction
+    );
+    outln!("written to {}", out.display());
+    if !evaluate {
+        return Ok(());
+    }
+    // A quick look with the harness metrics (trot only, one seed; `wtw-sim eval` for the full
+    // sweep). Shapes the simulator has no policy type for are trained and exported but not run.
+    let policy = out.join("policy.wtwb");
+    let spec = match PolicySpec::parse(&policy.to_string_lossy(), None) {
+        Ok(s) => s,
+        Err(e) => {
+            outln!("no evaluation: {e}");
+            return Ok(());
+        }
+    };
+    let cfg = wtw_sim::eval::EvalConfig {
+        seeds: 1,
+        seconds: 5.0,
+        acceptance_seconds: 10.0,
+        gaits: vec!["trot".into()],
+        ..Default::default()
+    };
+    let note = format!(
+        "policy `{}` (quick evaluation at the end of training)",
+        policy.display()
+    );
+    let md = wtw_sim::eval::run_eval(spec.policy()?, &note, &cfg, &out.join("eval"), &|s| {
+        eprintln!("eval: {s}")
+    })?;
+    outln!("{md}");
+    Ok(())
 }
 
 fn infer(adaptation: &PathBuf, body: &PathBuf, input: &PathBuf) -> Result<(), String> {

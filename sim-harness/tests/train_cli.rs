@@ -83,6 +83,7 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
         &tiny_config(&dir, 2),
         "--out",
         again.to_str().unwrap(),
+        "--no-eval",
     ]);
     assert!(ok, "{stderr}");
     assert!(
@@ -101,6 +102,9 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
         "--resume",
     ]);
     assert!(ok, "{stdout}\n{stderr}");
+    // Without --no-eval the run ends with the harness metrics of its export.
+    assert!(stdout.contains("## Trot acceptance"), "{stdout}");
+    assert!(out.join("eval/eval.md").exists() && out.join("eval/behaviour.csv").exists());
     let rows = log_rows(&out);
     assert_eq!(rows.len(), 3);
     assert_eq!(rows[2][0], 3.0);
