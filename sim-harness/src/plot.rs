@@ -353,7 +353,7 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
         .iter()
         .map(|v| v / 1e6)
         .collect();
-    let root = BitMapBackend::new(png, (1200, 1000)).into_drawing_area();
+    let root = BitMapBackend::new(png, (1000, 840)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let panels = root.split_evenly((3, 2));
     let colors = [BLUE, RED, GREEN, MAGENTA];
