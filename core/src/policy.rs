@@ -261,3 +261,64 @@ pub type SmallPolicy<'a, W = f32> = AdaptedPolicy<
     2,
     352,
 >;
+
+/// Either policy shape the WTW 30-frame controller runs: the published one or the project's
+/// small trained one (on the newest 5 frames). Chosen by the tensors' shapes at load time.
+#[derive(Clone, Copy, Debug)]
+#[allow(clippy::large_enum_variant)] // copied once per run, never per tick
+pub enum WtwOrSmall<'a> {
+    Wtw(WtwPolicy<'a>),
+    Small(RecentFrames<SmallPolicy<'a>, 2100>),
+}
+
+/// Neither shape fits: why not, for each.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoShapeFits {
+    pub wtw: WeightError,
+    pub small: WeightError,
+}
+
+impl core::fmt::Display for NoShapeFits {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "not the WTW shape ({}) nor the small trained shape ({})",
+            self.wtw, self.small
+        )
+    }
+}
+
+impl<'a> WtwOrSmall<'a> {
+    /// The published shape if the tensors fit it, else the small shape (module prefixes as in
+    /// [`AdaptedPolicy::load_modules`]).
+    pub fn load_modules(
+        adaptation: &dyn TensorSource<'a>,
+        body: &dyn TensorSource<'a>,
+    ) -> Result<Self, NoShapeFits> {
+        let wtw = match WtwPolicy::load_modules(adaptation, body) {
+            Ok(p) => return Ok(WtwOrSmall::Wtw(p)),
+            Err(e) => e,
+        };
+        SmallPolicy::<f32>::load_modules(adaptation, body)
+            .map(|p| WtwOrSmall::Small(RecentFrames(p)))
+            .map_err(|small| NoShapeFits { wtw, small })
+    }
+}
+
+impl Policy for WtwOrSmall<'_> {
+    const HISTORY_LEN: usize = 2100;
+
+    fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError> {
+        match self {
+            WtwOrSmall::Wtw(p) => p.infer(history, out),
+            WtwOrSmall::Small(p) => p.infer(history, out),
+        }
+    }
+
+    fn warm(&self) {
+        match self {
+            WtwOrSmall::Wtw(p) => p.warm(),
+            WtwOrSmall::Small(p) => p.warm(),
+        }
+    }
+}

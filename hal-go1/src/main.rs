@@ -272,7 +272,7 @@ fn replay(a: &ArgMatches) -> Res {
 
 fn run(a: &ArgMatches) -> Res {
     use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};
-    use wtw_core::policy::{RecentFrames, SmallPolicy, WtwPolicy};
+    use wtw_core::policy::WtwOrSmall;
     use wtw_core::weights::owned::OwnedTensors;
 
     let load = |p: &str| {
@@ -287,23 +287,10 @@ fn run(a: &ArgMatches) -> Res {
         Some(p) => load(p)?,
         None => body.clone(),
     };
-    let mut small_policy: Option<RecentFrames<SmallPolicy<'_>, 2100>> = None;
     // The published shape (30 × 70) or the project's reduced trained shape (5 × 70, read from the
     // newest frames of the same 30-frame controller).
-    let policy = match WtwPolicy::from_owned(&adaptation, &body) {
-        Ok(p) => Some(p),
-        Err(wtw) => {
-            let small = SmallPolicy::<f32>::load_modules(&adaptation.source(), &body.source())
-                .map_err(|small| {
-                    format!("building the policy: not the WTW shape ({wtw}) nor the small trained shape ({small})")
-                })?;
-            if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
-                return Err("--threads 2 splits the WTW-shape networks only".into());
-            }
-            small_policy = Some(RecentFrames(small));
-            None
-        }
-    };
+    let policy = WtwOrSmall::load_modules(&adaptation.source(), &body.source())
+        .map_err(|e| format!("building the policy: {e}"))?;
     let mut options = ControllerOptions::default();
     options.history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,
@@ -322,11 +309,14 @@ fn run(a: &ArgMatches) -> Res {
     if let Some(t) = a.get_one::<f32>("tilt-limit") {
         options.tilt_limit = *t;
     }
-    let Some(policy) = policy else {
-        return match small_policy {
-            Some(small) => run_controller(a, small, options),
-            None => Err("no policy".into()),
-        };
+    let policy = match policy {
+        WtwOrSmall::Wtw(p) => p,
+        WtwOrSmall::Small(small) => {
+            if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
+                return Err("--threads 2 splits the WTW-shape networks only".into());
+            }
+            return run_controller(a, small, options);
+        }
     };
     match a.get_one::<u32>("threads").copied().unwrap_or(1) {
         1 => run_controller(a, policy, options),

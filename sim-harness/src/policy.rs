@@ -5,7 +5,7 @@
 
 use std::path::Path;
 use wtw_core::mlp::MlpError;
-use wtw_core::policy::{Policy, PolicyOutput, RecentFrames, SmallPolicy, WtwPolicy};
+use wtw_core::policy::{Policy, PolicyOutput, WtwOrSmall, WtwPolicy};
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
@@ -22,10 +22,9 @@ pub enum Go1Policy<'a> {
     /// Every action 0: the controller holds the default pose (kp 20, kd 0.5). Not a walking
     /// policy; it shows the physics, sensors, PD path and timing honestly.
     Zero,
-    /// Adaptation module + body (a trained policy, or the random stand-in body).
-    Wtw(WtwPolicy<'a>),
-    /// The reduced trained shape, reading the newest 5 of the 30 frames.
-    Small(RecentFrames<SmallPolicy<'a>, 2100>),
+    /// Adaptation module + body: the published shape (a trained policy, or the random stand-in
+    /// body) or the reduced trained shape, reading the newest 5 of the 30 frames.
+    Trained(WtwOrSmall<'a>),
 }
 
 impl Policy for Go1Policy<'_> {
@@ -43,21 +42,19 @@ impl Policy for Go1Policy<'_> {
                 *out = PolicyOutput::default();
                 Ok(())
             }
-            Go1Policy::Wtw(p) => p.infer(history, out),
-            Go1Policy::Small(p) => p.infer(history, out),
+            Go1Policy::Trained(p) => p.infer(history, out),
         }
     }
 
     fn warm(&self) {
         match self {
             Go1Policy::Zero => {}
-            Go1Policy::Wtw(p) => p.warm(),
-            Go1Policy::Small(p) => p.warm(),
+            Go1Policy::Trained(p) => p.warm(),
         }
     }
 }
 
-/// Weights a [`Go1Policy::Wtw`] borrows from; keep it alive while the policy runs.
+/// Weights a [`Go1Policy::Trained`] borrows from; keep it alive while the policy runs.
 pub struct PolicyWeights {
     pub adaptation: OwnedTensors,
     pub body: OwnedTensors,
@@ -138,18 +135,9 @@ impl PolicySpec {
 }
 
 impl PolicyWeights {
-    /// The published shape if the tensors fit it, else the reduced trained shape.
     fn policy(&self) -> Result<Go1Policy<'_>, String> {
-        let wtw = match WtwPolicy::from_owned(&self.adaptation, &self.body) {
-            Ok(p) => return Ok(Go1Policy::Wtw(p)),
-            Err(e) => e,
-        };
-        match SmallPolicy::load_modules(&self.adaptation.source(), &self.body.source()) {
-            Ok(p) => Ok(Go1Policy::Small(RecentFrames(p))),
-            Err(small) => Err(format!(
-                "loading the policy {}: not the WTW shape ({wtw}) nor the small trained shape ({small})",
-                self.label
-            )),
-        }
+        WtwOrSmall::load_modules(&self.adaptation.source(), &self.body.source())
+            .map(Go1Policy::Trained)
+            .map_err(|e| format!("loading the policy {}: {e}", self.label))
     }
 }

@@ -103,8 +103,10 @@ pub struct TrainState {
     pub foot_force_normal: [f64; NUM_FEET],
     /// Thigh and calf bodies (of 8) touching the world with more than 0.1 N.
     pub leg_collisions: u32,
-    /// The trunk touches the world with more than 1 N.
-    pub trunk_contact: bool,
+    /// Total contact force between the trunk and the world [N] (training terminates above 1 N).
+    pub trunk_force: f64,
+    /// The trunk is in contact with the world at all (the harness's fall test).
+    pub trunk_touch: bool,
 }
 
 /// The simulated Go1.
@@ -337,32 +339,15 @@ impl Go1Sim {
         };
         self.power_acc = 0.0;
         self.power_steps = 0;
-        let xpos = self.data.geom_xpos();
-        for (k, &g) in self.ids.foot_geoms.iter().enumerate() {
-            s.foot_height[k] = xpos[g][2] - FOOT_RADIUS;
-            if let Ok(v) = self
-                .data
-                .try_object_velocity(MjtObjBase::mjOBJ_GEOM, g, false)
-            {
-                s.foot_speed[k] = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt();
-            }
+        // One readout of feet and contacts for both the metrics and the training rewards.
+        let t = self.train_state();
+        for k in 0..NUM_FEET {
+            s.foot_height[k] = t.foot_pos[k][2] - FOOT_RADIUS;
+            let v = t.foot_vel[k];
+            s.foot_speed[k] = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         }
-        let contacts = self.data.contact();
-        for (i, c) in contacts.iter().enumerate() {
-            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
-            for (k, &foot) in self.ids.foot_geoms.iter().enumerate() {
-                if g1 == foot || g2 == foot {
-                    if let Ok(f) = self.data.try_contact_force(i) {
-                        s.foot_force[k] += (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-                    }
-                }
-            }
-            let external = |g: usize| g < self.ids.robot_geoms_start;
-            let trunk = |g: usize| self.ids.trunk_geoms.contains(&g);
-            if (trunk(g1) && external(g2)) || (trunk(g2) && external(g1)) {
-                s.trunk_contact = true;
-            }
-        }
+        s.foot_force = t.foot_force;
+        s.trunk_contact = t.trunk_touch;
         s
     }
 
@@ -453,8 +438,9 @@ impl Go1Sim {
                 s.foot_force_normal[k] += f[0].abs();
             } else if let Some(Some(slot)) = self.ids.leg_slot.get(robot) {
                 leg_force[*slot as usize] += norm;
-            } else if self.ids.trunk_geoms.contains(&robot) && norm > 1.0 {
-                s.trunk_contact = true;
+            } else if self.ids.trunk_geoms.contains(&robot) {
+                s.trunk_force += norm;
+                s.trunk_touch = true;
             }
         }
         s.leg_collisions = leg_force.iter().filter(|&&f| f > 0.1).count() as u32;

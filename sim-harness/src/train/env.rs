@@ -66,6 +66,8 @@ pub struct Env<const F: usize, const LEN: usize> {
     restitution: f64,
     last_qd: [f64; NUM_JOINTS],
     last_last_actions: [f32; NUM_JOINTS],
+    /// Joint targets sent one and two steps ago (SDK order).
+    last_targets: [[f32; NUM_JOINTS]; 2],
     last_contact: [bool; 4],
     interval: IntervalScore,
     interval_steps: u32,
@@ -141,6 +143,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             restitution,
             last_qd: [0.0; NUM_JOINTS],
             last_last_actions: [0.0; NUM_JOINTS],
+            last_targets: [GO1_WTW.default_pose_sdk(); 2],
             last_contact: [true; 4],
             interval: IntervalScore::default(),
             interval_steps: 0,
@@ -250,6 +253,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.steps_run = 0;
         self.last_qd = [0.0; NUM_JOINTS];
         self.last_last_actions = [0.0; NUM_JOINTS];
+        self.last_targets = [first.q_des; 2];
         self.last_contact = [true; 4];
         self.episode_terms = [0.0; NUM_TERMS];
         self.episode_reward = 0.0;
@@ -304,12 +308,14 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                 actions: self.controller.actions(),
                 last_actions: &last_actions_before,
                 last_last_actions: &self.last_last_actions,
+                targets: [&targets.q_des, &self.last_targets[0], &self.last_targets[1]],
                 last_qd: &self.last_qd,
                 last_contact: self.last_contact,
             },
             &cfg.rewards,
         );
         self.last_last_actions = last_actions_before;
+        self.last_targets = [targets.q_des, self.last_targets[0]];
         self.last_qd = state.qd;
         self.last_contact = contact;
         let weighted: [f64; NUM_TERMS] = std::array::from_fn(|k| terms.values[k] * weights[k]);
@@ -331,7 +337,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.episode_step += 1;
         self.steps_run += 1;
         let rpy = rpy_from_quat(state.quat);
-        let fell = state.trunk_contact
+        let fell = state.trunk_force > 1.0
             || state.base_pos[2] < cfg.env.terminal_body_height
             || rpy[0].abs() > cfg.env.terminal_tilt
             || rpy[1].abs() > cfg.env.terminal_tilt

@@ -25,8 +25,7 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 use wtw_core::types::NUM_JOINTS;
-use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
-use wtw_core::weights::Shape;
+use wtw_core::weights::owned::OwnedTensors;
 
 /// Episodes the logged means run over.
 const EPISODE_WINDOW: usize = 400;
@@ -107,19 +106,6 @@ fn load_state(out: &Path) -> Result<CheckpointState, String> {
     serde_json::from_str(&text).map_err(|e| format!("train: {}: {e}", path.display()))
 }
 
-fn tensor(name: String, t: &candle_core::Tensor) -> Result<OwnedTensor, String> {
-    let dims = t.dims().to_vec();
-    Ok(OwnedTensor {
-        name,
-        shape: Shape::new(&dims).ok_or_else(|| err("tensor rank above 4"))?,
-        data: t
-            .flatten_all()
-            .map_err(err)?
-            .to_vec1::<f32>()
-            .map_err(err)?,
-    })
-}
-
 /// The blob format's directory is bounded (a deploy format), so the checkpoint is one blob per
 /// group: parameters, Adam first and second moments, the adaptation optimiser's moments.
 const CHECKPOINT_GROUPS: [&str; 5] = ["param", "adam_m", "adam_v", "adapt_m", "adapt_v"];
@@ -146,7 +132,7 @@ fn save_checkpoint(out: &Path, ppo: &Ppo, state: &CheckpointState) -> Result<(),
         let t = tensors
             .iter()
             .enumerate()
-            .map(|(i, x)| tensor(format!("{name}.{i}"), x))
+            .map(|(i, x)| ppo::owned_tensor(format!("{name}.{i}"), x).map_err(err))
             .collect::<Result<Vec<_>, _>>()?;
         let blob = wtw_core::weights::blob::to_vec(&OwnedTensors { tensors: t }.source())
             .map_err(|e| err(format!("{e:?}")))?;

@@ -65,16 +65,25 @@ impl Mlp {
     pub fn export(&self, prefix: &str, out: &mut Vec<OwnedTensor>) -> R<()> {
         for (k, (w, b)) in self.layers.iter().enumerate() {
             for (name, t) in [("weight", w), ("bias", b)] {
-                let dims = t.as_tensor().dims().to_vec();
-                out.push(OwnedTensor {
-                    name: format!("{prefix}{}.{name}", 2 * k),
-                    shape: Shape::new(&dims).unwrap_or_default(),
-                    data: t.as_tensor().flatten_all()?.to_vec1::<f32>()?,
-                });
+                out.push(owned_tensor(
+                    format!("{prefix}{}.{name}", 2 * k),
+                    t.as_tensor(),
+                )?);
             }
         }
         Ok(())
     }
+}
+
+/// A tensor as the core's owned, named f32 tensor (for export and checkpoints).
+pub fn owned_tensor(name: String, t: &Tensor) -> R<OwnedTensor> {
+    let shape = Shape::new(t.dims())
+        .ok_or_else(|| candle_core::Error::Msg(format!("{name}: rank above 4")))?;
+    Ok(OwnedTensor {
+        name,
+        shape,
+        data: t.flatten_all()?.to_vec1::<f32>()?,
+    })
 }
 
 /// Adam (Kingma & Ba) with its moments kept as tensors, so a checkpoint can carry them.

@@ -3,7 +3,7 @@
 //! Feet here are in policy order (FL, FR, RL, RR), like the gait clock.
 
 use super::config::RewardConfig;
-use crate::sim::{rotate_inverse, TrainState};
+use crate::sim::{rotate_inverse, rpy_from_quat, TrainState};
 use wtw_core::gait::{swing_shape, GaitTiming};
 use wtw_core::types::{Command, NUM_FEET, NUM_JOINTS};
 use wtw_core::RobotConfig;
@@ -51,20 +51,14 @@ pub struct StepInputs<'a> {
     /// a_t and a_{t−1} (clipped, policy order).
     pub actions: &'a [f32; NUM_JOINTS],
     pub last_actions: &'a [f32; NUM_JOINTS],
-    /// a_{t−2}, for the second-order smoothness term.
+    /// a_{t−2}, for the second-order smoothness term's mask.
     pub last_last_actions: &'a [f32; NUM_JOINTS],
+    /// Joint targets sent at t, t−1, t−2 (the controller's `q_des`, SDK order).
+    pub targets: [&'a [f32; NUM_JOINTS]; 3],
     /// Joint rates at the previous step (SDK order).
     pub last_qd: &'a [f64; NUM_JOINTS],
     /// Whether each foot (policy order) was in contact at the previous step.
     pub last_contact: [bool; NUM_FEET],
-}
-
-/// Joint-target offsets of an action (policy order): 0.25·a, hips × 0.5.
-fn target_offsets(cfg: &RobotConfig, a: &[f32; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
-    std::array::from_fn(|j| {
-        let hip = if j % 3 == 0 { cfg.hip_scale } else { 1.0 };
-        (a[j] * cfg.action_scale * hip) as f64
-    })
 }
 
 fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
@@ -148,11 +142,8 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
             (target - pos[i][2]).powi(2) * (1.0 - cd[i])
         })
         .sum();
-    let (q0, q1, q2) = (
-        target_offsets(inp.cfg, inp.actions),
-        target_offsets(inp.cfg, inp.last_actions),
-        target_offsets(inp.cfg, inp.last_last_actions),
-    );
+    // The targets the controller mapped the actions to, in the actions' (policy) order.
+    let [q0, q1, q2] = inp.targets.map(|t| inp.cfg.to_sim(t).map(|q| q as f64));
     t[15] = (0..NUM_JOINTS)
         .filter(|&j| inp.last_actions[j] != 0.0)
         .map(|j| (q0[j] - q1[j]).powi(2))
@@ -162,8 +153,7 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
         .map(|j| (q0[j] - 2.0 * q1[j] + q2[j]).powi(2))
         .sum();
     // Raibert heuristic: feet relative to the base in the yaw-only frame.
-    let [qw, qx, qy, qz] = s.quat;
-    let yaw = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
+    let yaw = rpy_from_quat(s.quat)[2];
     let yaw_quat = [(0.5 * yaw).cos(), 0.0, 0.0, (0.5 * yaw).sin()];
     let f = (c.frequency as f64).max(1e-3);
     let (width, length) = (c.stance_width as f64, c.stance_length as f64);
@@ -244,7 +234,7 @@ mod tests {
     const ZEROS: [f32; 12] = [0.0; 12];
 
     /// At rest, feet in contact, the previous step the same.
-    fn inputs(cmd: &Command) -> StepInputs<'_> {
+    fn inputs<'a>(cmd: &'a Command, targets: &'a [f32; 12]) -> StepInputs<'a> {
         StepInputs {
             cfg: &GO1_WTW,
             command: cmd,
@@ -253,6 +243,7 @@ mod tests {
             actions: &ZEROS,
             last_actions: &ZEROS,
             last_last_actions: &ZEROS,
+            targets: [targets; 3],
             last_qd: &[0.0; 12],
             last_contact: [true; 4],
         }
@@ -286,7 +277,8 @@ mod tests {
             frequency: 3.0,
             ..Command::IDLE_TROT
         };
-        let inp = inputs(&cmd);
+        let q = GO1_WTW.default_pose_sdk();
+        let inp = inputs(&cmd, &q);
         let (terms, contact) = compute(&standing(), &inp, &rw);
         assert_eq!(contact, [true; 4]);
         assert!((terms.values[0] - 1.0).abs() < 1e-12);
@@ -319,9 +311,10 @@ mod tests {
             vx: 1.0,
             ..Command::IDLE_TROT
         };
+        let q = GO1_WTW.default_pose_sdk();
         let inp = StepInputs {
             gait_index: 0.0,
-            ..inputs(&cmd)
+            ..inputs(&cmd, &q)
         };
         let (t, _) = compute(&standing(), &inp, &rw);
         assert!((t.values[0] - (-1.0f64 / 0.25).exp()).abs() < 1e-12);
