@@ -17,6 +17,8 @@ extern crate std;
 pub mod action;
 pub mod config;
 pub mod controller;
+#[cfg(feature = "default-policy")]
+pub mod default_policy;
 pub mod gait;
 pub mod history;
 pub mod mlp;

@@ -4,9 +4,9 @@
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use std::time::{Duration, Instant};
-use wtw_hal_go1::lcm::datagram::{self, Datagram};
-use wtw_hal_go1::lcm::reassembly::{Reassembler, ReassemblyLimits};
-use wtw_hal_go1::lcm::{BridgeMessage, BridgeType};
+use wtw_lcm::datagram::{self, Datagram};
+use wtw_lcm::reassembly::{Reassembler, ReassemblyLimits};
+use wtw_lcm::{BridgeMessage, BridgeType};
 
 fuzz_target!(|data: &[u8]| {
     let limits = ReassemblyLimits {

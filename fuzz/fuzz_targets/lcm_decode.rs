@@ -2,7 +2,7 @@
 //! decoded message re-encodes to exactly the input (the codec is a bijection on accepted input).
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use wtw_hal_go1::lcm::{BridgeMessage, BridgeType};
+use wtw_lcm::{BridgeMessage, BridgeType};
 
 fuzz_target!(|data: &[u8]| {
     for ty in BridgeType::ALL {

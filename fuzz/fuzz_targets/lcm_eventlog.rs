@@ -2,7 +2,7 @@
 //! bytes held than the input has (forged lengths must not allocate).
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use wtw_hal_go1::lcm::eventlog::{LogEvent, LogReader};
+use wtw_lcm::eventlog::{LogEvent, LogReader};
 
 fuzz_target!(|data: &[u8]| {
     let mut reader = LogReader::new(data);

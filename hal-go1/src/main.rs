@@ -82,7 +82,7 @@ fn cli() -> Cli {
             Cli::new("run")
                 .about("Run the WTW controller at 50 Hz against the bridge (RC: R2 calibrate/start/pause, L2 log, L1/R1 modes, A/B/X/Y gaits)")
                 .arg(Arg::new("policy").long("policy").required(true).value_name("FILE")
-                    .help("body weights (safetensors, blob or TorchScript); may also hold adaptation.* tensors"))
+                    .help("`default` (the embedded trained policy) or body weights (safetensors, blob or TorchScript); may also hold adaptation.* tensors"))
                 .arg(Arg::new("adaptation").long("adaptation").value_name("FILE").help("adaptation-module weights, if not in --policy"))
                 .arg(url_arg())
                 .arg(seconds())
@@ -275,8 +275,15 @@ fn run(a: &ArgMatches) -> Res {
     use wtw_core::policy::WtwOrSmall;
     use wtw_core::weights::owned::OwnedTensors;
 
+    // `default`: the project's trained policy embedded in the core (the same bytes `wtw-sim`
+    // flies by default).
     let load = |p: &str| {
-        OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"))
+        if p == "default" {
+            OwnedTensors::from_bytes(wtw_core::default_policy::wtwb())
+                .map_err(|e| format!("the embedded default policy: {e}"))
+        } else {
+            OwnedTensors::from_file(Path::new(p)).map_err(|e| format!("loading weights: {e}"))
+        }
     };
     let body = load(
         a.get_one::<String>("policy")
@@ -377,7 +384,14 @@ fn run_controller<P: wtw_core::policy::Policy>(
     };
     eprintln!("[wtw-go1] run on {url}: waiting for bridge state (leg_control_data, state_estimator_data, rc_command)");
     let report = run_loop(&mut reader, &mut writer, &mut runner, &cfg)?;
-    let summary = report.summary_json();
+    let mut summary = report.summary_json();
+    let stats = runner.stats();
+    summary["out_of_order_dropped"] = reader.out_of_order().into();
+    summary["undecodable"] = reader.undecodable.into();
+    summary["damping_entries"] = stats.damping_entries.into();
+    summary["estops"] = stats.estops.into();
+    summary["rc_losses"] = stats.rc_losses.into();
+    summary["final_phase"] = runner.phase().name().into();
     eprintln!("[wtw-go1] {summary}");
     if let Some(p) = a.get_one::<String>("report-json") {
         std::fs::write(p, format!("{summary}\n"))?;

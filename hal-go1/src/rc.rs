@@ -230,6 +230,13 @@ impl RcMapper {
         ev
     }
 
+    /// Forgets the stick positions (all four axes read 0 until the next message): what the
+    /// runner does when the rc stream is lost. Modes, gait and button state are kept.
+    pub fn centre_sticks(&mut self) {
+        self.latest.left_stick = [0.0; 2];
+        self.latest.right_stick = [0.0; 2];
+    }
+
     /// The command for the latest sticks, modes and gait (SI units, unscaled).
     pub fn command(&self) -> Command {
         let c = &self.config;

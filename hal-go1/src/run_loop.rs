@@ -12,6 +12,7 @@
 
 use crate::lcm::eventlog::{now_utime, LogWriter};
 use crate::lcm::messages::channel;
+use crate::lcm::order::NewestOnly;
 use crate::lcm::transport::Lcm;
 use crate::lcm::url::UdpmUrl;
 use crate::lcm::{LegControlData, PdTauTargets, RcCommand, StateEstimator};
@@ -40,10 +41,14 @@ pub trait WriteTargets {
     fn write(&mut self, targets: &PdTauTargets) -> io::Result<()>;
 }
 
-/// Reads the bridge's three state channels over LCM; undecodable messages are counted, skipped.
+/// Reads the bridge's three state channels over LCM; undecodable messages are counted, skipped,
+/// and so are duplicated or late (reordered) datagrams: per channel, only a message newer than
+/// the last one used (by the bridge's LCM sequence number) is passed on, so the state the
+/// controller sees never goes back in time.
 pub struct LcmSensorReader {
     lcm: Lcm,
     pub undecodable: u64,
+    order: [NewestOnly<std::net::SocketAddr>; 3],
     /// Raw copies for the optional per-tick log: (channel, payload) of the last message read.
     last_raw: Option<(&'static str, [u8; 272], usize)>,
 }
@@ -60,12 +65,18 @@ impl LcmSensorReader {
         Ok(LcmSensorReader {
             lcm,
             undecodable: 0,
+            order: [NewestOnly::new(); 3],
             last_raw: None,
         })
     }
 
     pub fn transport(&self) -> &Lcm {
         &self.lcm
+    }
+
+    /// Duplicated or out-of-order datagrams dropped so far (all three channels).
+    pub fn out_of_order(&self) -> u64 {
+        self.order.iter().map(|o| o.dropped()).sum()
     }
 
     /// The raw bytes of the last message `read` returned (for logging).
@@ -80,6 +91,15 @@ impl ReadSensors for LcmSensorReader {
             let Some(m) = self.lcm.recv_until(Some(deadline))? else {
                 return Ok(None);
             };
+            let slot = match m.channel {
+                channel::STATE_ESTIMATOR_DATA => 0,
+                channel::LEG_CONTROL_DATA => 1,
+                channel::RC_COMMAND => 2,
+                _ => continue,
+            };
+            if !self.order[slot].accept(m.source, m.seqno) {
+                continue;
+            }
             let (name, input) = match m.channel {
                 channel::LEG_CONTROL_DATA => (
                     channel::LEG_CONTROL_DATA,
@@ -412,7 +432,7 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
                     }
                 }
                 BridgeInput::Imu(m) => runner.on_imu(&m, us(at)),
-                BridgeInput::Rc(m) => runner.on_rc(&m),
+                BridgeInput::Rc(m) => runner.on_rc(&m, us(at)),
             }
         }
         let now = Instant::now();
@@ -451,6 +471,14 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
                 prompt(&runner.phase())
             ));
             last_phase = phase;
+        }
+        if events.rc_lost {
+            status.announce(
+                "rc_command lost: sticks read as centred (walking stops) until it returns",
+            );
+        }
+        if events.rc_restored {
+            status.announce("rc_command back: sticks live again");
         }
         if events.rc.left_mode_changed || events.rc.right_mode_changed {
             status.announce(&format!(

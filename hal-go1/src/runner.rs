@@ -100,6 +100,10 @@ pub struct TickEvents {
     pub damping_entered: bool,
     pub log_start: bool,
     pub log_stop: bool,
+    /// rc_command stopped for `rc_timeout_us`: the sticks now read as centred.
+    pub rc_lost: bool,
+    /// rc_command came back after a loss.
+    pub rc_restored: bool,
     pub rc: RcEvents,
 }
 
@@ -126,6 +130,10 @@ pub struct RunnerConfig {
     pub ramp_rate: f32,
     /// The ramp ends when every joint is this close to its goal [rad].
     pub ramp_tolerance: f32,
+    /// No rc_command for this long [µs] (the bridge sends it at 500 Hz) → the sticks read as
+    /// centred until it comes back: the robot stops walking and keeps its balance, rather than
+    /// walking on with the last stick values of a dead remote link.
+    pub rc_timeout_us: i64,
 }
 
 impl RunnerConfig {
@@ -149,6 +157,7 @@ impl RunnerConfig {
             q_max: cfg.to_sdk(&cfg.q_max),
             ramp_rate: 1.0,
             ramp_tolerance: 0.01,
+            rc_timeout_us: 250_000,
         }
     }
 }
@@ -172,6 +181,8 @@ pub struct RunnerStats {
     pub damping_entries: u64,
     pub estops: u64,
     pub bad_sticks: u64,
+    /// Times the rc_command stream was lost (sticks centred).
+    pub rc_losses: u64,
     /// Age of the leg state used by the last tick [µs].
     pub last_state_age_us: i64,
 }
@@ -184,6 +195,9 @@ pub struct Runner<L> {
     leg: Option<Stamped<LegControlData>>,
     imu: Option<Stamped<StateEstimator>>,
     pending_rc: RcEvents,
+    /// When the last rc message arrived [µs], and whether the stream counts as lost.
+    last_rc_us: Option<i64>,
+    rc_lost: bool,
     logging: bool,
     stats: RunnerStats,
 }
@@ -210,6 +224,8 @@ impl<L: ControlLaw> Runner<L> {
             leg: None,
             imu: None,
             pending_rc: RcEvents::default(),
+            last_rc_us: None,
+            rc_lost: false,
             logging: false,
             stats: RunnerStats::default(),
         }
@@ -229,6 +245,10 @@ impl<L: ControlLaw> Runner<L> {
     }
     pub fn logging(&self) -> bool {
         self.logging
+    }
+    /// The rc_command stream is lost (sticks read as centred).
+    pub fn rc_lost(&self) -> bool {
+        self.rc_lost
     }
     /// Lets the control law prepare for the next tick (see [`ControlLaw::warm`]).
     pub fn warm(&self) {
@@ -261,9 +281,11 @@ impl<L: ControlLaw> Runner<L> {
         });
     }
 
-    /// Every rc message, so presses shorter than a control period are not missed.
-    pub fn on_rc(&mut self, msg: &RcCommand) {
+    /// Every rc message (received at `received_us`), so presses shorter than a control period
+    /// are not missed.
+    pub fn on_rc(&mut self, msg: &RcCommand, received_us: i64) {
         self.stats.rc_messages += 1;
+        self.last_rc_us = Some(received_us);
         let ev = self.rc.update(msg);
         if ev.bad_stick {
             self.stats.bad_sticks += 1;
@@ -334,6 +356,17 @@ impl<L: ControlLaw> Runner<L> {
             ..TickEvents::default()
         };
 
+        if let Some(t) = self.last_rc_us {
+            let lost = now_us - t >= self.config.rc_timeout_us;
+            if lost && !self.rc_lost {
+                self.rc.centre_sticks();
+                self.stats.rc_losses += 1;
+                ev.rc_lost = true;
+            } else if !lost && self.rc_lost {
+                ev.rc_restored = true;
+            }
+            self.rc_lost = lost;
+        }
         let (Some(leg), Some(imu)) = (self.leg, self.imu) else {
             return (None, ev); // WaitingForState: nothing to act on yet.
         };

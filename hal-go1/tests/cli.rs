@@ -1,7 +1,7 @@
 //! The `wtw-go1` tools end to end, inside a private network namespace: send → echo, replay →
 //! record (byte-identical payloads), echo's JSON equals vectors.json's fields, doctor's verdicts.
 
-mod common;
+use wtw_testkit as common;
 
 use serde_json::Value;
 use std::process::{Command, Stdio};

@@ -2,7 +2,7 @@
 //! publishes state at 500 Hz: 50 Hz fresh-state-triggered ticks, the watchdog when the bridge
 //! stops (damping within 3 periods, measured), and a packet flood that must not stall the tick.
 
-mod common;
+use wtw_testkit as common;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

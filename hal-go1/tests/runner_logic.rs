@@ -56,6 +56,7 @@ struct Sim {
     roll: f32,
     rc: RcCommand,
     bridge_alive: bool,
+    rc_alive: bool,
 }
 
 impl Sim {
@@ -75,6 +76,7 @@ impl Sim {
             roll: 0.0,
             rc: RcCommand::default(),
             bridge_alive: true,
+            rc_alive: true,
         }
     }
 
@@ -96,7 +98,9 @@ impl Sim {
                     },
                     self.now,
                 );
-                self.runner.on_rc(&self.rc);
+                if self.rc_alive {
+                    self.runner.on_rc(&self.rc, self.now);
+                }
             }
         }
         self.runner.tick(self.now, 1_700_000_000_000_000 + self.now)
@@ -106,8 +110,8 @@ impl Sim {
     fn tap(&mut self, set: fn(&mut RcCommand)) -> (Option<PdTauTargets>, TickEvents) {
         let mut pressed = self.rc;
         set(&mut pressed);
-        self.runner.on_rc(&pressed);
-        self.runner.on_rc(&pressed);
+        self.runner.on_rc(&pressed, self.now);
+        self.runner.on_rc(&pressed, self.now);
         self.period()
     }
 
@@ -358,4 +362,40 @@ fn published_targets_carry_the_reference_fields() {
     assert!(t.timestamp_us > 1_600_000_000_000_000, "wall-clock µs");
     assert_eq!(t.qd_des, [0.0; 12]);
     assert_eq!(t.tau_ff, [0.0; 12]);
+}
+
+#[test]
+fn a_lost_rc_stream_centres_the_sticks_until_it_returns() {
+    let mut s = running();
+    s.rc.left_stick = [0.0, 0.5];
+    s.rc.right_stick = [0.4, 0.0];
+    s.period();
+    let walking = s.runner.law().last_command.unwrap();
+    assert!((walking.vx - 1.75).abs() < 1e-6 && (walking.yaw_rate + 2.0).abs() < 1e-6);
+    s.rc_alive = false;
+    // 250 ms of silence = 12.5 periods: still walking at 12, centred from 13 on.
+    let mut lost_at = None;
+    for k in 1..=20 {
+        let (_, ev) = s.period();
+        if ev.rc_lost {
+            lost_at = Some(k);
+        }
+    }
+    assert_eq!(
+        lost_at,
+        Some(13),
+        "sticks centred once the stream is 250 ms old"
+    );
+    let c = s.runner.law().last_command.unwrap();
+    assert_eq!((c.vx, c.vy, c.yaw_rate), (0.0, 0.0, 0.0));
+    assert_eq!(
+        s.runner.phase(),
+        Phase::Running,
+        "still balancing (trot in place)"
+    );
+    assert!(s.runner.rc_lost() && s.runner.stats().rc_losses == 1);
+    s.rc_alive = true;
+    let (_, ev) = s.period();
+    assert!(ev.rc_restored && !s.runner.rc_lost());
+    assert!((s.runner.law().last_command.unwrap().vx - 1.75).abs() < 1e-6);
 }

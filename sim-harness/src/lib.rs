@@ -6,6 +6,7 @@
 //! → [`sim`] physics (PD or [`actuator`] network every 5 ms) → [`metrics`], [`plot`].
 
 pub mod actuator;
+pub mod bridge;
 pub mod eval;
 pub mod infer;
 pub mod legged_gym;

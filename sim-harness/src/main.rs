@@ -68,6 +68,64 @@ enum Cmd {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// The simulated Go1 as the robot bridge (lcm_position) over real LCM: publishes the
+    /// bridge's state at 500 Hz in real time, applies pd_plustau_targets as the bridge does,
+    /// plays a scripted remote; `wtw-go1 run` (or the Python deploy) flies it.
+    Bridge(BridgeArgs),
+    /// List the built-in RC scripts of `bridge --rc`.
+    RcScripts,
+}
+
+#[derive(Args)]
+struct BridgeArgs {
+    /// Built-in RC script (see `wtw-sim rc-scripts`) or an RC script JSON file.
+    #[arg(long, default_value = "walk")]
+    rc: String,
+    /// Length [s] (default: the script's).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// LCM URL [default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=255].
+    #[arg(long)]
+    url: Option<String>,
+    /// Damp after this long without a command (a safer bridge). Default: none, as the stock
+    /// bridge, which holds the last command forever.
+    #[arg(long)]
+    watchdog_ms: Option<f64>,
+    /// Physics rate [Hz] (a multiple of the bridge's 500 Hz).
+    #[arg(long, default_value_t = 1000.0)]
+    physics_hz: f64,
+    /// PowerProtect-like level 1-10 (the WTW bridge: 9; 10 = off).
+    #[arg(long, default_value_t = 9)]
+    power_level: u8,
+    /// State (bridge → runner) latency, jitter [ms], loss, duplicate, reorder probabilities.
+    #[arg(long, default_value_t = 0.0)]
+    state_latency_ms: f64,
+    #[arg(long, default_value_t = 0.0)]
+    state_jitter_ms: f64,
+    #[arg(long, default_value_t = 0.0)]
+    state_loss: f64,
+    #[arg(long, default_value_t = 0.0)]
+    state_duplicate: f64,
+    #[arg(long, default_value_t = 0.0)]
+    state_reorder: f64,
+    /// Command (runner → bridge) latency, jitter [ms] and loss.
+    #[arg(long, default_value_t = 0.0)]
+    cmd_latency_ms: f64,
+    #[arg(long, default_value_t = 0.0)]
+    cmd_jitter_ms: f64,
+    #[arg(long, default_value_t = 0.0)]
+    cmd_loss: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print the summary as one JSON line on stdout (and nothing else there).
+    #[arg(long)]
+    json: bool,
+    /// Also write the summary JSON to this file.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Write contacts.png, velocity.png and torques.png into this folder.
+    #[arg(long)]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -174,6 +232,16 @@ fn main() -> ExitCode {
         } => train(&config, &out, resume, !no_eval),
         Cmd::Curves { log, out } => wtw_sim::plot::write_training_curves(&log, &out)
             .map(|()| outln!("written {}", out.display())),
+        Cmd::Bridge(args) => bridge(&args),
+        Cmd::RcScripts => {
+            for name in wtw_sim::bridge::rc_script::builtin_names() {
+                let d = wtw_sim::bridge::rc_script::RcScript::load(name)
+                    .map(|s| s.description)
+                    .unwrap_or_default();
+                outln!("{name:14} {d}");
+            }
+            Ok(())
+        }
         Cmd::Scenarios => {
             for (name, text) in wtw_sim::scenario::BUILTIN {
                 let d = Scenario::from_json(text)
@@ -257,6 +325,96 @@ fn infer(adaptation: &PathBuf, body: &PathBuf, input: &PathBuf) -> Result<(), St
 fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
     let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?;
     Ok((spec, ActuatorModel::parse(&args.actuator)?))
+}
+
+fn bridge(args: &BridgeArgs) -> Result<(), String> {
+    use wtw_sim::bridge::link::LinkFaults;
+    use wtw_sim::bridge::{rc_script::RcScript, run_bridge, BridgeConfig};
+    let url = match &args.url {
+        Some(u) => wtw_lcm::url::UdpmUrl::parse(u),
+        None => wtw_lcm::url::UdpmUrl::from_env_or_default(),
+    }
+    .map_err(|e| format!("--url: {e}"))?;
+    if !(args.physics_hz.is_finite() && args.physics_hz >= 500.0) {
+        return Err("--physics-hz must be at least the bridge's 500 Hz".into());
+    }
+    let mut cfg = BridgeConfig::new(url, RcScript::load(&args.rc)?);
+    cfg.seconds = args.seconds;
+    cfg.physics_dt = 1.0 / args.physics_hz;
+    cfg.watchdog_ms = args.watchdog_ms;
+    cfg.power_level = args.power_level;
+    cfg.seed = args.seed;
+    cfg.record_trace = args.plot.is_some();
+    cfg.progress = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    cfg.state_link = LinkFaults {
+        latency_ms: args.state_latency_ms,
+        jitter_ms: args.state_jitter_ms,
+        loss: args.state_loss,
+        duplicate: args.state_duplicate,
+        reorder: args.state_reorder,
+        reorder_ms: 5.0,
+    };
+    cfg.command_link = LinkFaults {
+        latency_ms: args.cmd_latency_ms,
+        jitter_ms: args.cmd_jitter_ms,
+        loss: args.cmd_loss,
+        reorder_ms: 5.0,
+        ..LinkFaults::default()
+    };
+    eprintln!(
+        "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s); start `wtw-go1 run --policy default` beside it",
+        args.rc,
+        cfg.seconds.unwrap_or(cfg.script.seconds)
+    );
+    let (summary, trace) = run_bridge(&cfg)?;
+    let json = serde_json::to_string(&summary).map_err(|e| e.to_string())?;
+    if let Some(p) = &args.summary {
+        std::fs::write(p, format!("{json}\n")).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    if args.json {
+        outln!("{json}");
+    } else {
+        print_bridge_table(&summary);
+    }
+    if let Some(dir) = &args.plot {
+        match wtw_sim::plot::write_run_plots(
+            dir,
+            &format!("virtual bridge, RC script {}", args.rc),
+            &trace,
+        ) {
+            Ok(files) => eprintln!("plots: {}", files.join(", ")),
+            Err(e) => eprintln!("wtw-sim: {e}"),
+        }
+    }
+    Ok(())
+}
+
+fn print_bridge_table(s: &wtw_sim::bridge::BridgeSummary) {
+    let opt = |x: Option<f64>| x.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+    outln!("| survival | fell at [s] | commands | rate [Hz] | max gap [ms] | latency p50 / p99 [µs] | watchdog trip [s] | late ticks |");
+    outln!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+    outln!(
+        "| {:.3} | {} | {} | {:.1} | {:.1} | {:.0} / {:.0} | {} | {} |",
+        s.survival,
+        opt(s.fell_at),
+        s.commands_received,
+        s.command_rate_hz,
+        s.max_command_gap_ms,
+        s.latency_us_p50,
+        s.latency_us_p99,
+        opt(s.watchdog_tripped_at),
+        s.late_ticks
+    );
+    outln!();
+    outln!("| phase | t0–t1 [s] | vx [m/s] | vy [m/s] | yaw rate [rad/s] | height [m] | gait | steps/s | damping | pose / target error end [rad] |");
+    outln!("|---|---|---:|---:|---:|---:|---|---:|---:|---:|");
+    for p in &s.phases {
+        outln!(
+            "| {} | {:.1}–{:.1} | {:+.3} | {:+.3} | {:+.3} | {:.3} | {} | {:.2} | {:.2} | {:.3} / {:.3} |",
+            p.name, p.t0, p.t1, p.mean_vx, p.mean_vy, p.mean_yaw_rate, p.mean_height, p.gait, p.step_hz,
+            p.damping_fraction, p.pose_error_end, p.target_error_end
+        );
+    }
 }
 
 fn run(args: &RunArgs) -> Result<(), String> {

@@ -230,3 +230,91 @@ mod tests {
         assert_eq!(p.p99, 99.0);
     }
 }
+
+/// The gait the feet showed over a window, from per-tick contact states in SDK order
+/// (FR, FL, RR, RL): which foot pairs land together. `stand` when all four feet are down
+/// almost all the time; `pronk` when all pairs agree; otherwise the best of trot (diagonals
+/// together), pace (same side together) and bound (front and rear pairs together), or
+/// `irregular` when none stands out.
+pub fn classify_gait(contacts: &[[bool; 4]]) -> &'static str {
+    if contacts.is_empty() {
+        return "none";
+    }
+    let n = contacts.len() as f64;
+    let frac = |f: &dyn Fn(&[bool; 4]) -> bool| contacts.iter().filter(|c| f(c)).count() as f64 / n;
+    if frac(&|c| c.iter().all(|&x| x)) > 0.9 {
+        return "stand";
+    }
+    let same = |i: usize, j: usize| frac(&|c| c[i] == c[j]);
+    const FR: usize = 0;
+    const FL: usize = 1;
+    const RR: usize = 2;
+    const RL: usize = 3;
+    let diagonal = (same(FR, RL) + same(FL, RR)) / 2.0;
+    let lateral = (same(FR, FL) + same(RR, RL)) / 2.0; // front pair, rear pair
+    let side = (same(FR, RR) + same(FL, RL)) / 2.0; // right side, left side
+    if diagonal > 0.8 && lateral > 0.8 && side > 0.8 {
+        return "pronk";
+    }
+    let scores = [
+        ("trot", diagonal - lateral.max(side)),
+        ("pace", side - lateral.max(diagonal)),
+        ("bound", lateral - side.max(diagonal)),
+    ];
+    let (name, best) =
+        scores.iter().copied().fold(
+            ("irregular", f64::MIN),
+            |a, b| if b.1 > a.1 { b } else { a },
+        );
+    if best > 0.3 {
+        name
+    } else {
+        "irregular"
+    }
+}
+
+/// Touchdowns per foot per second over a window of per-tick contact states `dt` apart.
+pub fn step_frequency(contacts: &[[bool; 4]], dt: f64) -> f64 {
+    if contacts.len() < 2 || dt <= 0.0 {
+        return 0.0;
+    }
+    let touchdowns: usize = contacts
+        .windows(2)
+        .map(|w| (0..4).filter(|&k| w[1][k] && !w[0][k]).count())
+        .sum();
+    touchdowns as f64 / 4.0 / ((contacts.len() - 1) as f64 * dt)
+}
+
+#[cfg(test)]
+mod gait_tests {
+    use super::*;
+
+    /// 3 Hz at 50 Hz sampling, duty 0.5, with the given per-foot phase offsets (SDK order).
+    fn gait(offsets: [f64; 4]) -> Vec<[bool; 4]> {
+        (0..500)
+            .map(|k| {
+                let t = k as f64 * 0.02;
+                std::array::from_fn(|f| ((t * 3.0 + offsets[f]).fract()) < 0.5)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn each_gait_is_told_from_its_contact_pattern() {
+        // FR, FL, RR, RL
+        assert_eq!(classify_gait(&gait([0.0, 0.5, 0.5, 0.0])), "trot");
+        assert_eq!(classify_gait(&gait([0.0, 0.5, 0.0, 0.5])), "pace");
+        assert_eq!(classify_gait(&gait([0.0, 0.0, 0.5, 0.5])), "bound");
+        assert_eq!(classify_gait(&gait([0.0; 4])), "pronk");
+        assert_eq!(classify_gait(&vec![[true; 4]; 100]), "stand");
+        assert_eq!(classify_gait(&gait([0.0, 0.25, 0.5, 0.75])), "irregular");
+        assert_eq!(classify_gait(&[]), "none");
+    }
+
+    #[test]
+    fn step_frequency_counts_touchdowns_per_foot_per_second() {
+        let f = step_frequency(&gait([0.0, 0.5, 0.5, 0.0]), 0.02);
+        assert!((f - 3.0).abs() < 0.1, "{f}");
+        assert_eq!(step_frequency(&vec![[true; 4]; 50], 0.02), 0.0);
+    }
+}

@@ -11,8 +11,11 @@ use wtw_core::weights::owned::OwnedTensors;
 /// The published WTW adaptation module, used with a body file that has none of its own.
 pub const DEFAULT_ADAPTATION: &str = "tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors";
 
-/// The trained default policy (`policies/go1-trot-small/`, see its README): a WTWB blob.
-pub const DEFAULT_POLICY: &[u8] = include_bytes!("../../policies/go1-trot-small/policy.wtwb");
+/// The trained default policy (`policies/go1-trot-small/`, see its README): a WTWB blob, the
+/// core's embedded copy (the same bytes `wtw-go1 run --policy default` flies).
+pub fn default_policy() -> &'static [u8] {
+    wtw_core::default_policy::wtwb()
+}
 
 /// A policy with the WTW history length (30 × 70), chosen at run time.
 // Copy matters more than size here: a run copies the policy once, never per tick.
@@ -77,7 +80,7 @@ impl PolicySpec {
             return Ok(PolicySpec::Zero);
         }
         let file = if policy == "default" {
-            OwnedTensors::from_bytes(DEFAULT_POLICY)
+            OwnedTensors::from_bytes(default_policy())
                 .map_err(|e| format!("the embedded default policy: {e}"))?
         } else {
             OwnedTensors::from_file(Path::new(policy))?

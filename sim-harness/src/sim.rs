@@ -45,6 +45,9 @@ pub struct SimOptions {
     pub action_delay_s: f64,
     pub noise: SensorNoise,
     pub seed: u64,
+    /// MuJoCo step [s]: the training model's 5 ms by default; the virtual bridge steps at 1 ms
+    /// (its 500 Hz state and a motor PD closer to the drives' own fast loop).
+    pub physics_dt: f64,
 }
 
 impl Default for SimOptions {
@@ -55,6 +58,7 @@ impl Default for SimOptions {
             action_delay_s: 0.0,
             noise: SensorNoise::default(),
             seed: 0,
+            physics_dt: PHYSICS_DT,
         }
     }
 }
@@ -128,6 +132,10 @@ pub struct Go1Sim {
     motor_strength: f64,
     motor_offset: [f64; NUM_JOINTS],
     nominal_trunk_mass: f64,
+    /// Per-joint torque limits on top of the actuator clip (the bridge's PowerProtect-like
+    /// limit), and how many physics steps it cut a torque.
+    joint_torque_limit: Option<[f64; NUM_JOINTS]>,
+    torque_limited_steps: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -158,15 +166,25 @@ impl Go1Sim {
         if !(options.torque_limit.is_finite() && options.torque_limit > 0.0) {
             return Err("torque limit must be > 0".into());
         }
+        if !(options.physics_dt.is_finite()
+            && options.physics_dt >= 1e-4
+            && options.physics_dt <= PHYSICS_DT)
+        {
+            return Err(format!(
+                "physics step must be in [0.0001, {PHYSICS_DT}] s, got {}",
+                options.physics_dt
+            ));
+        }
         let xml = model::go1_scene(terrain, options.seed)?;
-        let model =
+        let mut model =
             MjModel::from_xml_string(&xml).map_err(|e| format!("loading the Go1 MJCF: {e}"))?;
+        model.opt_mut().timestep = options.physics_dt;
         if model.ffi().nu as usize != NUM_JOINTS || model.ffi().nq != 19 {
             return Err("the Go1 MJCF must have 12 actuators and a free joint".into());
         }
         let ids = Ids::find(&model)?;
         let data = MjData::try_new(Box::new(model)).map_err(|e| format!("MjData: {e}"))?;
-        let delay_steps = (options.action_delay_s / PHYSICS_DT).round() as u64;
+        let delay_steps = (options.action_delay_s / options.physics_dt).round() as u64;
         let mut sim = Go1Sim {
             data,
             actuators: Actuators::new(options.actuator, options.torque_limit)?,
@@ -182,6 +200,8 @@ impl Go1Sim {
             motor_strength: 1.0,
             motor_offset: [0.0; NUM_JOINTS],
             nominal_trunk_mass: 0.0,
+            joint_torque_limit: None,
+            torque_limited_steps: 0,
             ids,
         };
         sim.nominal_trunk_mass = sim.data.model().body_mass()[sim.ids.trunk_body];
@@ -289,6 +309,16 @@ impl Go1Sim {
             let lim = self.options.torque_limit;
             tau = tau.map(|t| (t * self.motor_strength).clamp(-lim, lim));
         }
+        if let Some(lim) = &self.joint_torque_limit {
+            let mut cut = false;
+            for (t, l) in tau.iter_mut().zip(lim) {
+                if t.abs() > *l {
+                    *t = t.clamp(-l, *l);
+                    cut = true;
+                }
+            }
+            self.torque_limited_steps += u64::from(cut);
+        }
         self.data.ctrl_mut().copy_from_slice(&tau);
         self.data.step();
         // Power with the velocity after the step (the torque acted over it).
@@ -302,11 +332,28 @@ impl Go1Sim {
         self.step_count += 1;
     }
 
-    /// One control period: `DECIMATION` physics steps.
+    /// One control period (20 ms): `DECIMATION` physics steps at the training model's step, more
+    /// at a finer one.
     pub fn control_period(&mut self) {
-        for _ in 0..DECIMATION {
+        let steps = if self.options.physics_dt == PHYSICS_DT {
+            DECIMATION
+        } else {
+            (PHYSICS_DT * DECIMATION as f64 / self.options.physics_dt).round() as usize
+        };
+        for _ in 0..steps {
             self.physics_step();
         }
+    }
+
+    /// Limits each joint's torque to `limit` [N·m] on top of the actuator clip (`None`: off).
+    pub fn set_joint_torque_limit(&mut self, limit: Option<[f64; NUM_JOINTS]>) {
+        self.joint_torque_limit =
+            limit.map(|l| l.map(|x| if x.is_finite() { x.abs() } else { 0.0 }));
+    }
+
+    /// Physics steps in which the per-joint torque limit cut at least one torque.
+    pub fn torque_limited_steps(&self) -> u64 {
+        self.torque_limited_steps
     }
 
     fn joint_state(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {

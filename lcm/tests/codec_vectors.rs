@@ -4,9 +4,9 @@
 
 use serde_json::Value;
 use std::path::PathBuf;
-use wtw_hal_go1::lcm::fingerprint::{self, FieldDef, Primitive};
-use wtw_hal_go1::lcm::json::{bridge_message_from_json, bridge_message_to_json};
-use wtw_hal_go1::lcm::*;
+use wtw_lcm::fingerprint::{self, FieldDef, Primitive};
+use wtw_lcm::json::{bridge_message_from_json, bridge_message_to_json};
+use wtw_lcm::*;
 
 fn data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/lcm")

@@ -2,16 +2,16 @@
 //! loopback inside a private network namespace. Install the peers with scripts/setup-lcm.sh;
 //! without them these tests print SKIPPED (and fail under CI=true, which must run them).
 
-mod common;
+use wtw_testkit as common;
 
 use common::{hex, unhex, RealLcm, TEST_URL};
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use wtw_hal_go1::lcm::eventlog::{LogReader, LogWriter};
-use wtw_hal_go1::lcm::transport::Lcm;
-use wtw_hal_go1::lcm::url::UdpmUrl;
+use wtw_lcm::eventlog::{LogReader, LogWriter};
+use wtw_lcm::transport::Lcm;
+use wtw_lcm::url::UdpmUrl;
 
 fn peer_script() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/peers/lcm_peer.py")

@@ -1,13 +1,13 @@
 //! Our publisher → our subscriber over real multicast sockets, inside a private namespace.
 
-mod common;
+use wtw_testkit as common;
 
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
-use wtw_hal_go1::lcm::reassembly::ReassemblyLimits;
-use wtw_hal_go1::lcm::transport::Lcm;
-use wtw_hal_go1::lcm::url::UdpmUrl;
-use wtw_hal_go1::lcm::*;
+use wtw_lcm::reassembly::ReassemblyLimits;
+use wtw_lcm::transport::Lcm;
+use wtw_lcm::url::UdpmUrl;
+use wtw_lcm::*;
 
 fn pair() -> (Lcm, Lcm) {
     let url = UdpmUrl::parse(common::TEST_URL).unwrap();

@@ -181,7 +181,7 @@ pub trait LcmMessage: Sized + Copy + Default {
     /// The `.lcm` struct name (no package: upstream has none).
     const TYPE_NAME: &'static str;
     /// The field list the fingerprint and size are computed from.
-    const FIELDS: &'static [crate::lcm::fingerprint::FieldDef<'static>];
+    const FIELDS: &'static [crate::fingerprint::FieldDef<'static>];
     /// lcm-gen's base hash of `FIELDS`.
     const BASE_HASH: u64;
     /// The 8 bytes every encoding starts with.
@@ -245,33 +245,33 @@ macro_rules! lcm_rust_type {
     };
 }
 
-/// Maps an `.lcm` primitive name to its [`Primitive`](crate::lcm::fingerprint::Primitive).
+/// Maps an `.lcm` primitive name to its [`Primitive`](crate::fingerprint::Primitive).
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lcm_primitive {
     (int8_t) => {
-        $crate::lcm::fingerprint::Primitive::Int8
+        $crate::fingerprint::Primitive::Int8
     };
     (int16_t) => {
-        $crate::lcm::fingerprint::Primitive::Int16
+        $crate::fingerprint::Primitive::Int16
     };
     (int32_t) => {
-        $crate::lcm::fingerprint::Primitive::Int32
+        $crate::fingerprint::Primitive::Int32
     };
     (int64_t) => {
-        $crate::lcm::fingerprint::Primitive::Int64
+        $crate::fingerprint::Primitive::Int64
     };
     (float) => {
-        $crate::lcm::fingerprint::Primitive::Float
+        $crate::fingerprint::Primitive::Float
     };
     (double) => {
-        $crate::lcm::fingerprint::Primitive::Double
+        $crate::fingerprint::Primitive::Double
     };
     (byte) => {
-        $crate::lcm::fingerprint::Primitive::Byte
+        $crate::fingerprint::Primitive::Byte
     };
     (boolean) => {
-        $crate::lcm::fingerprint::Primitive::Boolean
+        $crate::fingerprint::Primitive::Boolean
     };
 }
 
@@ -310,43 +310,43 @@ macro_rules! lcm_message {
             /// The `.lcm` struct name.
             pub const TYPE_NAME: &'static str = $lcm_name;
             /// Field list in declaration order, as hashed by lcm-gen.
-            pub const FIELDS: &'static [$crate::lcm::fingerprint::FieldDef<'static>] = &[
-                $( $crate::lcm::fingerprint::FieldDef {
+            pub const FIELDS: &'static [$crate::fingerprint::FieldDef<'static>] = &[
+                $( $crate::fingerprint::FieldDef {
                     name: stringify!($field),
                     ty: $crate::lcm_primitive!($ty),
                     dims: &[$(stringify!($dim))?],
                 }, )*
             ];
             /// lcm-gen base hash, computed at compile time.
-            pub const BASE_HASH: u64 = $crate::lcm::fingerprint::base_hash(Self::FIELDS);
+            pub const BASE_HASH: u64 = $crate::fingerprint::base_hash(Self::FIELDS);
             /// On-wire fingerprint, computed at compile time.
-            pub const FINGERPRINT: u64 = $crate::lcm::fingerprint::fingerprint(Self::FIELDS);
+            pub const FINGERPRINT: u64 = $crate::fingerprint::fingerprint(Self::FIELDS);
             /// Exact encoded size including the fingerprint.
             pub const ENCODED_SIZE: usize = {
-                let from_schema = match $crate::lcm::fingerprint::encoded_size(Self::FIELDS) {
+                let from_schema = match $crate::fingerprint::encoded_size(Self::FIELDS) {
                     Some(n) => n,
                     None => panic!("non-constant dimension"),
                 };
-                let from_rust = 8 $( + <$crate::lcm_field_type!($ty $([$dim])?) as $crate::lcm::codec::WireField>::WIRE_SIZE )*;
+                let from_rust = 8 $( + <$crate::lcm_field_type!($ty $([$dim])?) as $crate::codec::WireField>::WIRE_SIZE )*;
                 assert!(from_schema == from_rust, "Rust field types disagree with the LCM schema");
                 from_schema
             };
 
             /// Encodes into `buf`, returning the number of bytes written (always `ENCODED_SIZE`).
-            pub fn encode(&self, buf: &mut [u8]) -> Result<usize, $crate::lcm::codec::EncodeError> {
-                use $crate::lcm::codec::WireField as _;
+            pub fn encode(&self, buf: &mut [u8]) -> Result<usize, $crate::codec::EncodeError> {
+                use $crate::codec::WireField as _;
                 if buf.len() < Self::ENCODED_SIZE {
-                    return Err($crate::lcm::codec::EncodeError::BufferTooSmall {
+                    return Err($crate::codec::EncodeError::BufferTooSmall {
                         needed: Self::ENCODED_SIZE,
                         available: buf.len(),
                     });
                 }
-                let mut w = $crate::lcm::codec::Writer::new(buf);
+                let mut w = $crate::codec::Writer::new(buf);
                 w.put(&Self::FINGERPRINT.to_be_bytes());
                 $( self.$field.put(&mut w); )*
                 match w.finish() {
                     Some(n) => Ok(n),
-                    None => Err($crate::lcm::codec::EncodeError::BufferTooSmall {
+                    None => Err($crate::codec::EncodeError::BufferTooSmall {
                         needed: Self::ENCODED_SIZE,
                         available: 0,
                     }),
@@ -362,15 +362,15 @@ macro_rules! lcm_message {
             }
 
             /// Decodes exactly `ENCODED_SIZE` bytes after checking length and fingerprint.
-            pub fn decode(buf: &[u8]) -> Result<Self, $crate::lcm::codec::DecodeError> {
-                use $crate::lcm::codec::WireField as _;
-                $crate::lcm::codec::check_header(buf, Self::ENCODED_SIZE, Self::FINGERPRINT)?;
-                let mut r = $crate::lcm::codec::Reader::new(buf.get(8..).unwrap_or(&[]));
+            pub fn decode(buf: &[u8]) -> Result<Self, $crate::codec::DecodeError> {
+                use $crate::codec::WireField as _;
+                $crate::codec::check_header(buf, Self::ENCODED_SIZE, Self::FINGERPRINT)?;
+                let mut r = $crate::codec::Reader::new(buf.get(8..).unwrap_or(&[]));
                 let msg = $name {
                     $( $field: <$crate::lcm_field_type!($ty $([$dim])?)>::take(&mut r), )*
                 };
                 if r.failed() {
-                    return Err($crate::lcm::codec::DecodeError::WrongLength {
+                    return Err($crate::codec::DecodeError::WrongLength {
                         expected: Self::ENCODED_SIZE,
                         actual: buf.len(),
                     });
@@ -379,43 +379,43 @@ macro_rules! lcm_message {
             }
         }
 
-        impl $crate::lcm::codec::LcmMessage for $name {
+        impl $crate::codec::LcmMessage for $name {
             const TYPE_NAME: &'static str = $name::TYPE_NAME;
-            const FIELDS: &'static [$crate::lcm::fingerprint::FieldDef<'static>] = $name::FIELDS;
+            const FIELDS: &'static [$crate::fingerprint::FieldDef<'static>] = $name::FIELDS;
             const BASE_HASH: u64 = $name::BASE_HASH;
             const FINGERPRINT: u64 = $name::FINGERPRINT;
             const ENCODED_SIZE: usize = $name::ENCODED_SIZE;
-            fn encode(&self, buf: &mut [u8]) -> Result<usize, $crate::lcm::codec::EncodeError> {
+            fn encode(&self, buf: &mut [u8]) -> Result<usize, $crate::codec::EncodeError> {
                 $name::encode(self, buf)
             }
-            fn decode(buf: &[u8]) -> Result<Self, $crate::lcm::codec::DecodeError> {
+            fn decode(buf: &[u8]) -> Result<Self, $crate::codec::DecodeError> {
                 $name::decode(buf)
             }
         }
 
         #[cfg(feature = "std")]
-        impl $crate::lcm::json::JsonMessage for $name {
+        impl $crate::json::JsonMessage for $name {
             fn to_json(&self) -> serde_json::Value {
                 let mut map = serde_json::Map::new();
                 $( map.insert(stringify!($field).to_string(),
-                              $crate::lcm::json::ToJson::to_json(&self.$field)); )*
+                              $crate::json::ToJson::to_json(&self.$field)); )*
                 serde_json::Value::Object(map)
             }
             fn from_json(value: &serde_json::Value, allow_missing: bool)
-                -> Result<Self, $crate::lcm::json::JsonError> {
-                let obj = value.as_object().ok_or($crate::lcm::json::JsonError::NotAnObject)?;
+                -> Result<Self, $crate::json::JsonError> {
+                let obj = value.as_object().ok_or($crate::json::JsonError::NotAnObject)?;
                 for key in obj.keys() {
                     if !Self::FIELDS.iter().any(|f| f.name == key) {
-                        return Err($crate::lcm::json::JsonError::UnknownField(key.clone()));
+                        return Err($crate::json::JsonError::UnknownField(key.clone()));
                     }
                 }
                 let mut msg = Self::default();
                 $(
                     match obj.get(stringify!($field)) {
-                        Some(v) => msg.$field = $crate::lcm::json::FromJson::from_json(v)
+                        Some(v) => msg.$field = $crate::json::FromJson::from_json(v)
                             .map_err(|e| e.in_field(stringify!($field)))?,
                         None if allow_missing => {}
-                        None => return Err($crate::lcm::json::JsonError::MissingField(stringify!($field))),
+                        None => return Err($crate::json::JsonError::MissingField(stringify!($field))),
                     }
                 )*
                 Ok(msg)

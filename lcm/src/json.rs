@@ -179,7 +179,7 @@ impl<T: FromJson + Copy + Default, const N: usize> FromJson for [T; N] {
     }
 }
 
-use crate::lcm::messages::BridgeMessage;
+use crate::messages::BridgeMessage;
 
 /// The JSON object of any bridge message.
 pub fn bridge_message_to_json(msg: &BridgeMessage) -> Value {
@@ -193,11 +193,11 @@ pub fn bridge_message_to_json(msg: &BridgeMessage) -> Value {
 
 /// Builds a bridge message of type `ty` from JSON (missing fields allowed when `allow_missing`).
 pub fn bridge_message_from_json(
-    ty: crate::lcm::messages::BridgeType,
+    ty: crate::messages::BridgeType,
     v: &Value,
     allow_missing: bool,
 ) -> Result<BridgeMessage, JsonError> {
-    use crate::lcm::messages::*;
+    use crate::messages::*;
     Ok(match ty {
         BridgeType::LegControlData => {
             BridgeMessage::LegControlData(LegControlData::from_json(v, allow_missing)?)

@@ -171,7 +171,7 @@ impl BridgeMessage {
     pub fn decode(
         ty: BridgeType,
         payload: &[u8],
-    ) -> Result<BridgeMessage, crate::lcm::codec::DecodeError> {
+    ) -> Result<BridgeMessage, crate::codec::DecodeError> {
         Ok(match ty {
             BridgeType::LegControlData => {
                 BridgeMessage::LegControlData(LegControlData::decode(payload)?)
@@ -184,7 +184,7 @@ impl BridgeMessage {
         })
     }
 
-    pub fn encode(&self, buf: &mut [u8]) -> Result<usize, crate::lcm::codec::EncodeError> {
+    pub fn encode(&self, buf: &mut [u8]) -> Result<usize, crate::codec::EncodeError> {
         match self {
             BridgeMessage::LegControlData(m) => m.encode(buf),
             BridgeMessage::StateEstimator(m) => m.encode(buf),

@@ -4,10 +4,10 @@
 //! SO_REUSEPORT (so it coexists with the bridge and other LCM processes on the host) and joins
 //! the group. One instance owns one sequence counter, shared by LC02 and LC03, as liblcm does.
 
-use crate::lcm::codec::LcmMessage;
-use crate::lcm::datagram::{self, Datagram, SELF_TEST_CHANNEL, SELF_TEST_PAYLOAD};
-use crate::lcm::reassembly::{Reassembler, ReassemblyLimits, ReassemblyStats};
-use crate::lcm::url::UdpmUrl;
+use crate::codec::LcmMessage;
+use crate::datagram::{self, Datagram, SELF_TEST_CHANNEL, SELF_TEST_PAYLOAD};
+use crate::reassembly::{Reassembler, ReassemblyLimits, ReassemblyStats};
+use crate::url::UdpmUrl;
 use socket2::{Domain, Protocol, SockAddr, Socket, Type};
 use std::io;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
@@ -168,6 +168,31 @@ impl Lcm {
                     .send_to(&self.send_buf[..n], self.destination)?;
             }
         }
+        Ok(())
+    }
+
+    /// Builds the LC02 datagram that `publish` would send for a small message, taking this
+    /// instance's next sequence number, without sending it: for senders that hold datagrams back
+    /// (the virtual bridge's latency, loss and reordering) and release them with
+    /// [`Lcm::send_datagram`], so the numbers are those of creation time, as on a real network.
+    pub fn build_datagram(&mut self, channel: &str, payload: &[u8]) -> io::Result<Vec<u8>> {
+        let to_io = |e: datagram::BuildError| io::Error::new(io::ErrorKind::InvalidInput, e);
+        if !datagram::fits_short(channel, payload.len()) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "build_datagram: the message needs fragments; use publish",
+            ));
+        }
+        let seqno = self.seqno;
+        self.seqno = self.seqno.wrapping_add(1);
+        let n =
+            datagram::write_short(&mut self.send_buf, seqno, channel, payload).map_err(to_io)?;
+        Ok(self.send_buf[..n].to_vec())
+    }
+
+    /// Sends one datagram made by [`Lcm::build_datagram`] to the group.
+    pub fn send_datagram(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.send_socket.send_to(bytes, self.destination)?;
         Ok(())
     }
 

@@ -3,10 +3,10 @@
 use serde_json::Value;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use wtw_hal_go1::lcm::datagram::{self, Datagram, DatagramError, Fragment};
-use wtw_hal_go1::lcm::eventlog::{LogError, LogEvent, LogReader, LogWriter};
-use wtw_hal_go1::lcm::reassembly::{Reassembler, ReassemblyLimits};
-use wtw_hal_go1::lcm::*;
+use wtw_lcm::datagram::{self, Datagram, DatagramError, Fragment};
+use wtw_lcm::eventlog::{LogError, LogEvent, LogReader, LogWriter};
+use wtw_lcm::reassembly::{Reassembler, ReassemblyLimits};
+use wtw_lcm::*;
 
 fn data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/lcm")

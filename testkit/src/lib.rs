@@ -1,6 +1,11 @@
-//! Runs socket tests inside a private network namespace (`unshare -n`) where only `lo` exists and
-//! 239.0.0.0/8 is routed to it, so multicast test traffic never leaves this machine.
-#![allow(dead_code)]
+//! `wtw-testkit`: what the workspace's socket and end-to-end tests share. Socket tests run inside
+//! a private network namespace (`unshare -n`) where only `lo` exists and 239.0.0.0/8 is routed
+//! to it, so multicast test traffic never leaves this machine; the real LCM's tools are found
+//! where scripts/setup-lcm.sh puts them.
+//!
+//! A test whose tools are missing is skipped with a message on a developer's machine, and fails
+//! under CI (`CI=true`) or when `WTW_NO_SKIP=1` (which `scripts/test.sh` sets): the README's test
+//! command never passes a test it did not run.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -22,10 +27,14 @@ pub fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
-fn in_ci() -> bool {
-    std::env::var("CI")
-        .map(|v| v == "true" || v == "1")
-        .unwrap_or(false)
+/// Skipping is refused: under CI, or when the test command asks for every test to run.
+pub fn in_ci() -> bool {
+    let set = |k: &str| {
+        std::env::var(k)
+            .map(|v| v == "true" || v == "1")
+            .unwrap_or(false)
+    };
+    set("CI") || set("WTW_NO_SKIP")
 }
 
 /// True when the caller is already inside the namespace and should run the test body. Otherwise

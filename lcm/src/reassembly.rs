@@ -6,7 +6,7 @@
 //! names a channel nobody wants (camera traffic on the shared group), the message is dropped and
 //! its later fragments are skipped without being copied.
 
-use crate::lcm::datagram::{Fragment, MAX_CHANNEL_LEN};
+use crate::datagram::{Fragment, MAX_CHANNEL_LEN};
 use std::time::{Duration, Instant};
 
 /// Upper bound on fragments per message (the bitmap size); liblcm needs 17 for 1 MiB.

@@ -1,0 +1,27 @@
+//! The project's trained default policy (`policies/go1-trot-small/`, see its README), embedded so
+//! that every front end — `wtw-sim`, `wtw-go1`, firmware — can fly it without a file. One copy
+//! of the bytes for all of them.
+//!
+//! The blob is a WTWB file aligned to 64 bytes, as the zero-copy reader wants, so a `no_std`
+//! build can borrow its tensors in place.
+
+#[repr(C, align(64))]
+struct Aligned<T: ?Sized>(T);
+
+static BLOB: &Aligned<[u8]> =
+    &Aligned(*include_bytes!("../../policies/go1-trot-small/policy.wtwb"));
+
+/// The default policy's WTWB bytes (adaptation module + body, the reduced 5-frame shape).
+pub fn wtwb() -> &'static [u8] {
+    &BLOB.0
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_blob_is_aligned_and_starts_with_the_wtwb_magic() {
+        let b = super::wtwb();
+        assert_eq!(b.as_ptr() as usize % 64, 0);
+        assert_eq!(&b[..4], b"WTWB");
+    }
+}

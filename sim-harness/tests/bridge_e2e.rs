@@ -1,0 +1,319 @@
+//! The whole stack end to end, as on the robot: the virtual Go1 (`wtw-sim bridge`) plays the
+//! robot bridge over real LCM sockets in a private network namespace, and the unmodified robot
+//! runner (`wtw-go1 run --policy default`, the embedded default policy) flies it. Every check is
+//! made from the bridge's summary (what the robot did, from the simulator's truth) and the
+//! runner's report. Runs in real time: each test lasts its RC script's length.
+//!
+//! `wtw-go1` is found beside this package's `wtw-sim` binary: `cargo test --workspace` builds
+//! both into the same folder.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use wtw_testkit as common;
+
+fn wtw_sim() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_wtw-sim"))
+}
+
+fn wtw_go1() -> PathBuf {
+    let p = wtw_sim().with_file_name("wtw-go1");
+    assert!(
+        p.is_file(),
+        "{} is missing: build it with the workspace (`cargo test --workspace` or `cargo build -p wtw-hal-go1`)",
+        p.display()
+    );
+    p
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wtw-bridge-e2e-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn spawn_bridge(rc: &str, extra: &[&str]) -> Child {
+    Command::new(wtw_sim())
+        .args(["bridge", "--rc", rc, "--json"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start wtw-sim bridge")
+}
+
+fn spawn_runner(seconds: f64, report: &std::path::Path) -> Child {
+    Command::new(wtw_go1())
+        .args(["run", "--policy", "default", "--no-status", "--seconds"])
+        .arg(format!("{seconds}"))
+        .arg("--report-json")
+        .arg(report)
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start wtw-go1 run")
+}
+
+fn bridge_summary(child: Child) -> Value {
+    let out = child.wait_with_output().expect("wait for the bridge");
+    assert!(out.status.success(), "wtw-sim bridge failed");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().expect("the bridge printed its summary");
+    let v: Value = serde_json::from_str(line).expect("summary JSON");
+    println!("bridge summary: {v}");
+    v
+}
+
+/// Stops the runner as an operator would (Ctrl-C: it publishes damping and writes its report),
+/// right after the bridge has ended, before its watchdog sees the silence.
+fn runner_report(mut child: Child, path: &std::path::Path) -> Value {
+    let int = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill -INT");
+    assert!(int.success());
+    assert!(
+        child.wait().expect("wait for the runner").success(),
+        "wtw-go1 run failed"
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    println!("runner report: {v}");
+    v
+}
+
+/// Bridge and runner side by side for `rc`; the runner is stopped when the bridge ends, so its
+/// exit (which damps) is not part of the run.
+fn fly(name: &str, rc: &str, bridge_args: &[&str]) -> (Value, Value) {
+    let dir = scratch(name);
+    let report = dir.join("runner.json");
+    let bridge = spawn_bridge(rc, bridge_args);
+    std::thread::sleep(Duration::from_millis(200));
+    let seconds = wtw_sim::bridge::rc_script::RcScript::load(rc)
+        .unwrap()
+        .seconds;
+    let runner = spawn_runner(seconds + 30.0, &report);
+    let summary = bridge_summary(bridge);
+    (summary, runner_report(runner, &report))
+}
+
+fn phase<'a>(s: &'a Value, name: &str) -> &'a Value {
+    s["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap_or_else(|| panic!("no phase {name}"))
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
+}
+
+/// The operator run: R2, R2, stick forward 5 s, a gait button, back to trot, faster
+/// steps, sticks to zero, R2 to the default pose.
+#[test]
+fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
+    if !common::enter_netns("the_runner_flies_the_virtual_go1_through_the_operator_sequence") {
+        return;
+    }
+    let (s, r) = fly("walk", "walk", &[]);
+    assert_eq!(s["fell_at"], Value::Null, "stayed up");
+    assert_eq!(f(&s, "survival"), 1.0);
+    // The runner publishes from the first state on, at 50 Hz.
+    assert!((49.0..51.0).contains(&f(&s, "command_rate_hz")), "rate");
+    assert!(f(&s, "max_command_gap_ms") < 100.0, "gap");
+    assert!(f(&s, "first_command_at") < 0.5, "holds the pose at once");
+    assert_eq!(s["first_damping_command_at"], Value::Null, "never damped");
+    assert!(f(&s, "latency_us_p50") < 2000.0, "state publish → command");
+
+    let hold = phase(&s, "calibrate");
+    assert!(
+        f(hold, "target_error_end") < 0.02,
+        "calibrated to the default pose"
+    );
+    let trot = phase(&s, "trot_in_place");
+    assert_eq!(trot["gait"], "trot");
+    assert!(f(trot, "mean_vx").abs() < 0.2);
+    // vx 0.5 m/s from the stick (3.5·ly): measured 0.60 here; the band is the regression guard.
+    let walk = phase(&s, "walk");
+    assert_eq!(walk["gait"], "trot");
+    let vx = f(walk, "mean_vx");
+    assert!((0.35..0.8).contains(&vx), "walk vx {vx}");
+    assert!(f(walk, "mean_vy").abs() < 0.1);
+    // B asks for a pronk: the default policy was trained to trot only and stands instead (the
+    // gait changes, it does not pronk; docs/results.md). A policy that pronks passes too.
+    let pronk = phase(&s, "pronk_button");
+    assert_ne!(pronk["gait"], "trot", "the gait button reached the policy");
+    assert!(f(pronk, "damping_fraction") == 0.0);
+    let back = phase(&s, "trot_button");
+    assert_eq!(back["gait"], "trot");
+    assert!((0.35..0.8).contains(&f(back, "mean_vx")));
+    // Right stick up: step frequency 4 Hz against 3 Hz.
+    let fast = phase(&s, "fast_steps");
+    assert!(
+        f(fast, "step_hz") > f(walk, "step_hz") + 0.4,
+        "faster steps: {} vs {}",
+        f(fast, "step_hz"),
+        f(walk, "step_hz")
+    );
+    let zero = phase(&s, "sticks_zero");
+    assert!(f(zero, "mean_vx").abs() < 0.2, "stopped");
+    // R2 while running: ramp to the default pose and hold it.
+    let pause = phase(&s, "pause");
+    assert!(
+        f(pause, "target_error_end") < 0.02,
+        "holding the default pose"
+    );
+    assert_eq!(f(pause, "damping_fraction"), 0.0);
+    assert!(f(pause, "mean_vx").abs() < 0.1);
+    assert_eq!(r["final_phase"], "press-R2-to-start");
+    assert_eq!(r["damping_entries"], 0);
+    println!(
+        "in→out through the real loop: runner latency p50 {} µs / p99 {} µs, state age p99 {} µs; bridge-seen p50 {:.0} µs / p99 {:.0} µs",
+        r["latency"]["p50_us"], r["latency"]["p99_us"], r["state_age"]["p99_us"],
+        f(&s, "latency_us_p50"), f(&s, "latency_us_p99")
+    );
+}
+
+#[test]
+fn a_100_ms_state_silence_damps_within_three_periods_and_needs_r2_to_walk_again() {
+    if !common::enter_netns(
+        "a_100_ms_state_silence_damps_within_three_periods_and_needs_r2_to_walk_again",
+    ) {
+        return;
+    }
+    let (s, r) = fly("silence", "state-silence", &[]);
+    let damped = f(&s, "first_damping_command_at");
+    // Silence from 6.000 s; the last state was published at 5.998 s: 3 periods = 60 ms.
+    assert!(
+        (6.0..6.0 + 0.075).contains(&damped),
+        "first damping command at {damped} s"
+    );
+    let after = phase(&s, "after_silence");
+    assert_eq!(
+        f(after, "damping_fraction"),
+        1.0,
+        "stays damped although state is back"
+    );
+    let stand = phase(&s, "stand_again");
+    assert_eq!(f(stand, "damping_fraction"), 0.0, "R2: stands up");
+    assert!(f(stand, "target_error_end") < 0.02);
+    let again = phase(&s, "walk_again");
+    assert_eq!(f(again, "damping_fraction"), 0.0);
+    assert_eq!(again["gait"], "trot", "R2: walking again");
+    assert_eq!(r["damping_entries"], 1);
+}
+
+#[test]
+fn a_nan_joint_reading_latches_damping() {
+    if !common::enter_netns("a_nan_joint_reading_latches_damping") {
+        return;
+    }
+    let (s, r) = fly("nan", "nan-joint", &[]);
+    let damped = f(&s, "first_damping_command_at");
+    assert!((6.0..6.05).contains(&damped), "damping at {damped} s");
+    assert_eq!(f(phase(&s, "after_nan"), "damping_fraction"), 1.0);
+    assert_eq!(r["final_phase"], "DAMPING");
+}
+
+#[test]
+fn a_lost_remote_stops_the_walk_and_its_return_resumes_it() {
+    if !common::enter_netns("a_lost_remote_stops_the_walk_and_its_return_resumes_it") {
+        return;
+    }
+    let (s, r) = fly("rc", "rc-unplug", &[]);
+    assert_eq!(s["fell_at"], Value::Null);
+    assert!(f(phase(&s, "walk"), "mean_vx") > 0.35);
+    let lost = phase(&s, "rc_unplugged");
+    assert!(f(lost, "mean_vx").abs() < 0.2, "stopped walking");
+    assert_eq!(lost["gait"], "trot", "still balancing");
+    assert_eq!(f(lost, "damping_fraction"), 0.0);
+    assert!(f(phase(&s, "rc_back"), "mean_vx") > 0.35, "walking again");
+    assert_eq!(r["rc_losses"], 1);
+}
+
+#[test]
+fn lossy_duplicating_reordering_state_link_walks_on_newest_state_only() {
+    if !common::enter_netns("lossy_duplicating_reordering_state_link_walks_on_newest_state_only") {
+        return;
+    }
+    let (s, r) = fly(
+        "lossy",
+        "walk",
+        &[
+            "--seconds",
+            "14.5",
+            "--state-loss",
+            "0.2",
+            "--state-duplicate",
+            "0.05",
+            "--state-reorder",
+            "0.05",
+            "--state-latency-ms",
+            "1",
+            "--state-jitter-ms",
+            "1",
+        ],
+    );
+    let link = &s["state_link"];
+    assert!(f(link, "dropped") > 0.15 * f(link, "offered"));
+    assert!(f(link, "reordered") > 0.0 && f(link, "duplicated") > 0.0);
+    assert!(
+        r["out_of_order_dropped"].as_u64().unwrap() > 0,
+        "the runner dropped late and duplicated state"
+    );
+    // It keeps walking (a damped run would show damping commands instead).
+    assert_eq!(s["first_damping_command_at"], Value::Null);
+    assert_eq!(s["fell_at"], Value::Null);
+    let walk = phase(&s, "walk");
+    assert_eq!(walk["gait"], "trot");
+    assert!((0.35..0.8).contains(&f(walk, "mean_vx")));
+}
+
+/// Kills the runner (SIGKILL: no exit damping) at about 7 s of the bridge's clock.
+fn fly_and_kill(name: &str, bridge_args: &[&str]) -> Value {
+    let dir = scratch(name);
+    let bridge = spawn_bridge("runner-kill", bridge_args);
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut runner = spawn_runner(30.0, &dir.join("runner.json"));
+    std::thread::sleep(Duration::from_secs(7).saturating_sub(t0.elapsed()));
+    runner.kill().unwrap();
+    runner.wait().unwrap();
+    bridge_summary(bridge)
+}
+
+#[test]
+fn a_killed_runner_leaves_the_stock_bridge_holding_and_a_watchdog_bridge_damping() {
+    if !common::enter_netns(
+        "a_killed_runner_leaves_the_stock_bridge_holding_and_a_watchdog_bridge_damping",
+    ) {
+        return;
+    }
+    // Stock bridge: the last walking target is held at kp 20 for ever (upstream F6).
+    let s = fly_and_kill("kill-stock", &[]);
+    let last = f(&s, "last_command_at");
+    assert!((6.5..7.6).contains(&last), "killed at {last} s");
+    assert_eq!(s["watchdog_tripped_at"], Value::Null);
+    let killed = phase(&s, "runner_killed");
+    assert!(
+        f(killed, "target_error_end") > 0.0,
+        "a stride's target, not the default pose"
+    );
+    // With a watchdog the bridge damps 100 ms after the last command and the trunk sinks.
+    let w = fly_and_kill("kill-watchdog", &["--watchdog-ms", "100"]);
+    let last = f(&w, "last_command_at");
+    let trip = f(&w, "watchdog_tripped_at");
+    assert!(
+        (0.099..0.106).contains(&(trip - last)),
+        "tripped {:.4} s after",
+        trip - last
+    );
+    assert_eq!(w["watchdog_trips"], 1);
+    let sunk = f(phase(&w, "runner_killed"), "mean_height");
+    let held = f(killed, "mean_height");
+    assert!(sunk < held - 0.05, "damped trunk {sunk} m vs held {held} m");
+}
