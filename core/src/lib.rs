@@ -24,6 +24,7 @@ pub mod history;
 pub mod mlp;
 pub mod observation;
 pub mod policy;
+pub mod sequence;
 pub mod types;
 pub mod weights;
 

@@ -100,6 +100,8 @@ fn cli() -> Cli {
                     .help("2: split each network's first layer across a second, persistent thread"))
                 .arg(Arg::new("lateral-scale").long("lateral-scale").value_name("M/S").value_parser(value_parser!(f32))
                     .help("vy at full stick in lat_vel mode [default 0.36, the reference's, flaw F3]"))
+                .arg(Arg::new("sequence").long("sequence").value_name("BUTTON=SEQ").action(ArgAction::Append)
+                    .help("bind a behaviour sequence to a d-pad button (up, right, down, left): a built-in (leap, dance, stride) or a scenario-format JSON file; R2 aborts it. Unbound buttons only select trot, as in the reference"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -270,6 +272,23 @@ fn replay(a: &ArgMatches) -> Res {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Behaviour sequences `--sequence` knows by name: the simulator's scenario files of the same
+/// name (one file for both; only their command part is used here).
+const BUILTIN_SEQUENCES: &[(&str, &str)] = &[
+    (
+        "leap",
+        include_str!("../../sim-harness/scenarios/leap.json"),
+    ),
+    (
+        "dance",
+        include_str!("../../sim-harness/scenarios/dance.json"),
+    ),
+    (
+        "stride",
+        include_str!("../../sim-harness/scenarios/stride.json"),
+    ),
+];
+
 fn run(a: &ArgMatches) -> Res {
     use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};
     use wtw_core::policy::WtwOrSmall;
@@ -356,6 +375,30 @@ fn run_controller<P: wtw_core::policy::Policy>(
         rc.lateral_scale = *s;
     }
     let mut runner = Runner::new(RunnerConfig::from_robot(&robot), rc, controller);
+    for spec in a.get_many::<String>("sequence").into_iter().flatten() {
+        let (button, name) = spec.split_once('=').ok_or_else(|| {
+            format!("--sequence {spec:?}: expected BUTTON=SEQUENCE, e.g. up=leap")
+        })?;
+        let slot = wtw_hal_go1::runner::DPAD
+            .iter()
+            .position(|b| *b == button)
+            .ok_or_else(|| {
+                format!("--sequence {spec:?}: the button is one of up, right, down, left")
+            })?;
+        let text = match BUILTIN_SEQUENCES.iter().find(|(n, _)| *n == name) {
+            Some((_, t)) => (*t).to_string(),
+            None => std::fs::read_to_string(name).map_err(|e| {
+                format!("--sequence {spec:?}: {name}: {e} (built-ins: leap, dance, stride)")
+            })?,
+        };
+        let (seq, label) = wtw_hal_go1::runner::BehaviourSequence::from_json(&text)
+            .map_err(|e| format!("--sequence {spec:?}: {e}"))?;
+        eprintln!(
+            "[wtw-go1] d-pad {button}: sequence {label:?} ({:.1} s; R2 aborts)",
+            seq.seconds()
+        );
+        runner.bind_sequence(slot, Some(seq));
+    }
     // Ctrl-C / SIGTERM end the loop cleanly: damping is published, logs are flushed.
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -392,6 +435,9 @@ fn run_controller<P: wtw_core::policy::Policy>(
     summary["estops"] = stats.estops.into();
     summary["rc_losses"] = stats.rc_losses.into();
     summary["final_phase"] = runner.phase().name().into();
+    summary["sequences_started"] = stats.sequences_started.into();
+    summary["sequences_finished"] = stats.sequences_finished.into();
+    summary["sequences_aborted"] = stats.sequences_aborted.into();
     eprintln!("[wtw-go1] {summary}");
     if let Some(p) = a.get_one::<String>("report-json") {
         std::fs::write(p, format!("{summary}\n"))?;

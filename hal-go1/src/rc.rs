@@ -136,6 +136,10 @@ pub struct RcEvents {
     pub right_mode_changed: bool,
     /// A stick value was NaN/Inf or outside ±1 and was sanitised.
     pub bad_stick: bool,
+    /// A d-pad button was pressed: the bridge's latched `mode` changed to 4..7 (up, right,
+    /// down, left → 0..3). The bridge latches the last button, so pressing the same d-pad
+    /// button twice in a row is one press; any other button in between re-arms it.
+    pub dpad: Option<u8>,
 }
 
 /// Raw bumper states, from the bridge's field assignment (`lcm-protocol.md` § 3).
@@ -211,6 +215,9 @@ impl RcMapper {
             ev.l2 = now.l2 && !prev.l2;
             ev.l1 = now.l1 && !prev.l1;
             ev.r1 = now.r1 && !prev.r1;
+        }
+        if self.previous.is_some() && rc.mode != self.latest.mode && (4..=7).contains(&rc.mode) {
+            ev.dpad = Some((rc.mode - 4) as u8);
         }
         self.previous = Some(now);
         if ev.l1 {

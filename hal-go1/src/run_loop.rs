@@ -472,6 +472,21 @@ pub fn run_loop_with<R: ReadSensors, L: ControlLaw>(
             ));
             last_phase = phase;
         }
+        if let Some(slot) = events.sequence_started {
+            let button = crate::runner::DPAD
+                .get(usize::from(slot))
+                .copied()
+                .unwrap_or("?");
+            status.announce(&format!(
+                "d-pad {button}: behaviour sequence started (R2 aborts)"
+            ));
+        }
+        if events.sequence_finished {
+            status.announce("behaviour sequence finished: back to the sticks");
+        }
+        if events.sequence_aborted {
+            status.announce("behaviour sequence aborted (R2): back to the sticks");
+        }
         if events.rc_lost {
             status.announce(
                 "rc_command lost: sticks read as centred (walking stops) until it returns",

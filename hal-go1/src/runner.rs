@@ -18,7 +18,15 @@
 
 use crate::lcm::{LegControlData, PdTauTargets, RcCommand, StateEstimator};
 use crate::rc::{RcConfig, RcEvents, RcMapper};
+use wtw_core::sequence::Sequence;
 use wtw_core::types::{Command, JointTargets, SensorFrame, NUM_JOINTS};
+
+/// Segments a button-bound behaviour sequence may have (the runner holds four inline).
+pub const MAX_SEQUENCE_SEGMENTS: usize = 48;
+/// A behaviour sequence the operator can start from the d-pad (a scenario file's command part).
+pub type BehaviourSequence = Sequence<MAX_SEQUENCE_SEGMENTS>;
+/// The d-pad buttons sequences bind to, in `RcEvents::dpad` order.
+pub const DPAD: [&str; 4] = ["up", "right", "down", "left"];
 
 /// Why the controller law is in its safe state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -104,6 +112,10 @@ pub struct TickEvents {
     pub rc_lost: bool,
     /// rc_command came back after a loss.
     pub rc_restored: bool,
+    /// A behaviour sequence started (d-pad slot), ran to its end, or was aborted by R2.
+    pub sequence_started: Option<u8>,
+    pub sequence_finished: bool,
+    pub sequence_aborted: bool,
     pub rc: RcEvents,
 }
 
@@ -183,6 +195,9 @@ pub struct RunnerStats {
     pub bad_sticks: u64,
     /// Times the rc_command stream was lost (sticks centred).
     pub rc_losses: u64,
+    pub sequences_started: u64,
+    pub sequences_finished: u64,
+    pub sequences_aborted: u64,
     /// Age of the leg state used by the last tick [µs].
     pub last_state_age_us: i64,
 }
@@ -198,6 +213,9 @@ pub struct Runner<L> {
     /// When the last rc message arrived [µs], and whether the stream counts as lost.
     last_rc_us: Option<i64>,
     rc_lost: bool,
+    /// Sequences bound to the d-pad, and the running one (slot, start time [µs]).
+    sequences: [Option<BehaviourSequence>; 4],
+    active_sequence: Option<(u8, i64)>,
     logging: bool,
     stats: RunnerStats,
 }
@@ -211,6 +229,7 @@ fn merge(a: RcEvents, b: RcEvents) -> RcEvents {
         left_mode_changed: a.left_mode_changed | b.left_mode_changed,
         right_mode_changed: a.right_mode_changed | b.right_mode_changed,
         bad_stick: a.bad_stick | b.bad_stick,
+        dpad: b.dpad.or(a.dpad),
     }
 }
 
@@ -226,6 +245,8 @@ impl<L: ControlLaw> Runner<L> {
             pending_rc: RcEvents::default(),
             last_rc_us: None,
             rc_lost: false,
+            sequences: [None, None, None, None],
+            active_sequence: None,
             logging: false,
             stats: RunnerStats::default(),
         }
@@ -246,6 +267,19 @@ impl<L: ControlLaw> Runner<L> {
     pub fn logging(&self) -> bool {
         self.logging
     }
+    /// Binds a behaviour sequence to a d-pad button (0 up, 1 right, 2 down, 3 left); `None`
+    /// unbinds it (the button then only selects trot, as in the reference).
+    pub fn bind_sequence(&mut self, dpad: usize, sequence: Option<BehaviourSequence>) {
+        if let Some(slot) = self.sequences.get_mut(dpad) {
+            *slot = sequence;
+        }
+    }
+
+    /// The running sequence's d-pad slot, if one runs.
+    pub fn active_sequence(&self) -> Option<u8> {
+        self.active_sequence.map(|(s, _)| s)
+    }
+
     /// The rc_command stream is lost (sticks read as centred).
     pub fn rc_lost(&self) -> bool {
         self.rc_lost
@@ -419,6 +453,13 @@ impl<L: ControlLaw> Runner<L> {
                 }
             }
             Phase::Running => {
+                // R2 during a sequence aborts it: back to the sticks, still walking under the
+                // policy (no ramp out of a run); the next R2 pauses as usual.
+                if ev.rc.r2 && self.active_sequence.take().is_some() {
+                    ev.sequence_aborted = true;
+                    self.stats.sequences_aborted += 1;
+                    ev.rc.r2 = false;
+                }
                 if ev.rc.r2 {
                     ev.paused = true;
                     self.phase = self.ramp_from_measured(self.config.default_pose);
@@ -434,8 +475,19 @@ impl<L: ControlLaw> Runner<L> {
                     self.logging = true;
                     ev.log_start = true;
                 }
+                if let Some(slot) = ev.rc.dpad {
+                    let bound = self
+                        .sequences
+                        .get(usize::from(slot))
+                        .is_some_and(|s| s.is_some());
+                    if bound && self.active_sequence.is_none() {
+                        self.active_sequence = Some((slot, now_us));
+                        ev.sequence_started = Some(slot);
+                        self.stats.sequences_started += 1;
+                    }
+                }
                 let frame = self.sensor_frame();
-                let command = self.rc.command();
+                let command = self.command(now_us, &mut ev);
                 let targets = match frame {
                     Some(f) => self.law.step(&f, &command),
                     None => JointTargets::damping(self.config.damping_kd),
@@ -462,7 +514,26 @@ impl<L: ControlLaw> Runner<L> {
                 JointTargets::damping(self.config.damping_kd)
             }
         };
+        if self.phase != Phase::Running {
+            self.active_sequence = None;
+        }
         (Some(self.publishable(&targets, wall_us)), ev)
+    }
+
+    /// The running sequence's command, or the sticks'. Ends a sequence past its length.
+    fn command(&mut self, now_us: i64, ev: &mut TickEvents) -> Command {
+        if let Some((slot, start)) = self.active_sequence {
+            if let Some(Some(seq)) = self.sequences.get(usize::from(slot)) {
+                let t = (now_us - start) as f64 * 1e-6;
+                if t < seq.seconds() {
+                    return seq.command_at(t);
+                }
+            }
+            self.active_sequence = None;
+            ev.sequence_finished = true;
+            self.stats.sequences_finished += 1;
+        }
+        self.rc.command()
     }
 
     /// Advances the ramp by one period and returns its targets.
@@ -471,6 +542,7 @@ impl<L: ControlLaw> Runner<L> {
         ev: TickEvents,
         wall_us: i64,
     ) -> (Option<PdTauTargets>, TickEvents) {
+        self.active_sequence = None; // a ramp is never a sequence's
         let Phase::Ramp { mut current, goal } = self.phase else {
             let t = JointTargets::damping(self.config.damping_kd);
             return (Some(self.publishable(&t, wall_us)), ev);

@@ -182,3 +182,52 @@ fn doctor_reports_a_missing_bridge_and_a_missing_route() {
         "prints the fix: {report}"
     );
 }
+
+/// `--sequence` refuses what it cannot fly, before it touches the network.
+#[test]
+fn run_refuses_bad_sequence_bindings_with_a_reason() {
+    let dir = std::env::temp_dir().join(format!("wtw-cli-seq-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let push = dir.join("push.json");
+    std::fs::write(
+        &push,
+        r#"{"name": "p", "seconds": 2, "pushes": [{"at": 1, "duration": 0.1, "force": [50, 0, 0]}]}"#,
+    )
+    .unwrap();
+    for (arg, why) in [
+        ("sideways=leap", "up, right, down, left"),
+        ("up", "BUTTON=SEQUENCE"),
+        ("up=no-such-sequence", "built-ins"),
+        (
+            push.to_str().map(|p| format!("up={p}")).unwrap().leak(),
+            "pushes",
+        ),
+    ] {
+        let out = Command::new(BIN)
+            .args([
+                "run",
+                "--policy",
+                "default",
+                "--no-status",
+                "--sequence",
+                arg,
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{arg} accepted");
+        assert!(err.contains(why), "{arg}: {err}");
+    }
+}
+
+#[test]
+fn the_built_in_sequences_are_behaviour_sequences() {
+    for name in ["leap", "dance", "stride"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../sim-harness/scenarios/{name}.json"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (seq, label) = wtw_hal_go1::runner::BehaviourSequence::from_json(&text).unwrap();
+        assert_eq!(label, name);
+        assert!(seq.seconds() > 1.0);
+    }
+}

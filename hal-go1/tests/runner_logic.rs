@@ -399,3 +399,84 @@ fn a_lost_rc_stream_centres_the_sticks_until_it_returns() {
     assert!(ev.rc_restored && !s.runner.rc_lost());
     assert!((s.runner.law().last_command.unwrap().vx - 1.75).abs() < 1e-6);
 }
+
+fn stride() -> BehaviourSequence {
+    use wtw_core::sequence::{CommandPatch, Segment};
+    let vx = |v: f32| CommandPatch {
+        vx: Some(v),
+        ..CommandPatch::default()
+    };
+    // 1 s at 0.4 m/s, then 0.8 m/s; 2 s long.
+    BehaviourSequence::new(
+        2.0,
+        vx(0.4),
+        &[Segment {
+            at: 1.0,
+            ramp: 0.0,
+            set: vx(0.8),
+        }],
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_dpad_button_runs_its_bound_sequence_over_the_sticks_until_its_end() {
+    let mut s = running();
+    s.runner.bind_sequence(0, Some(stride()));
+    s.rc.left_stick = [0.0, 0.1]; // the stick asks for 0.35 m/s
+    s.period();
+    s.rc.mode = 4; // d-pad up
+    let (_, ev) = s.period();
+    assert_eq!(ev.sequence_started, Some(0));
+    assert_eq!(
+        s.runner.law().last_command.unwrap().vx,
+        0.4,
+        "the sequence, not the stick"
+    );
+    for _ in 0..50 {
+        s.period();
+    }
+    assert_eq!(
+        s.runner.law().last_command.unwrap().vx,
+        0.8,
+        "1 s in: the second segment"
+    );
+    let mut finished = false;
+    for _ in 0..60 {
+        finished |= s.period().1.sequence_finished;
+    }
+    assert!(finished && s.runner.active_sequence().is_none());
+    assert!(
+        (s.runner.law().last_command.unwrap().vx - 0.35).abs() < 1e-6,
+        "back to the stick"
+    );
+    // The bridge latches the mode: up again is no new press until another button intervenes.
+    assert_eq!(s.period().1.sequence_started, None);
+    s.rc.mode = 0;
+    s.period();
+    s.rc.mode = 4;
+    assert_eq!(s.period().1.sequence_started, Some(0), "re-armed by A");
+    assert_eq!(s.runner.stats().sequences_finished, 1);
+}
+
+#[test]
+fn r2_aborts_a_sequence_without_pausing_and_unbound_buttons_only_select_trot() {
+    let mut s = running();
+    s.runner.bind_sequence(0, Some(stride()));
+    s.rc.mode = 5; // d-pad right: unbound
+    assert_eq!(s.period().1.sequence_started, None);
+    assert_eq!(s.runner.law().last_command.unwrap().phase, 0.5, "trot");
+    s.rc.mode = 4;
+    assert_eq!(s.period().1.sequence_started, Some(0));
+    let (_, ev) = s.tap(r2);
+    assert!(ev.sequence_aborted && !ev.paused);
+    assert_eq!(s.runner.phase(), Phase::Running, "still walking");
+    assert_eq!(
+        s.runner.law().last_command.unwrap().vx,
+        0.0,
+        "the idle stick"
+    );
+    let (_, ev) = s.tap(r2);
+    assert!(ev.paused, "the next R2 pauses");
+    assert_eq!(s.runner.stats().sequences_aborted, 1);
+}

@@ -89,7 +89,7 @@ fn behaviour_tables(
         ..cfg.clone()
     };
     let trot = |vx: f32, freq: f32, footswing: Option<f32>| CommandPatch {
-        gait: Some("trot".into()),
+        gait: Some(wtw_core::gait::GaitPreset::Trot),
         vx: Some(vx),
         freq: Some(freq),
         footswing,
@@ -274,7 +274,10 @@ pub fn run_eval(
             let mut per_metric: [Vec<f64>; 5] = Default::default();
             for seed in 0..cfg.seeds {
                 let patch = CommandPatch {
-                    gait: Some(gait.clone()),
+                    gait: Some(
+                        wtw_core::gait::GaitPreset::from_name(gait)
+                            .ok_or_else(|| format!("unknown gait {gait:?}"))?,
+                    ),
                     vx: Some(0.5),
                     freq: Some(3.0),
                     ..CommandPatch::default()
@@ -322,7 +325,10 @@ pub fn run_eval(
         progress(&format!("power: {gait}"));
         for (vx, f, h) in points {
             let patch = CommandPatch {
-                gait: Some(gait.clone()),
+                gait: Some(
+                    wtw_core::gait::GaitPreset::from_name(gait)
+                        .ok_or_else(|| format!("unknown gait {gait:?}"))?,
+                ),
                 vx: Some(vx),
                 freq: Some(f),
                 height: Some(h),
@@ -360,7 +366,7 @@ pub fn run_eval(
             let mut sums = [0.0; 5];
             for seed in 0..cfg.seeds {
                 let patch = CommandPatch {
-                    gait: Some("trot".into()),
+                    gait: Some(wtw_core::gait::GaitPreset::Trot),
                     vx: Some(0.5),
                     freq: Some(3.0),
                     ..CommandPatch::default()
@@ -408,7 +414,7 @@ pub fn run_eval(
     for (i, &vx) in cfg.heat_vx.iter().enumerate() {
         for (j, &yaw) in cfg.heat_yaw.iter().enumerate() {
             let patch = CommandPatch {
-                gait: Some("trot".into()),
+                gait: Some(wtw_core::gait::GaitPreset::Trot),
                 vx: Some(vx),
                 yaw: Some(yaw),
                 freq: Some(3.0),

@@ -432,7 +432,14 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
     cfg.overrides = CommandPatch {
-        gait: args.gait.clone(),
+        gait: args
+            .gait
+            .as_deref()
+            .map(|g| {
+                wtw_core::gait::GaitPreset::from_name(g)
+                    .ok_or_else(|| format!("--gait {g:?}: expected trot, pronk, bound or pace"))
+            })
+            .transpose()?,
         vx: args.vx,
         vy: args.vy,
         yaw: args.yaw,

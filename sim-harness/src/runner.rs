@@ -273,7 +273,9 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
 }
 
 fn effective_command(s: &Scenario, overrides: &CommandPatch, t: f64) -> Result<Command, String> {
-    overrides.apply(&s.command_at(t)?)
+    overrides
+        .apply(&s.command_at(t)?)
+        .map_err(|e| e.to_string())
 }
 
 fn progress_bar(show: bool, ticks: u64) -> Option<indicatif::ProgressBar> {

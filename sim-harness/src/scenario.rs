@@ -5,80 +5,9 @@
 use crate::model::Terrain;
 use crate::sim::SensorNoise;
 use serde::{Deserialize, Serialize};
-use wtw_core::gait::GaitPreset;
-use wtw_core::types::{Command, NUM_COMMANDS};
+use wtw_core::types::Command;
 
-/// Command fields a scenario (or a CLI override) may set. Unset fields keep their value.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommandPatch {
-    /// trot | pronk | bound | pace: sets θ1, θ2, θ3 (and duration 0.5).
-    pub gait: Option<String>,
-    pub vx: Option<f32>,
-    pub vy: Option<f32>,
-    pub yaw: Option<f32>,
-    /// Body height offset from 0.30 m [m].
-    pub height: Option<f32>,
-    pub freq: Option<f32>,
-    pub phase: Option<f32>,
-    pub offset: Option<f32>,
-    pub bound: Option<f32>,
-    pub duration: Option<f32>,
-    pub footswing: Option<f32>,
-    pub pitch: Option<f32>,
-    pub roll: Option<f32>,
-    pub stance_width: Option<f32>,
-    pub stance_length: Option<f32>,
-}
-
-impl CommandPatch {
-    /// `base` with this patch's fields set.
-    pub fn apply(&self, base: &Command) -> Result<Command, String> {
-        let mut c = *base;
-        if let Some(g) = &self.gait {
-            let preset = GaitPreset::from_name(g)
-                .ok_or_else(|| format!("unknown gait {g:?} (trot | pronk | bound | pace)"))?;
-            c = c.with_gait(preset);
-        }
-        let set = |dst: &mut f32, v: Option<f32>| {
-            if let Some(v) = v {
-                *dst = v;
-            }
-        };
-        set(&mut c.vx, self.vx);
-        set(&mut c.vy, self.vy);
-        set(&mut c.yaw_rate, self.yaw);
-        set(&mut c.body_height, self.height);
-        set(&mut c.frequency, self.freq);
-        set(&mut c.phase, self.phase);
-        set(&mut c.offset, self.offset);
-        set(&mut c.bound, self.bound);
-        set(&mut c.duration, self.duration);
-        set(&mut c.footswing_height, self.footswing);
-        set(&mut c.pitch, self.pitch);
-        set(&mut c.roll, self.roll);
-        set(&mut c.stance_width, self.stance_width);
-        set(&mut c.stance_length, self.stance_length);
-        if c.to_array().iter().any(|v| !v.is_finite()) {
-            return Err("a command value is not finite".into());
-        }
-        Ok(c)
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self == &CommandPatch::default()
-    }
-}
-
-/// From `at` on, move linearly to `set` over `ramp` seconds (0 = a step).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Segment {
-    pub at: f64,
-    #[serde(default)]
-    pub ramp: f64,
-    pub set: CommandPatch,
-}
+pub use wtw_core::sequence::{CommandPatch, Segment};
 
 /// A force on the trunk's centre of mass, world frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -145,6 +74,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("switch", include_str!("../scenarios/switch.json")),
     ("leap", include_str!("../scenarios/leap.json")),
     ("dance", include_str!("../scenarios/dance.json")),
+    ("stride", include_str!("../scenarios/stride.json")),
     ("push", include_str!("../scenarios/push.json")),
     ("platforms", include_str!("../scenarios/platforms.json")),
     ("slippery", include_str!("../scenarios/slippery.json")),
@@ -180,18 +110,8 @@ impl Scenario {
         if !(self.seconds.is_finite() && self.seconds > 0.0) {
             return Err(format!("{}: seconds must be > 0", self.name));
         }
-        self.base.apply(&Command::IDLE_TROT)?;
-        let mut last = f64::NEG_INFINITY;
-        for s in &self.segments {
-            if !(s.at.is_finite() && s.ramp.is_finite() && s.ramp >= 0.0 && s.at >= last) {
-                return Err(format!(
-                    "{}: segments need finite, increasing `at` and ramp ≥ 0",
-                    self.name
-                ));
-            }
-            last = s.at;
-            s.set.apply(&Command::IDLE_TROT)?;
-        }
+        wtw_core::sequence::validate(&self.base, &self.segments)
+            .map_err(|e| format!("{}: {e}", self.name))?;
         for p in &self.pushes {
             if !(p.at.is_finite() && p.duration.is_finite() && p.duration >= 0.0)
                 || p.force.iter().any(|f| !f.is_finite())
@@ -216,23 +136,10 @@ impl Scenario {
         Ok(())
     }
 
-    /// The command at time t [s] (before CLI overrides).
+    /// The command at time t [s] (before CLI overrides): the core's behaviour-sequence
+    /// interpolation, the same the robot runner uses for button-bound sequences.
     pub fn command_at(&self, t: f64) -> Result<Command, String> {
-        let mut current = self.base.apply(&Command::IDLE_TROT)?;
-        for s in &self.segments {
-            if t < s.at {
-                break;
-            }
-            let target = s.set.apply(&current)?;
-            if s.ramp > 0.0 && t < s.at + s.ramp {
-                let a = ((t - s.at) / s.ramp) as f32;
-                let (x, y) = (current.to_array(), target.to_array());
-                let mixed: [f32; NUM_COMMANDS] = std::array::from_fn(|i| x[i] + a * (y[i] - x[i]));
-                return Ok(Command::from_array(mixed));
-            }
-            current = target;
-        }
-        Ok(current)
+        wtw_core::sequence::command_at(&self.base, &self.segments, t).map_err(|e| e.to_string())
     }
 
     /// The friction change to apply in [t0, t1), if any (the last one wins).

@@ -43,9 +43,11 @@ fn spawn_bridge(rc: &str, extra: &[&str]) -> Child {
         .expect("start wtw-sim bridge")
 }
 
-fn spawn_runner(seconds: f64, report: &std::path::Path) -> Child {
+fn spawn_runner(seconds: f64, report: &std::path::Path, extra: &[&str]) -> Child {
     Command::new(wtw_go1())
-        .args(["run", "--policy", "default", "--no-status", "--seconds"])
+        .args(["run", "--policy", "default", "--no-status"])
+        .args(extra)
+        .arg("--seconds")
         .arg(format!("{seconds}"))
         .arg("--report-json")
         .arg(report)
@@ -85,6 +87,10 @@ fn runner_report(mut child: Child, path: &std::path::Path) -> Value {
 /// Bridge and runner side by side for `rc`; the runner is stopped when the bridge ends, so its
 /// exit (which damps) is not part of the run.
 fn fly(name: &str, rc: &str, bridge_args: &[&str]) -> (Value, Value) {
+    fly_with(name, rc, bridge_args, &[])
+}
+
+fn fly_with(name: &str, rc: &str, bridge_args: &[&str], runner_args: &[&str]) -> (Value, Value) {
     let dir = scratch(name);
     let report = dir.join("runner.json");
     let bridge = spawn_bridge(rc, bridge_args);
@@ -92,7 +98,7 @@ fn fly(name: &str, rc: &str, bridge_args: &[&str]) -> (Value, Value) {
     let seconds = wtw_sim::bridge::rc_script::RcScript::load(rc)
         .unwrap()
         .seconds;
-    let runner = spawn_runner(seconds + 30.0, &report);
+    let runner = spawn_runner(seconds + 30.0, &report, runner_args);
     let summary = bridge_summary(bridge);
     (summary, runner_report(runner, &report))
 }
@@ -279,7 +285,7 @@ fn fly_and_kill(name: &str, bridge_args: &[&str]) -> Value {
     let bridge = spawn_bridge("runner-kill", bridge_args);
     let t0 = Instant::now();
     std::thread::sleep(Duration::from_millis(200));
-    let mut runner = spawn_runner(30.0, &dir.join("runner.json"));
+    let mut runner = spawn_runner(30.0, &dir.join("runner.json"), &[]);
     std::thread::sleep(Duration::from_secs(7).saturating_sub(t0.elapsed()));
     runner.kill().unwrap();
     runner.wait().unwrap();
@@ -299,8 +305,9 @@ fn a_killed_runner_leaves_the_stock_bridge_holding_and_a_watchdog_bridge_damping
     assert!((6.5..7.6).contains(&last), "killed at {last} s");
     assert_eq!(s["watchdog_tripped_at"], Value::Null);
     let killed = phase(&s, "runner_killed");
+    assert_eq!(killed["commands"], 0);
     assert!(
-        f(killed, "target_error_end") > 0.0,
+        f(killed, "target_error_end") > 0.05,
         "a stride's target, not the default pose"
     );
     // With a watchdog the bridge damps 100 ms after the last command and the trunk sinks.
@@ -316,4 +323,40 @@ fn a_killed_runner_leaves_the_stock_bridge_holding_and_a_watchdog_bridge_damping
     let sunk = f(phase(&w, "runner_killed"), "mean_height");
     let held = f(killed, "mean_height");
     assert!(sunk < held - 0.05, "damped trunk {sunk} m vs held {held} m");
+}
+
+/// An operator sequence from a data file (the `stride` scenario), bound to d-pad up: it runs
+/// over the sticks, ends by itself, runs again after another button re-arms up, and R2 aborts it
+/// back to the sticks without a pause.
+#[test]
+fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
+    if !common::enter_netns("a_dpad_behaviour_sequence_flies_and_r2_aborts_it") {
+        return;
+    }
+    let (s, r) = fly_with("sequence", "sequence", &[], &["--sequence", "up=stride"]);
+    assert_eq!(s["fell_at"], Value::Null);
+    let run = phase(&s, "sequence");
+    assert!(
+        (0.3..0.8).contains(&f(run, "mean_vx")),
+        "the sequence walks (sticks idle)"
+    );
+    assert_eq!(run["gait"], "trot");
+    assert!(
+        f(phase(&s, "after_sequence"), "mean_vx").abs() < 0.2,
+        "and stops by itself"
+    );
+    let aborted = phase(&s, "aborted");
+    assert!(
+        f(aborted, "mean_vx").abs() < 0.2,
+        "aborted: back to the idle sticks"
+    );
+    assert_eq!(f(aborted, "damping_fraction"), 0.0);
+    assert!(
+        f(aborted, "target_error_end") > 0.05,
+        "still walking, not paused to the pose"
+    );
+    assert_eq!(r["sequences_started"], 2);
+    assert_eq!(r["sequences_finished"], 1);
+    assert_eq!(r["sequences_aborted"], 1);
+    assert_eq!(r["final_phase"], "running");
 }

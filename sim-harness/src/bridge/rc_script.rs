@@ -113,6 +113,7 @@ const BUILTIN: &[(&str, &str)] = &[
     ("rc-unplug", include_str!("../../rc/rc-unplug.json")),
     ("stand", include_str!("../../rc/stand.json")),
     ("runner-kill", include_str!("../../rc/runner-kill.json")),
+    ("sequence", include_str!("../../rc/sequence.json")),
 ];
 
 /// Names of the built-in scripts.
