@@ -44,6 +44,11 @@ pub struct RobotConfig {
 /// Go1 joint remap between SDK order (FR, FL, RR, RL) and policy order (FL, FR, RL, RR).
 pub const GO1_JOINT_MAP: [usize; NUM_JOINTS] = [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8];
 
+/// The Unitree SDK's Go1 `PositionLimit` range per (hip, thigh, calf) [rad] (`go1_const.h`
+/// `go1_{Hip,Thigh,Calf}_{min,max}`): what the robot bridge clamps q_des to.
+pub const SDK_POSITION_LIMIT_MIN: [f32; 3] = [-1.047, -0.663, -2.721];
+pub const SDK_POSITION_LIMIT_MAX: [f32; 3] = [1.047, 2.966, -0.837];
+
 /// Joint limits: the intersection of the WTW URDF range and the Unitree SDK `PositionLimit`
 /// range, per (hip, thigh, calf) — `observation-and-action.md` § 8.
 const HIP: (f32, f32) = (-0.802851, 0.802851);

@@ -79,6 +79,10 @@ fn cli() -> Cli {
                 .arg(url_arg()),
         )
         .subcommand(
+            Cli::new("sequences")
+                .about("List the built-in behaviour sequences of `run --sequence` (each read and checked)"),
+        )
+        .subcommand(
             Cli::new("run")
                 .about("Run the WTW controller at 50 Hz against the bridge (RC: R2 calibrate/start/pause, L2 log, L1/R1 modes, A/B/X/Y gaits)")
                 .arg(Arg::new("policy").long("policy").required(true).value_name("FILE")
@@ -116,6 +120,7 @@ fn main() -> ExitCode {
         Some(("replay", a)) => replay(a),
         Some(("doctor", a)) => doctor::doctor(a),
         Some(("run", a)) => run(a),
+        Some(("sequences", _)) => list_sequences(),
         _ => Err("unknown subcommand".into()),
     };
     match result {
@@ -288,6 +293,15 @@ const BUILTIN_SEQUENCES: &[(&str, &str)] = &[
         include_str!("../../sim-harness/scenarios/stride.json"),
     ),
 ];
+
+fn list_sequences() -> Res {
+    for (name, text) in BUILTIN_SEQUENCES {
+        let (seq, _) = wtw_hal_go1::runner::BehaviourSequence::from_json(text)
+            .map_err(|e| format!("built-in sequence {name}: {e}"))?;
+        println!("{name:8} {:5.1} s", seq.seconds());
+    }
+    Ok(ExitCode::SUCCESS)
+}
 
 fn run(a: &ArgMatches) -> Res {
     use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};

@@ -49,6 +49,7 @@ pub struct LcmSensorReader {
     lcm: Lcm,
     pub undecodable: u64,
     order: [NewestOnly<std::net::SocketAddr>; 3],
+    origin: Instant,
     /// Raw copies for the optional per-tick log: (channel, payload) of the last message read.
     last_raw: Option<(&'static str, [u8; 272], usize)>,
 }
@@ -66,6 +67,7 @@ impl LcmSensorReader {
             lcm,
             undecodable: 0,
             order: [NewestOnly::new(); 3],
+            origin: Instant::now(),
             last_raw: None,
         })
     }
@@ -97,7 +99,11 @@ impl ReadSensors for LcmSensorReader {
                 channel::RC_COMMAND => 2,
                 _ => continue,
             };
-            if !self.order[slot].accept(m.source, m.seqno) {
+            let at_us = m
+                .received_at
+                .saturating_duration_since(self.origin)
+                .as_micros() as i64;
+            if !self.order[slot].accept(m.source, m.seqno, at_us) {
                 continue;
             }
             let (name, input) = match m.channel {

@@ -454,10 +454,10 @@ impl<L: ControlLaw> Runner<L> {
             }
             Phase::Running => {
                 // R2 during a sequence aborts it: back to the sticks, still walking under the
-                // policy (no ramp out of a run); the next R2 pauses as usual.
-                if ev.rc.r2 && self.active_sequence.take().is_some() {
-                    ev.sequence_aborted = true;
-                    self.stats.sequences_aborted += 1;
+                // policy (no ramp out of a run); the next R2 pauses as usual. A lost remote
+                // aborts it too: nobody could stop it then.
+                if (ev.rc.r2 || self.rc_lost) && self.active_sequence.is_some() {
+                    self.abort_sequence(&mut ev);
                     ev.rc.r2 = false;
                 }
                 if ev.rc.r2 {
@@ -515,9 +515,17 @@ impl<L: ControlLaw> Runner<L> {
             }
         };
         if self.phase != Phase::Running {
-            self.active_sequence = None;
+            self.abort_sequence(&mut ev);
         }
         (Some(self.publishable(&targets, wall_us)), ev)
+    }
+
+    /// Stops the running sequence, if any (R2, a pause, an e-stop, damping, a lost remote).
+    fn abort_sequence(&mut self, ev: &mut TickEvents) {
+        if self.active_sequence.take().is_some() {
+            ev.sequence_aborted = true;
+            self.stats.sequences_aborted += 1;
+        }
     }
 
     /// The running sequence's command, or the sticks'. Ends a sequence past its length.
@@ -539,10 +547,10 @@ impl<L: ControlLaw> Runner<L> {
     /// Advances the ramp by one period and returns its targets.
     fn finish_ramp_tick(
         &mut self,
-        ev: TickEvents,
+        mut ev: TickEvents,
         wall_us: i64,
     ) -> (Option<PdTauTargets>, TickEvents) {
-        self.active_sequence = None; // a ramp is never a sequence's
+        self.abort_sequence(&mut ev); // a ramp is never a sequence's
         let Phase::Ramp { mut current, goal } = self.phase else {
             let t = JointTargets::damping(self.config.damping_kd);
             return (Some(self.publishable(&t, wall_us)), ev);

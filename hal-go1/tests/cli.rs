@@ -220,14 +220,19 @@ fn run_refuses_bad_sequence_bindings_with_a_reason() {
     }
 }
 
+/// The sequences embedded in the binary read as behaviour sequences, with the scenario files'
+/// lengths.
 #[test]
 fn the_built_in_sequences_are_behaviour_sequences() {
-    for name in ["leap", "dance", "stride"] {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join(format!("../sim-harness/scenarios/{name}.json"));
-        let text = std::fs::read_to_string(&path).unwrap();
-        let (seq, label) = wtw_hal_go1::runner::BehaviourSequence::from_json(&text).unwrap();
-        assert_eq!(label, name);
-        assert!(seq.seconds() > 1.0);
+    let out = Command::new(BIN).arg("sequences").output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for (name, seconds) in [("leap", "9.0"), ("dance", "16.0"), ("stride", "4.0")] {
+        let line = text.lines().find(|l| l.starts_with(name)).expect(name);
+        assert!(line.contains(&format!("{seconds} s")), "{line}");
     }
 }

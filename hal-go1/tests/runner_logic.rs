@@ -480,3 +480,39 @@ fn r2_aborts_a_sequence_without_pausing_and_unbound_buttons_only_select_trot() {
     assert!(ev.paused, "the next R2 pauses");
     assert_eq!(s.runner.stats().sequences_aborted, 1);
 }
+
+#[test]
+fn a_lost_remote_or_leaving_the_policy_aborts_a_sequence() {
+    let mut s = running();
+    s.runner.bind_sequence(0, Some(stride()));
+    s.rc.mode = 4;
+    assert_eq!(s.period().1.sequence_started, Some(0));
+    s.rc_alive = false;
+    let mut aborted = false;
+    for _ in 0..14 {
+        aborted |= s.period().1.sequence_aborted;
+    }
+    assert!(
+        aborted && s.runner.active_sequence().is_none(),
+        "no remote, no sequence"
+    );
+    assert_eq!(
+        s.runner.law().last_command.unwrap().vx,
+        0.0,
+        "centred sticks"
+    );
+    // A tilt e-stop while a sequence runs ends it with an event too.
+    s.rc_alive = true;
+    s.rc.mode = 0;
+    s.period();
+    s.rc.mode = 4;
+    assert_eq!(s.period().1.sequence_started, Some(0));
+    s.roll = 1.2;
+    let (_, ev) = s.period();
+    assert!(ev.estop_tilt && ev.sequence_aborted);
+    let st = s.runner.stats();
+    assert_eq!(
+        st.sequences_started,
+        st.sequences_finished + st.sequences_aborted
+    );
+}

@@ -226,14 +226,21 @@ impl Lcm {
     }
 
     /// Waits until the receive socket is readable or `deadline` passes; true when readable.
-    /// poll(2) rather than SO_RCVTIMEO, whose timeouts round up to scheduler ticks.
-    fn wait_readable(sock: &UdpSocket, deadline: Option<Instant>) -> io::Result<bool> {
+    /// poll(2) rather than SO_RCVTIMEO, whose timeouts round up to scheduler ticks. With
+    /// `poll_if_late`, a deadline already past still polls once with a zero timeout, so a late
+    /// caller gets what is queued instead of nothing (once per receive call, so a flood of
+    /// unwanted datagrams cannot hold a late caller).
+    fn wait_readable(
+        sock: &UdpSocket,
+        deadline: Option<Instant>,
+        poll_if_late: bool,
+    ) -> io::Result<bool> {
         use rustix::event::{poll, PollFd, PollFlags, Timespec};
         loop {
             let timeout = match deadline {
                 Some(d) => {
                     let left = d.saturating_duration_since(Instant::now());
-                    if left.is_zero() {
+                    if left.is_zero() && !poll_if_late {
                         return Ok(false);
                     }
                     Some(Timespec {
@@ -262,13 +269,15 @@ impl Lcm {
                 "subscribe() first",
             ));
         }
+        let mut first = true;
         let ready = loop {
             let Some(sock) = &self.recv_socket else {
                 return Ok(None);
             };
-            if !Self::wait_readable(sock, deadline)? {
+            if !Self::wait_readable(sock, deadline, first)? {
                 return Ok(None);
             }
+            first = false;
             let (n, source) = match sock.recv_from(&mut self.recv_buf) {
                 Ok(x) => x,
                 // Readable but already drained (another reader on the socket): wait again.

@@ -172,6 +172,16 @@ struct RunArgs {
     /// Write contacts.png, velocity.png and torques.png into this folder.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Render the run to an animated GIF (offscreen over EGL, camera following the trunk,
+    /// caption: time, gait, commanded / measured velocity, feet contacts).
+    #[arg(long)]
+    video: Option<PathBuf>,
+    /// Playback speed of --video (1 = real time).
+    #[arg(long, default_value_t = 1.0)]
+    video_speed: f64,
+    /// Frames per simulated second of --video.
+    #[arg(long, default_value_t = 25.0)]
+    video_fps: f64,
     /// Action delay [ms] (overrides the scenario).
     #[arg(long)]
     action_delay_ms: Option<f64>,
@@ -431,6 +441,12 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
+    cfg.video = args.video.as_ref().map(|p| {
+        let mut v = wtw_sim::video::VideoConfig::new(p);
+        v.speed = args.video_speed;
+        v.fps = args.video_fps;
+        v
+    });
     cfg.overrides = CommandPatch {
         gait: args
             .gait
@@ -452,6 +468,16 @@ fn run(args: &RunArgs) -> Result<(), String> {
     };
     let result = wtw_sim::runner::run(spec.policy()?, &cfg)?;
     print_table(&spec, &result, actuator);
+    if let Some(v) = &result.video {
+        let simulated = v.frames as f64 / args.video_fps;
+        outln!(
+            "video: {} ({} frames, rendering {:.1} s = {:.2} s per simulated second)",
+            v.path.display(),
+            v.frames,
+            v.render_s,
+            v.render_s / simulated.max(1e-9)
+        );
+    }
     if let Some(dir) = &args.plot {
         let title = format!(
             "{} ({}, seed {})",

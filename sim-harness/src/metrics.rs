@@ -253,8 +253,14 @@ pub fn classify_gait(contacts: &[[bool; 4]]) -> &'static str {
     let diagonal = (same(FR, RL) + same(FL, RR)) / 2.0;
     let lateral = (same(FR, FL) + same(RR, RL)) / 2.0; // front pair, rear pair
     let side = (same(FR, RR) + same(FL, RL)) / 2.0; // right side, left side
+                                                    // Pronking has a flight phase (all four feet up together); a near-stand whose feet shuffle
+                                                    // also has all pairs agreeing, but never leaves the ground.
     if diagonal > 0.8 && lateral > 0.8 && side > 0.8 {
-        return "pronk";
+        return if frac(&|c| c.iter().all(|&x| !x)) > 0.15 {
+            "pronk"
+        } else {
+            "irregular"
+        };
     }
     let scores = [
         ("trot", diagonal - lateral.max(side)),
@@ -309,6 +315,11 @@ mod gait_tests {
         assert_eq!(classify_gait(&vec![[true; 4]; 100]), "stand");
         assert_eq!(classify_gait(&gait([0.0, 0.25, 0.5, 0.75])), "irregular");
         assert_eq!(classify_gait(&[]), "none");
+        // All four down 85 % of the time, one foot lifted now and then: not a pronk.
+        let shuffle: Vec<[bool; 4]> = (0..100)
+            .map(|k| std::array::from_fn(|f| !(k % 20 == f * 5 || k % 20 == f * 5 + 1) || f > 1))
+            .collect();
+        assert_ne!(classify_gait(&shuffle), "pronk");
     }
 
     #[test]

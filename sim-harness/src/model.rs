@@ -10,6 +10,14 @@ pub const GO1_ISAAC_MJCF: &str = include_str!("../../tests/data/robots/go1/go1_i
 /// Where the terrain goes in the robot file.
 const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
 
+/// Looks only, for rendered videos: a brighter headlight, a checker floor (motion is visible
+/// against it) and colours for the collision geoms the model has instead of meshes. None of it
+/// enters the physics (MuJoCo's dynamics never read lights, materials or rgba).
+const VISUALS: &str = r#"<visual><headlight ambient="0.35 0.35 0.35" diffuse="0.65 0.65 0.65" specular="0.1 0.1 0.1"/><global offwidth="640" offheight="480"/></visual>
+  <asset><texture name="floor_grid" type="2d" builtin="checker" rgb1="0.32 0.36 0.40" rgb2="0.22 0.25 0.28" width="256" height="256"/>
+    <material name="floor_grid" texture="floor_grid" texrepeat="4 4" texuniform="true"/></asset>
+  <worldbody>"#;
+
 /// Physics step of the model [s] (Isaac Gym's `sim.dt`).
 pub const PHYSICS_DT: f64 = 0.005;
 /// Physics steps per policy step (Isaac Gym's `control.decimation`): 50 Hz control.
@@ -86,7 +94,7 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
     }
     let mu = terrain.friction;
     let mut geoms = format!(
-        "<geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n"
+        "<geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\" material=\"floor_grid\"/>\n"
     );
     if let Some(p) = &terrain.platforms {
         let valid = [p.max_height, p.size, p.start_x, p.length, p.width]
@@ -114,7 +122,7 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
                 let x = p.start_x + half + i as f64 * p.size;
                 let y = -p.width / 2.0 + half + j as f64 * p.size;
                 geoms.push_str(&format!(
-                    "<geom name=\"platform_{i}_{j}\" type=\"box\" pos=\"{x:.4} {y:.4} {:.5}\" size=\"{half:.4} {half:.4} {:.5}\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\"/>\n",
+                    "<geom name=\"platform_{i}_{j}\" type=\"box\" pos=\"{x:.4} {y:.4} {:.5}\" size=\"{half:.4} {half:.4} {:.5}\" priority=\"2\" condim=\"3\" friction=\"{mu} 0.005 0.0001\" rgba=\"0.55 0.45 0.35 1\"/>\n",
                     h / 2.0,
                     h / 2.0
                 ));
@@ -124,5 +132,12 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
     if !GO1_ISAAC_MJCF.contains(TERRAIN_MARKER) {
         return Err("the embedded Go1 MJCF lacks its terrain marker".into());
     }
-    Ok(GO1_ISAAC_MJCF.replacen(TERRAIN_MARKER, &geoms, 1))
+    Ok(GO1_ISAAC_MJCF
+        .replacen(TERRAIN_MARKER, &geoms, 1)
+        .replacen("<worldbody>", VISUALS, 1)
+        .replacen(
+            "<geom group=\"3\" type=\"capsule\"/>",
+            "<geom group=\"3\" type=\"capsule\" rgba=\"0.85 0.5 0.15 1\"/>",
+            1,
+        ))
 }

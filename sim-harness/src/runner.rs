@@ -39,6 +39,8 @@ pub struct RunConfig {
     pub record_trace: bool,
     pub progress: bool,
     pub controller: ControllerOptions,
+    /// Render the run to a GIF (offscreen, camera following the trunk).
+    pub video: Option<crate::video::VideoConfig>,
 }
 
 impl RunConfig {
@@ -54,6 +56,7 @@ impl RunConfig {
             record_trace: false,
             progress: false,
             controller: ControllerOptions::default(),
+            video: None,
         }
     }
 }
@@ -104,6 +107,8 @@ pub struct RunResult {
     pub clamped_ticks: u64,
     #[serde(skip)]
     pub trace: Vec<TraceTick>,
+    #[serde(skip)]
+    pub video: Option<crate::video::VideoReport>,
 }
 
 /// SDK foot order (FR, FL, RR, RL) from the controller's policy order (FL, FR, RL, RR).
@@ -159,6 +164,15 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let mut clamped_ticks = 0;
     let mut fell_at = None;
 
+    let mut recorder = match &cfg.video {
+        Some(v) => Some(crate::video::VideoRecorder::new(
+            &sim,
+            v.clone(),
+            CONTROL_DT,
+        )?),
+        None => None,
+    };
+
     let first = controller.reset();
     sim.write_targets(&first)?;
     let mut cmd = effective_command(scenario, &cfg.overrides, 0.0)?;
@@ -208,6 +222,22 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
                 q: std::array::from_fn(|j| qpos[7 + j]),
                 q_des: sim.applied_targets().q_des,
             });
+        }
+        if let Some(rec) = recorder.as_mut().filter(|r| r.wants(k)) {
+            rec.frame(
+                &mut sim,
+                &crate::video::Caption {
+                    t: truth.time,
+                    cmd_vx: sample.cmd_vx,
+                    cmd_wz: sample.cmd_wz,
+                    vx: sample.vx,
+                    wz: sample.wz,
+                    gait: gait_label(&clamped),
+                    freq: f64::from(clamped.frequency),
+                    contact: measured,
+                    desired,
+                },
+            )?;
         }
         let qpos = sim.qpos();
         let rpy = rpy_from_quat([qpos[3], qpos[4], qpos[5], qpos[6]]);
@@ -259,7 +289,9 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         Some(t) => (t / seconds).min(1.0),
         None => 1.0,
     };
+    let video = recorder.map(|r| r.finish()).transpose()?;
     Ok(RunResult {
+        video,
         scenario: scenario.name.clone(),
         seconds,
         seed: cfg.seed,
@@ -270,6 +302,18 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         clamped_ticks,
         trace,
     })
+}
+
+/// The preset a command's gait offsets are, or "mixed" between them.
+fn gait_label(c: &Command) -> &'static str {
+    wtw_core::gait::GaitPreset::ALL
+        .into_iter()
+        .find(|g| {
+            let p = Command::IDLE_TROT.with_gait(*g);
+            (p.phase, p.offset, p.bound) == (c.phase, c.offset, c.bound)
+        })
+        .map(|g| g.name())
+        .unwrap_or("mixed")
 }
 
 fn effective_command(s: &Scenario, overrides: &CommandPatch, t: f64) -> Result<Command, String> {

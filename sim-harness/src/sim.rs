@@ -232,6 +232,29 @@ impl Go1Sim {
     pub fn options(&self) -> &SimOptions {
         &self.options
     }
+    /// The MuJoCo model (for renderers).
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+    /// MuJoCo body id of the trunk (what a following camera tracks).
+    pub fn trunk_body(&self) -> usize {
+        self.ids.trunk_body
+    }
+    /// Renders the current state with `renderer` and returns its RGB pixels (row-major, top row
+    /// first). Reads the state only: `mjv_updateScene` writes the renderer's scene, not the
+    /// simulation.
+    pub fn render<'r>(
+        &mut self,
+        renderer: &'r mut mujoco_rs::renderer::MjRenderer,
+    ) -> Result<&'r [u8], String> {
+        renderer
+            .sync_data(&mut self.data)
+            .map_err(|e| format!("render: {e}"))?;
+        renderer.render().map_err(|e| format!("render: {e}"))?;
+        renderer
+            .rgb_flat()
+            .ok_or_else(|| "render: RGB output is off".to_string())
+    }
     pub fn time(&self) -> f64 {
         self.data.time()
     }

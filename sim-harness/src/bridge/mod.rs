@@ -31,6 +31,7 @@ use link::{Link, LinkFaults, LinkStats};
 use rc_script::RcScript;
 use serde::Serialize;
 use std::time::{Duration, Instant};
+use wtw_core::config::{SDK_POSITION_LIMIT_MAX, SDK_POSITION_LIMIT_MIN};
 use wtw_core::types::{JointTargets, NUM_JOINTS};
 use wtw_core::GO1_WTW;
 use wtw_lcm::messages::channel;
@@ -42,10 +43,6 @@ use wtw_lcm::{LegControlData, PdTauTargets, RcCommand, StateEstimator};
 pub const BRIDGE_DT: f64 = 0.002;
 /// Bridge ticks per 50 Hz control period (metrics are sampled at this rate).
 const TICKS_PER_SAMPLE: u64 = 10;
-/// The SDK's Go1 `PositionLimit` range per joint (`go1_const.h`), SDK order per leg
-/// (hip, thigh, calf).
-pub const SDK_Q_MIN: [f64; 3] = [-1.047, -0.663, -2.721];
-pub const SDK_Q_MAX: [f64; 3] = [1.047, 2.966, -0.837];
 /// Peak torque of the Go1 drives [N·m] (hip, thigh, calf): PowerProtect level L limits each
 /// joint to L/10 of it here. The SDK's own PowerProtect is closed source; this is a stand-in
 /// that bounds effort the same way, not a copy.
@@ -111,7 +108,8 @@ pub struct PhaseSummary {
     pub gait: String,
     /// Touchdowns per foot per second.
     pub step_hz: f64,
-    /// Commands applied in the phase, and the fraction of them that were damping (kp = 0).
+    /// Commands applied from `measured_from` to t1, and the fraction of them that were damping
+    /// (kp = 0).
     pub commands: u64,
     pub damping_fraction: f64,
     /// max |q − default pose| over the joints at the phase's end [rad] (under kp 20 the
@@ -146,6 +144,8 @@ pub struct BridgeSummary {
     pub latency_us_p99: f64,
     pub latency_us_max: f64,
     pub watchdog_ms: Option<f64>,
+    /// When the last command took effect (bridge clock) — the watchdog counts from here.
+    pub last_command_applied_at: Option<f64>,
     /// First time the watchdog damped, and how many silences it damped.
     pub watchdog_tripped_at: Option<f64>,
     pub watchdog_trips: u64,
@@ -176,12 +176,13 @@ struct Arrival {
     damping: bool,
 }
 
+/// The bridge's own hold (`lcm_position.cpp` init: kp 20, kd 0.5, the reference gains).
 fn hold_targets(q: &[f32; NUM_JOINTS]) -> JointTargets {
     JointTargets {
         q_des: *q,
         qd_des: [0.0; NUM_JOINTS],
-        kp: [20.0; NUM_JOINTS],
-        kd: [0.5; NUM_JOINTS],
+        kp: [GO1_WTW.kp; NUM_JOINTS],
+        kd: [GO1_WTW.kd; NUM_JOINTS],
         tau_ff: [0.0; NUM_JOINTS],
     }
 }
@@ -199,13 +200,9 @@ fn motor_command(pd: &PdTauTargets) -> JointTargets {
     };
     for (j, q) in t.q_des.iter_mut().enumerate() {
         // NaN stays NaN (the sim's actuators then produce no torque for that joint).
-        *q = q.clamp(SDK_Q_MIN[j % 3] as f32, SDK_Q_MAX[j % 3] as f32);
+        *q = q.clamp(SDK_POSITION_LIMIT_MIN[j % 3], SDK_POSITION_LIMIT_MAX[j % 3]);
     }
     t
-}
-
-fn is_damping(pd: &PdTauTargets) -> bool {
-    pd.kp.iter().all(|&k| k == 0.0)
 }
 
 /// The remote as the bridge publishes it.
@@ -325,11 +322,9 @@ pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>),
                             m.received_at.saturating_duration_since(sent).as_secs_f64() * 1e6,
                         );
                     }
-                    arrivals.push(Arrival {
-                        t: at,
-                        damping: is_damping(&pd),
-                    });
-                    command_link.send(at, (pd, is_damping(&pd)));
+                    let damping = motor_command(&pd).is_damping();
+                    arrivals.push(Arrival { t: at, damping });
+                    command_link.send(at, (pd, damping));
                 }
                 Err(_) => undecodable += 1,
             }
@@ -338,7 +333,8 @@ pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>),
         for (pd, damping) in command_link.due(now_s) {
             command = Some(motor_command(&pd));
             last_applied_at = Some(now_s);
-            applied.push(Arrival { t: now_s, damping });
+            // Applied from this tick on: stamped with the tick's time, the clock phases use.
+            applied.push(Arrival { t, damping });
             watchdog_active = false;
         }
 
@@ -377,7 +373,7 @@ pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>),
                     &buf[..n]
                 };
                 let d = lcm.build_datagram(ch, payload).map_err(io)?;
-                state_link.send(t, d);
+                state_link.send(now_s, d);
             }
         }
         if !faults.rc_silence {
@@ -387,7 +383,7 @@ pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>),
             let d = lcm
                 .build_datagram(channel::RC_COMMAND, &buf[..n])
                 .map_err(io)?;
-            state_link.send(t, d);
+            state_link.send(now_s, d);
         }
         for d in state_link.due(now_s) {
             lcm.send_datagram(&d).map_err(io)?;
@@ -512,6 +508,7 @@ pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>),
         latency_us_p99: lat.p99,
         latency_us_max: lat.max,
         watchdog_ms: cfg.watchdog_ms,
+        last_command_applied_at: last_applied_at,
         watchdog_tripped_at,
         watchdog_trips,
         power_limited_steps: sim.torque_limited_steps(),
@@ -540,7 +537,7 @@ fn summarise_phase(
         }
     };
     let contacts: Vec<[bool; 4]> = window.iter().map(|s| s.contact).collect();
-    let cmds: Vec<&Arrival> = applied.iter().filter(|a| a.t > p.t0 && a.t <= t1).collect();
+    let cmds: Vec<&Arrival> = applied.iter().filter(|a| a.t > from && a.t <= t1).collect();
     let damping = cmds.iter().filter(|a| a.damping).count();
     PhaseSummary {
         name: p.name.clone(),
@@ -584,8 +581,10 @@ mod tests {
         assert_eq!(t.q_des[2], -2.721);
         assert_eq!(t.q_des[4], 1.0);
         assert_eq!((t.kp[3], t.kd[3], t.tau_ff[5]), (20.0, 0.5, 1.5));
-        assert!(!is_damping(&pd));
-        assert!(is_damping(&PdTauTargets::default()));
+        assert!(!t.is_damping());
+        let mut damping = PdTauTargets::default();
+        damping.kd = [2.0; 12];
+        assert!(motor_command(&damping).is_damping());
     }
 
     #[test]
