@@ -26,6 +26,10 @@ pub struct EvalConfig {
     /// Length of the trot acceptance runs (vx 0, 0.5, 1.0) [s].
     pub acceptance_seconds: f64,
     pub footswing_heights: Vec<f32>,
+    /// Also render the key scenarios (one flat clip per gait, the platforms course) to GIFs
+    /// in the output folder, `video_seconds` each.
+    pub videos: bool,
+    pub video_seconds: f64,
 }
 
 impl Default for EvalConfig {
@@ -44,6 +48,8 @@ impl Default for EvalConfig {
             actuator: ActuatorModel::Pd,
             acceptance_seconds: 20.0,
             footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
+            videos: false,
+            video_seconds: 6.0,
         }
     }
 }
@@ -222,6 +228,43 @@ fn one_run_with_latency(
     Ok(run(policy, &rc)?.metrics)
 }
 
+/// Renders the key scenarios — each evaluated gait's built-in scenario (vx 0.5 m/s, 3 Hz) and,
+/// for trot, the 16 cm platforms — to `video_<name>.gif` in `out`; returns a Markdown list.
+fn key_videos(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    out: &Path,
+    progress: &dyn Fn(&str),
+) -> Result<String, String> {
+    let mut names: Vec<String> = cfg.gaits.clone();
+    if cfg.gaits.iter().any(|g| g == "trot") {
+        names.push("platforms".into());
+    }
+    let mut md = String::from(
+        "## Videos
+
+",
+    );
+    for name in names {
+        progress(&format!("video: {name}"));
+        let mut rc = RunConfig::new(Scenario::load(&name)?);
+        rc.seconds = Some(cfg.video_seconds);
+        rc.actuator = cfg.actuator;
+        let path = out.join(format!("video_{name}.gif"));
+        rc.video = Some(crate::video::VideoConfig::new(&path));
+        let r = run(policy, &rc)?;
+        let _ = writeln!(
+            md,
+            "- `{}`: {name}, {} s, survival {:.2}",
+            path.file_name().and_then(|f| f.to_str()).unwrap_or(""),
+            cfg.video_seconds,
+            r.metrics.survival
+        );
+    }
+    md.push('\n');
+    Ok(md)
+}
+
 /// Runs the sweep and writes `eval.md`, `robustness.csv`, `power.csv`, `heatmap.csv` and
 /// `heatmap_r_vx.png` / `heatmap_r_wz.png` into `out`. Returns the Markdown.
 pub fn run_eval(
@@ -240,6 +283,9 @@ pub fn run_eval(
         cfg.seconds, cfg.seeds, cfg.actuator
     );
 
+    if cfg.videos {
+        md.push_str(&key_videos(policy, cfg, out, progress)?);
+    }
     let (behaviour, csv) = behaviour_tables(policy, cfg, progress)?;
     md.push_str(&behaviour);
     write(out, "behaviour.csv", &csv)?;

@@ -182,6 +182,9 @@ struct RunArgs {
     /// Frames per simulated second of --video.
     #[arg(long, default_value_t = 25.0)]
     video_fps: f64,
+    /// Frame size of --video, WIDTHxHEIGHT.
+    #[arg(long, default_value = "320x240")]
+    video_size: String,
     /// Action delay [ms] (overrides the scenario).
     #[arg(long)]
     action_delay_ms: Option<f64>,
@@ -222,6 +225,9 @@ struct EvalArgs {
     /// Length of each run [s].
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
+    /// Also render the key scenarios (one clip per gait, the platforms) to video_*.gif.
+    #[arg(long)]
+    video: bool,
 }
 
 fn main() -> ExitCode {
@@ -305,6 +311,8 @@ fn train(config: &Path, out: &Path, resume: bool, evaluate: bool) -> Result<(), 
         seconds: 5.0,
         acceptance_seconds: 10.0,
         gaits: vec!["trot".into()],
+        videos: true,
+        video_seconds: 4.0,
         ..Default::default()
     };
     let note = format!(
@@ -441,12 +449,23 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
-    cfg.video = args.video.as_ref().map(|p| {
-        let mut v = wtw_sim::video::VideoConfig::new(p);
-        v.speed = args.video_speed;
-        v.fps = args.video_fps;
-        v
-    });
+    cfg.video = match &args.video {
+        Some(p) => {
+            let mut v = wtw_sim::video::VideoConfig::new(p);
+            v.speed = args.video_speed;
+            v.fps = args.video_fps;
+            let (w, h) = args
+                .video_size
+                .split_once('x')
+                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+                .ok_or_else(|| {
+                    format!("--video-size {:?}: expected WIDTHxHEIGHT", args.video_size)
+                })?;
+            (v.width, v.height) = (w, h);
+            Some(v)
+        }
+        None => None,
+    };
     cfg.overrides = CommandPatch {
         gait: args
             .gait
@@ -580,6 +599,7 @@ fn eval(args: &EvalArgs) -> Result<(), String> {
         seeds: args.seeds,
         seconds: args.seconds,
         actuator,
+        videos: args.video,
         ..Default::default()
     };
     let note = format!("policy `{}` — {}", spec.label(), spec.disclaimer());

@@ -158,7 +158,13 @@ impl VideoRecorder {
     pub fn frame(&mut self, sim: &mut Go1Sim, caption: &Caption) -> Result<(), String> {
         let t0 = std::time::Instant::now();
         let (w, h) = (self.config.width, self.config.height);
-        let mut rgb = sim.render(&mut self.renderer)?.to_vec();
+        // 5 bits per channel: the shaded scene loses nothing visible, and the GIF's LZW finds
+        // far longer runs.
+        let mut rgb: Vec<u8> = sim
+            .render(&mut self.renderer)?
+            .iter()
+            .map(|c| c & 0xF8)
+            .collect();
         draw_caption(&mut rgb, w, h, caption)?;
         let mut frame = gif::Frame::from_rgb_speed(w as u16, h as u16, &rgb, 20);
         frame.delay = self.delay_cs;
@@ -187,13 +193,19 @@ fn draw_caption(rgb: &mut [u8], w: u32, h: u32, c: &Caption) -> Result<(), Strin
     crate::plot::ensure_font()?;
     let err = |e: DrawingAreaErrorKind<_>| format!("caption: {e}");
     let root = BitMapBackend::with_buffer(rgb, (w, h)).into_drawing_area();
+    // Laid out for 320 px wide, scaled with the frame.
+    let scale = f64::from(w) / 320.0;
+    let px = |x: f64| (x * scale).round() as i32;
     let band = RGBAColor(0, 0, 0, 0.55);
-    root.draw(&Rectangle::new([(0, 0), (w as i32, 30)], band.filled()))
-        .map_err(err)?;
-    let style = ("sans-serif", 11).into_font().color(&WHITE);
+    root.draw(&Rectangle::new(
+        [(0, 0), (w as i32, px(30.0))],
+        band.filled(),
+    ))
+    .map_err(err)?;
+    let style = ("sans-serif", 11.0 * scale).into_font().color(&WHITE);
     root.draw(&Text::new(
         format!("t {:5.1} s  {} {:.1} Hz", c.t, c.gait, c.freq),
-        (4, 2),
+        (px(4.0), px(2.0)),
         style.clone(),
     ))
     .map_err(err)?;
@@ -202,32 +214,30 @@ fn draw_caption(rgb: &mut [u8], w: u32, h: u32, c: &Caption) -> Result<(), Strin
             "vx {:+.2} / {:+.2} m/s  yaw {:+.2} / {:+.2} rad/s",
             c.cmd_vx, c.vx, c.cmd_wz, c.wz
         ),
-        (4, 15),
+        (px(4.0), px(15.0)),
         style.clone(),
     ))
     .map_err(err)?;
     // Feet, SDK order: grey fill = commanded stance probability, white frame = in contact.
     let names = ["FR", "FL", "RR", "RL"];
-    let y0 = h as i32 - 22;
+    let y0 = h as i32 - px(22.0);
     for k in 0..4 {
-        let x0 = 4 + k as i32 * 30;
+        let x0 = px(4.0 + k as f64 * 30.0);
+        let (x1, y1) = (x0 + px(26.0), y0 + px(18.0));
         let g = (c.desired[k].clamp(0.0, 1.0) * 200.0) as u8;
         root.draw(&Rectangle::new(
-            [(x0, y0), (x0 + 26, y0 + 18)],
+            [(x0, y0), (x1, y1)],
             RGBColor(g, g, g).filled(),
         ))
         .map_err(err)?;
         if c.contact[k] {
-            root.draw(&Rectangle::new(
-                [(x0, y0), (x0 + 26, y0 + 18)],
-                WHITE.stroke_width(2),
-            ))
-            .map_err(err)?;
+            root.draw(&Rectangle::new([(x0, y0), (x1, y1)], WHITE.stroke_width(2)))
+                .map_err(err)?;
         }
         root.draw(&Text::new(
             names[k],
-            (x0 + 6, y0 + 3),
-            ("sans-serif", 10).into_font().color(&RED),
+            (x0 + px(6.0), y0 + px(3.0)),
+            ("sans-serif", 10.0 * scale).into_font().color(&RED),
         ))
         .map_err(err)?;
     }

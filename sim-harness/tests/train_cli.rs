@@ -105,6 +105,15 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     // Without --no-eval the run ends with the harness metrics of its export.
     assert!(stdout.contains("## Trot acceptance"), "{stdout}");
     assert!(out.join("eval/eval.md").exists() && out.join("eval/behaviour.csv").exists());
+    // ... and clips of the key scenarios to watch.
+    for clip in ["video_trot.gif", "video_platforms.gif"] {
+        let (w, h, frames) = wtw_sim::video::read_gif(&out.join("eval").join(clip)).unwrap();
+        assert_eq!(
+            (w, h, frames.len()),
+            (320, 240, 100),
+            "{clip}: 4 s at 25 fps"
+        );
+    }
     let rows = log_rows(&out);
     assert_eq!(rows.len(), 3);
     assert_eq!(rows[2][0], 3.0);
