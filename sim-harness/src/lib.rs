@@ -20,3 +20,4 @@ pub mod scenario;
 pub mod sim;
 pub mod train;
 pub mod video;
+pub mod viewer;

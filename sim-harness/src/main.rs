@@ -182,6 +182,10 @@ struct RunArgs {
     /// Frames per simulated second of --video.
     #[arg(long, default_value_t = 25.0)]
     video_fps: f64,
+    /// Show the run in MuJoCo's interactive viewer at real time (needs a display; closing the
+    /// window ends the run).
+    #[arg(long)]
+    viewer: bool,
     /// Frame size of --video, WIDTHxHEIGHT.
     #[arg(long, default_value = "320x240")]
     video_size: String,
@@ -449,6 +453,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
+    cfg.viewer = args.viewer;
     cfg.video = match &args.video {
         Some(p) => {
             let mut v = wtw_sim::video::VideoConfig::new(p);
@@ -487,6 +492,9 @@ fn run(args: &RunArgs) -> Result<(), String> {
     };
     let result = wtw_sim::runner::run(spec.policy()?, &cfg)?;
     print_table(&spec, &result, actuator);
+    if args.viewer {
+        outln!("viewer: {} frames shown", result.viewer_frames);
+    }
     if let Some(v) = &result.video {
         let simulated = v.frames as f64 / args.video_fps;
         outln!(

@@ -10,9 +10,10 @@ pub const GO1_ISAAC_MJCF: &str = include_str!("../../tests/data/robots/go1/go1_i
 /// Where the terrain goes in the robot file.
 const TERRAIN_MARKER: &str = "<!-- TERRAIN -->";
 
-/// Looks only, for rendered videos: a brighter headlight, a checker floor (motion is visible
-/// against it) and colours for the collision geoms the model has instead of meshes. None of it
-/// enters the physics (MuJoCo's dynamics never read lights, materials or rgba).
+/// Looks only, for rendered videos and the viewer: a brighter headlight, a checker floor (motion
+/// is visible against it), and the collision geoms the model has instead of meshes coloured and
+/// in a group drawn by default. None of it enters the physics (MuJoCo's dynamics never read
+/// lights, materials, rgba or geom groups).
 const VISUALS: &str = r#"<visual><headlight ambient="0.35 0.35 0.35" diffuse="0.65 0.65 0.65" specular="0.1 0.1 0.1"/><global offwidth="640" offheight="480"/></visual>
   <asset><texture name="floor_grid" type="2d" builtin="checker" rgb1="0.32 0.36 0.40" rgb2="0.22 0.25 0.28" width="256" height="256"/>
     <material name="floor_grid" texture="floor_grid" texrepeat="4 4" texuniform="true"/></asset>
@@ -137,7 +138,9 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
         .replacen("<worldbody>", VISUALS, 1)
         .replacen(
             "<geom group=\"3\" type=\"capsule\"/>",
-            "<geom group=\"3\" type=\"capsule\" rgba=\"0.85 0.5 0.15 1\"/>",
+            // Group 2 is drawn by default (3 is not); MuJoCo collides by contype/conaffinity,
+            // never by group.
+            "<geom group=\"2\" type=\"capsule\" rgba=\"0.85 0.5 0.15 1\"/>",
             1,
         ))
 }

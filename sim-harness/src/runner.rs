@@ -41,6 +41,9 @@ pub struct RunConfig {
     pub controller: ControllerOptions,
     /// Render the run to a GIF (offscreen, camera following the trunk).
     pub video: Option<crate::video::VideoConfig>,
+    /// Show the run in MuJoCo's interactive viewer, paced at real time (needs a display);
+    /// closing the window ends the run.
+    pub viewer: bool,
 }
 
 impl RunConfig {
@@ -57,6 +60,7 @@ impl RunConfig {
             progress: false,
             controller: ControllerOptions::default(),
             video: None,
+            viewer: false,
         }
     }
 }
@@ -109,6 +113,9 @@ pub struct RunResult {
     pub trace: Vec<TraceTick>,
     #[serde(skip)]
     pub video: Option<crate::video::VideoReport>,
+    /// Frames shown in the viewer (0 without one).
+    #[serde(skip)]
+    pub viewer_frames: u64,
 }
 
 /// SDK foot order (FR, FL, RR, RL) from the controller's policy order (FL, FR, RL, RR).
@@ -173,6 +180,12 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         None => None,
     };
 
+    let mut viewer = if cfg.viewer {
+        Some(crate::viewer::Viewer::open(&sim)?)
+    } else {
+        None
+    };
+
     let first = controller.reset();
     sim.write_targets(&first)?;
     let mut cmd = effective_command(scenario, &cfg.overrides, 0.0)?;
@@ -222,6 +235,12 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
                 q: std::array::from_fn(|j| qpos[7 + j]),
                 q_des: sim.applied_targets().q_des,
             });
+        }
+        if let Some(v) = viewer.as_mut() {
+            if !v.running() {
+                break; // the window was closed
+            }
+            v.show(&mut sim, truth.time)?;
         }
         if let Some(rec) = recorder.as_mut().filter(|r| r.wants(k)) {
             rec.frame(
@@ -292,6 +311,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let video = recorder.map(|r| r.finish()).transpose()?;
     Ok(RunResult {
         video,
+        viewer_frames: viewer.as_ref().map(|v| v.frames()).unwrap_or(0),
         scenario: scenario.name.clone(),
         seconds,
         seed: cfg.seed,

@@ -240,6 +240,13 @@ impl Go1Sim {
     pub fn trunk_body(&self) -> usize {
         self.ids.trunk_body
     }
+    /// Hands the current state to an interactive viewer.
+    #[cfg(feature = "viewer")]
+    pub fn sync_viewer(&mut self, viewer: &mut mujoco_rs::viewer::MjViewer) -> Result<(), String> {
+        viewer.sync_data(&mut self.data);
+        Ok(())
+    }
+
     /// Renders the current state with `renderer` and returns its RGB pixels (row-major, top row
     /// first). Reads the state only: `mjv_updateScene` writes the renderer's scene, not the
     /// simulation.
