@@ -63,6 +63,29 @@ pub struct Scenario {
     pub noise: SensorNoise,
 }
 
+/// A built-in (name → JSON text) by name, or a JSON file by path, parsed by `parse`; errors
+/// name the file, or list the built-ins. Shared by scenarios and the bridge's RC scripts.
+pub fn load_builtin_or_file<T>(
+    name_or_path: &str,
+    builtin: &[(&str, &str)],
+    what: &str,
+    parse: impl Fn(&str) -> Result<T, String>,
+) -> Result<T, String> {
+    if let Some((_, text)) = builtin.iter().find(|(n, _)| *n == name_or_path) {
+        return parse(text);
+    }
+    let path = std::path::Path::new(name_or_path);
+    if path.exists() {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        return parse(&text).map_err(|e| format!("{}: {e}", path.display()));
+    }
+    let names: Vec<&str> = builtin.iter().map(|(n, _)| *n).collect();
+    Err(format!(
+        "no {what} {name_or_path:?}: built-ins are {}, or give a JSON file path",
+        names.join(", ")
+    ))
+}
+
 /// Built-in scenarios: (name, JSON). Each is also a file in `sim-harness/scenarios/`.
 pub const BUILTIN: &[(&str, &str)] = &[
     ("stand", include_str!("../scenarios/stand.json")),
@@ -84,20 +107,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
 impl Scenario {
     /// A built-in name, or a path to a JSON scenario file.
     pub fn load(name_or_path: &str) -> Result<Self, String> {
-        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Self::from_json(text);
-        }
-        let path = std::path::Path::new(name_or_path);
-        if path.exists() {
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            return Self::from_json(&text).map_err(|e| format!("{}: {e}", path.display()));
-        }
-        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-        Err(format!(
-            "no scenario {name_or_path:?}: built-ins are {}, or give a JSON file path",
-            names.join(", ")
-        ))
+        load_builtin_or_file(name_or_path, BUILTIN, "scenario", Self::from_json)
     }
 
     pub fn from_json(text: &str) -> Result<Self, String> {

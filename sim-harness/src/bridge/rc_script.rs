@@ -140,19 +140,7 @@ const BUMPERS: [&str; 4] = ["R2", "L2", "R1", "L1"];
 impl RcScript {
     /// A built-in name, or a path to a JSON script.
     pub fn load(name_or_path: &str) -> Result<Self, String> {
-        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Self::from_json(text);
-        }
-        let path = std::path::Path::new(name_or_path);
-        if path.exists() {
-            let text =
-                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            return Self::from_json(&text).map_err(|e| format!("{}: {e}", path.display()));
-        }
-        Err(format!(
-            "no RC script {name_or_path:?}: built-ins are {}, or give a JSON file path",
-            builtin_names().join(", ")
-        ))
+        crate::scenario::load_builtin_or_file(name_or_path, BUILTIN, "RC script", Self::from_json)
     }
 
     pub fn from_json(text: &str) -> Result<Self, String> {
