@@ -101,6 +101,24 @@ impl RobotConfig {
         core::array::from_fn(|i| sdk[self.joint_map[i] % NUM_JOINTS])
     }
 
+    /// The control period as the reference's Python float (0.02 s), for the gait clock: `dt`
+    /// rounded to 7 significant decimal digits (all an f32 carries), not its f32 value widened
+    /// (0.019999999552…), whose error drifts the clock by ~1.5e-3 per hour at 3 Hz
+    /// (`gait-clock.md` § 2, `observation-and-action.md` § 9).
+    pub fn clock_dt(&self) -> f64 {
+        let d = f64::from(self.dt);
+        if !(d.is_finite() && d > 0.0) {
+            return d;
+        }
+        // 10^(6 − floor(log10 d)), built by exact multiplications.
+        let digits = 6 - libm::floor(libm::log10(d)) as i32;
+        let mut scale = 1.0f64;
+        for _ in 0..digits.clamp(0, 22) {
+            scale *= 10.0;
+        }
+        libm::round(d * scale) / scale
+    }
+
     /// The default pose in SDK order.
     pub fn default_pose_sdk(&self) -> [f32; NUM_JOINTS] {
         self.to_sdk(&self.default_pose)

@@ -343,7 +343,7 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
             duration: cmd.duration as f64,
         };
         let advance = |c: &mut Self| {
-            c.clock.advance(c.config.dt as f64, cmd.frequency as f64);
+            c.clock.advance(c.config.clock_dt(), cmd.frequency as f64);
             c.clock_values = c.clock.clock_inputs(&timing);
         };
         if self.options.clock_order == ClockOrder::Sim {

@@ -329,3 +329,52 @@ fn observe_then_act_is_step() {
         Err(Fault::NonFiniteOutput)
     );
 }
+
+/// A policy that always outputs zeros (cheap, so an hour of ticks runs in a second).
+struct ZeroActions;
+impl wtw_core::Policy for ZeroActions {
+    const HISTORY_LEN: usize = 2100;
+    fn infer(
+        &self,
+        _h: &[f32],
+        out: &mut wtw_core::PolicyOutput,
+    ) -> Result<(), wtw_core::mlp::MlpError> {
+        *out = wtw_core::PolicyOutput::default();
+        Ok(())
+    }
+}
+
+/// An hour of 50 Hz ticks: the gait index equals, bit for bit, the reference deploy's
+/// recurrence g ← (g + 0.02·f) mod 1 in f64 (Python's 0.02, `torch.remainder`), at 3 Hz and
+/// 2.5 Hz; the f32 step widened (0.0199999995…) is ~1e-3 off by then.
+#[test]
+fn the_gait_clock_follows_the_reference_f64_step_for_an_hour() {
+    assert_eq!(GO1_WTW.clock_dt(), 0.02);
+    for f in [3.0f32, 2.5] {
+        let mut c =
+            Controller::<ZeroActions, 30>::new(ZeroActions, GO1_WTW, ControllerOptions::default())
+                .unwrap();
+        c.reset();
+        let cmd = Command {
+            frequency: f,
+            ..Command::IDLE_TROT
+        };
+        let (mut reference, mut widened) = (0.0f64, 0.0f64);
+        for k in 0..180_000i64 {
+            c.step(&standing(k), &cmd);
+            let g = reference + 0.02 * f64::from(f);
+            reference = g - g.floor();
+            let w = widened + f64::from(0.02f32) * f64::from(f);
+            widened = w - w.floor();
+            assert_eq!(
+                c.last_report().gait_index.to_bits(),
+                reference.to_bits(),
+                "tick {k} at {f} Hz"
+            );
+        }
+        let drift = (widened - reference)
+            .abs()
+            .min(1.0 - (widened - reference).abs());
+        assert!(drift > 1e-4, "the f32 step would have drifted {drift}");
+    }
+}
