@@ -308,3 +308,107 @@ proptest! {
         }
     }
 }
+
+// ------------------------------------------------------------------ long runs
+
+/// A mostly healthy sensor stream: small noise around the stand pose with advancing
+/// timestamps, and now and then a wild frame (any field NaN, ±Inf, huge; the timestamp
+/// anywhere, backwards included).
+fn stream_frame() -> impl Strategy<Value = (bool, SensorFrame, i64)> {
+    let wild = (
+        prop::array::uniform3(wild_f32()),
+        prop::array::uniform4(wild_f32()),
+        prop::array::uniform3(wild_f32()),
+        prop::array::uniform3(wild_f32()),
+        prop::array::uniform12(wild_f32()),
+        prop::array::uniform12(wild_f32()),
+        prop::array::uniform12(wild_f32()),
+        prop::array::uniform4(wild_f32()),
+        any::<i64>(),
+    )
+        .prop_map(
+            |(rpy, quat, gyro, accel, q, qd, tau, feet, t)| SensorFrame {
+                rpy,
+                quat,
+                gyro,
+                accel,
+                q,
+                qd,
+                tau_est: tau,
+                foot_force: feet,
+                timestamp_us: t,
+                ..SensorFrame::at_rest([0.0; 12])
+            },
+        );
+    let calm = (
+        prop::array::uniform3(-0.05f32..0.05),
+        prop::array::uniform12(-0.1f32..0.1),
+    )
+        .prop_map(|(rpy, dq)| {
+            let mut s = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
+            s.rpy = rpy;
+            for (q, d) in s.q.iter_mut().zip(dq) {
+                *q += d;
+            }
+            s
+        });
+    prop_oneof![
+        49 => calm.prop_map(|s| (true, s, 0)),
+        1 => wild.prop_map(|s| (false, s, 0)),
+    ]
+}
+
+fn long_config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 24,
+        ..ProptestConfig::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(long_config())]
+
+    /// Hundreds of ticks of the real networks on a stream with wild frames and wild commands:
+    /// never a panic, targets always finite and inside the joint limits, a bad input is damped,
+    /// and once a fault latches every later tick is damping until a reset.
+    #[test]
+    fn hundreds_of_ticks_of_wild_input_stay_safe_and_faults_latch(
+        frames in prop::collection::vec(stream_frame(), 200..400),
+        commands in prop::collection::vec(prop_oneof![49 => Just(Command::IDLE_TROT), 1 => wild_command()], 400),
+    ) {
+        let mut c = wtw_controller();
+        assert_targets_safe(&c.reset());
+        let mut latched = 0usize;
+        let mut resets = 0usize;
+        let mut clock = 0i64;
+        for (k, (calm, frame, _)) in frames.iter().enumerate() {
+            let mut s = *frame;
+            if *calm {
+                clock += 20_000;
+                s.timestamp_us = clock;
+            }
+            let cmd = commands[k % commands.len()];
+            let t = c.step(&s, &cmd);
+            assert_targets_safe(&t);
+            let bad = !s.is_finite() || cmd.to_array().iter().any(|v| !v.is_finite());
+            if bad {
+                prop_assert!(t.is_damping() && c.fault().is_some(), "tick {k}: bad input not damped");
+            }
+            if latched > 0 {
+                prop_assert!(t.is_damping(), "tick {k}: a latched fault let go");
+                latched += 1;
+            } else if c.fault().is_some() {
+                latched = 1;
+            }
+            // Five damped ticks later the operator resets (as R2 does), and the run goes on.
+            if latched > 5 {
+                assert_targets_safe(&c.reset());
+                prop_assert!(c.fault().is_none());
+                latched = 0;
+                resets += 1;
+            }
+        }
+        // The stream is long enough to come back from faults: most ticks run the policy.
+        prop_assert!(resets < frames.len() / 6, "{resets} resets in {} ticks", frames.len());
+    }
+}
