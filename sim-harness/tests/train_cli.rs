@@ -119,6 +119,34 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     assert_eq!(rows[2][0], 3.0);
     assert_eq!(rows[2][1], 96.0);
 
+    // Not checked: resume equivalence (2 + 1 iterations = 3 straight). The checkpoint holds
+    // the networks, optimisers, counters and curriculum, not the envs' physics, histories and
+    // episode progress, so a resumed run starts fresh episodes and its data differ.
+    // Another seed trains to other weights (the seed reaches the initialisation).
+    let seed4 = dir.join("tiny-2-seed4.json");
+    std::fs::write(
+        &seed4,
+        std::fs::read_to_string(tiny_config(&dir, 2))
+            .unwrap()
+            .replace("\"seed\": 3", "\"seed\": 4"),
+    )
+    .unwrap();
+    let other = dir.join("seed4");
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        seed4.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+        "--no-eval",
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(
+        std::fs::read(other.join("policy.wtwb")).unwrap()
+            != std::fs::read(again.join("policy.wtwb")).unwrap(),
+        "seeds 3 and 4 exported the same weights"
+    );
+
     // The exported policy drives the Go1 through the core controller.
     let policy = out.join("policy.wtwb");
     let (ok, stdout, stderr) = wtw_sim(&[

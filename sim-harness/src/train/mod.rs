@@ -492,17 +492,38 @@ impl ReturnNormalizer {
 mod tests {
     use super::ReturnNormalizer;
 
+    /// The discounted returns of the normalised rewards have a standard deviation near 1,
+    /// whatever the rewards' scale (a normaliser that passes rewards through would leave it at
+    /// the raw returns' ~0.05, or ~50 for rewards 1000× larger).
     #[test]
     fn normalised_rewards_have_unit_scale_returns() {
-        let mut n = ReturnNormalizer::new(2, 0.99);
-        let mut last = 0.0;
-        for t in 0..5000 {
-            // Rewards of order 1e-3, as the reference's r⁺·exp(r⁻/σ).
-            let r = 1e-3 * (1.0 + (t as f64 * 0.37).sin());
-            last = n.scale(t % 2, r, t % 700 == 0);
+        for scale in [1e-3, 1.0] {
+            let mut n = ReturnNormalizer::new(2, 0.99);
+            let mut ret = [0.0f64; 2];
+            let mut late = Vec::new();
+            for t in 0..20_000 {
+                // Rewards of order 1e-3 (the reference's r⁺·exp(r⁻/σ)), then of order 1.
+                let r = scale * (1.0 + (t as f64 * 0.37).sin() + 0.5 * (t as f64 * 0.011).sin());
+                let env = t % 2;
+                let done = t % 700 == 0;
+                let x = n.scale(env, r, done);
+                ret[env] = ret[env] * 0.99 + x;
+                if t > 10_000 {
+                    late.push(ret[env]);
+                }
+                if done {
+                    ret[env] = 0.0;
+                }
+            }
+            let m = late.iter().sum::<f64>() / late.len() as f64;
+            let sd = (late.iter().map(|v| (v - m).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
+            // The normaliser divides by the returns' std including their mean, so the
+            // normalised returns' own spread is somewhat below 1.
+            assert!(
+                (0.2..1.5).contains(&sd),
+                "scale {scale}: normalised return std {sd}"
+            );
         }
-        // The return of 1e-3 rewards with γ 0.99 is ~0.1; its spread ~0.05: rewards scale ×~20.
-        assert!(last > 1e-3 && last < 1.0, "{last}");
     }
 }
 
