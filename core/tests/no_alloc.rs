@@ -1,45 +1,30 @@
-//! A control step allocates nothing: a counting global allocator watches 200 ticks.
+//! A control step allocates nothing — for every policy storage the core runs (f32, f16, int8),
+//! the reduced trained shape, across resets, warm-ups and the fault path — watched by a
+//! counting global allocator. (The two-thread split is checked in `threads.rs`, the C ABI's
+//! `wtw_step` in `capi/tests/no_alloc.rs`.)
 
 mod common;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
+use wtw_core::policy::{WtwOrSmall, WtwPolicyF16, WtwPolicyI8};
+use wtw_core::weights::owned::OwnedTensors;
+use wtw_core::WtwPolicy;
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+wtw_testkit::counting_allocator!();
 
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
+/// One test, so that no other test of this binary loads weights (and allocates) while the
+/// ticks are counted.
 #[test]
-fn steps_and_resets_allocate_nothing() {
+fn control_ticks_allocate_nothing_for_every_policy_type() {
     let (a, b) = (common::adaptation(), common::standin_body());
-    let policy = WtwPolicy::from_owned(&a, &b).unwrap();
-    let mut c = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()).unwrap();
-    let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    let mut sum = 0.0f32;
-    c.reset();
-    for k in 0..200 {
-        sensors.timestamp_us = k * 20_000;
-        sensors.q[k as usize % 12] += 0.001;
-        let t = c.step(&sensors, &Command::IDLE_TROT);
-        sum += t.q_des[0];
-        if k == 100 {
-            c.reset();
-        }
+    ticks_allocate_nothing(WtwPolicy::from_owned(&a, &b).unwrap());
+    let (a16, b16) = (a.to_f16(), b.to_f16());
+    ticks_allocate_nothing(WtwPolicyF16::from_quantized(&a16, &b16).unwrap());
+    let (a8, b8) = (a.to_int8(), b.to_int8());
+    ticks_allocate_nothing(WtwPolicyI8::from_quantized(&a8, &b8).unwrap());
+    // The reduced trained shape (the embedded default policy's file).
+    let path = common::data("../../policies/go1-trot-small/policy.wtwb");
+    let t = OwnedTensors::from_file(&path).unwrap();
+    match WtwOrSmall::load_modules(&t.source(), &t.source()).unwrap() {
+        WtwOrSmall::Small(p) => ticks_allocate_nothing(p),
+        WtwOrSmall::Wtw(_) => panic!("the default policy is the reduced shape"),
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert!(sum.is_finite());
-    assert_eq!(after - before, 0, "allocations during control steps");
 }

@@ -147,3 +147,72 @@ impl RealLcm {
         false
     }
 }
+
+/// Declares a counting global allocator for this test binary, an `allocations_during(f)` that
+/// returns how many allocations `f` made, and `ticks_allocate_nothing(policy)` (for the
+/// no-allocation checks; keep such a check the only test of its binary).
+#[macro_export]
+macro_rules! counting_allocator {
+    () => {
+        struct Counting;
+        static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+        unsafe impl std::alloc::GlobalAlloc for Counting {
+            unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+                ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                unsafe { std::alloc::System.alloc(layout) }
+            }
+            unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+                unsafe { std::alloc::System.dealloc(ptr, layout) }
+            }
+        }
+
+        #[global_allocator]
+        static GLOBAL: Counting = Counting;
+
+        /// Allocations made by `f` (anywhere in the process: run such tests one per binary or
+        /// accept that a parallel test may be counted — they are asserted to be 0).
+        #[allow(dead_code)]
+        fn allocations_during(f: impl FnOnce()) -> usize {
+            let before = ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst);
+            f();
+            ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst) - before
+        }
+
+        /// 300 ticks: reset, steps, a warm-up before each, a reset at 100, a NaN joint at 150 (the
+        /// fault path: damping from then on), a reset at 200 and good steps after it.
+        #[allow(dead_code)]
+        fn ticks_allocate_nothing<P: wtw_core::Policy>(policy: P) {
+            let mut c = wtw_core::Controller::<_, 30>::new(
+                policy,
+                wtw_core::GO1_WTW,
+                wtw_core::ControllerOptions::default(),
+            )
+            .unwrap();
+            let mut sensors = wtw_core::SensorFrame::at_rest(wtw_core::GO1_WTW.default_pose_sdk());
+            let mut sum = 0.0f32;
+            let mut faulted = false;
+            let n = allocations_during(|| {
+                c.reset();
+                for k in 0..300i64 {
+                    sensors.timestamp_us = k * 20_000;
+                    sensors.q[k as usize % 12] += 0.001;
+                    let mut s = sensors;
+                    if k == 150 {
+                        s.q[4] = f32::NAN;
+                    }
+                    c.warm();
+                    let t = c.step(&s, &wtw_core::Command::IDLE_TROT);
+                    sum += t.q_des[0];
+                    faulted |= c.fault().is_some();
+                    if k == 100 || k == 200 {
+                        c.reset();
+                    }
+                }
+            });
+            assert!(sum.is_finite());
+            assert!(faulted, "the fault path was taken");
+            assert_eq!(n, 0, "allocations during control steps");
+        }
+    };
+}
