@@ -40,7 +40,7 @@ fn cli() -> Cli {
         .about("LCM tools for the Walk These Ways Go1 bridge (lcm_position), and the wtw runner")
         .subcommand_required(true)
         .subcommand(
-            Cli::new("echo")
+            Cli::new("echo").allow_negative_numbers(true)
                 .about("Print each message on a channel as one JSON line (field names as in the .lcm types)")
                 .arg(Arg::new("channel").long("channel").required(true).value_name("C"))
                 .arg(count())
@@ -49,14 +49,14 @@ fn cli() -> Cli {
                 .arg(Arg::new("meta").long("meta").action(ArgAction::SetTrue).help("wrap as {channel, seqno, type, fields}")),
         )
         .subcommand(
-            Cli::new("send")
+            Cli::new("send").allow_negative_numbers(true)
                 .about("Publish one message; its type follows from the channel; omitted fields are 0")
                 .arg(Arg::new("channel").long("channel").required(true).value_name("C"))
                 .arg(Arg::new("json").long("json").required(true).value_name("JSON"))
                 .arg(url_arg()),
         )
         .subcommand(
-            Cli::new("record")
+            Cli::new("record").allow_negative_numbers(true)
                 .about("Record LCM traffic to a log in lcm-logger's format")
                 .arg(Arg::new("output").required(true).value_name("FILE"))
                 .arg(Arg::new("channels").long("channels").value_name("A,B").help("only these channels"))
@@ -65,7 +65,7 @@ fn cli() -> Cli {
                 .arg(url_arg()),
         )
         .subcommand(
-            Cli::new("replay")
+            Cli::new("replay").allow_negative_numbers(true)
                 .about("Publish a log's events with their recorded timing")
                 .arg(Arg::new("input").required(true).value_name("FILE"))
                 .arg(Arg::new("speed").long("speed").value_name("X").default_value("1.0").value_parser(value_parser!(f64)))
@@ -73,17 +73,17 @@ fn cli() -> Cli {
                 .arg(url_arg()),
         )
         .subcommand(
-            Cli::new("doctor")
+            Cli::new("doctor").allow_negative_numbers(true)
                 .about("Check what most often breaks LCM deployments, with a verdict per check")
                 .arg(seconds().default_value("2"))
                 .arg(url_arg()),
         )
         .subcommand(
-            Cli::new("sequences")
+            Cli::new("sequences").allow_negative_numbers(true)
                 .about("List the built-in behaviour sequences of `run --sequence` (each read and checked)"),
         )
         .subcommand(
-            Cli::new("run")
+            Cli::new("run").allow_negative_numbers(true)
                 .about("Run the WTW controller at 50 Hz against the bridge (RC: R2 calibrate/start/pause, L2 log, L1/R1 modes, A/B/X/Y gaits)")
                 .arg(Arg::new("policy").long("policy").required(true).value_name("FILE")
                     .help("`default` (the embedded trained policy) or body weights (safetensors, blob or TorchScript); may also hold adaptation.* tensors"))
@@ -346,6 +346,32 @@ fn run(a: &ArgMatches) -> Res {
             return Err(format!("--clock-order {other:?}: expected deploy or sim").into())
         }
     };
+    // Numeric options out of range are refused here, naming the option, before any socket.
+    let positive = |name: &str, v: Option<f64>, max: f64| match v {
+        Some(x) if !(x.is_finite() && x > 0.0 && x <= max) => {
+            Err(format!("--{name} {x}: must be a number in (0, {max}]"))
+        }
+        _ => Ok(()),
+    };
+    positive("seconds", a.get_one::<f64>("seconds").copied(), 1e7)?;
+    positive(
+        "tilt-limit",
+        a.get_one::<f32>("tilt-limit").map(|&x| f64::from(x)),
+        1.6,
+    )?;
+    if let Some(&x) = a.get_one::<f32>("lateral-scale") {
+        if !(x.is_finite() && (0.0..=0.6).contains(&x)) {
+            return Err(format!(
+                "--lateral-scale {x}: must be in [0, 0.6] m/s (the trained range)"
+            )
+            .into());
+        }
+    }
+    if let Some(&x) = a.get_one::<f64>("warm-lead-ms") {
+        if !(x.is_finite() && (0.0..=19.0).contains(&x)) {
+            return Err(format!("--warm-lead-ms {x}: must be in [0, 19]").into());
+        }
+    }
     if let Some(t) = a.get_one::<f32>("tilt-limit") {
         options.tilt_limit = *t;
     }

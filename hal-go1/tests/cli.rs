@@ -236,3 +236,26 @@ fn the_built_in_sequences_are_behaviour_sequences() {
         assert!(line.contains(&format!("{seconds} s")), "{line}");
     }
 }
+
+/// Negative numbers parse as values, and a value out of range is one line naming the option —
+/// before the runner opens a socket.
+#[test]
+fn numeric_options_take_negative_values_and_bad_ones_are_named() {
+    for (args, why) in [
+        (&["--tilt-limit", "-0.5"][..], "--tilt-limit -0.5"),
+        (&["--seconds", "-1"][..], "--seconds -1"),
+        (&["--lateral-scale", "-0.1"][..], "--lateral-scale -0.1"),
+        (&["--warm-lead-ms", "NaN"][..], "--warm-lead-ms NaN"),
+    ] {
+        let out = Command::new(BIN)
+            .args(["run", "--policy", "default", "--no-status"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} accepted");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: {err}");
+        assert!(lines[0].contains(why), "{args:?}: {err}");
+    }
+}

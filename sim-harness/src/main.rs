@@ -26,7 +26,9 @@ struct Cli {
     command: Cmd,
 }
 
+/// Every subcommand takes negative numbers as values (`--vx -0.5`), not as flags.
 #[derive(Subcommand)]
+#[command(allow_negative_numbers = true)]
 enum Cmd {
     /// Run the adaptation module and body on given histories; one JSON line per case.
     Infer {
@@ -77,6 +79,7 @@ enum Cmd {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct BridgeArgs {
     /// Built-in RC script (see `wtw-sim rc-scripts`) or an RC script JSON file.
     #[arg(long, default_value = "walk")]
@@ -129,6 +132,7 @@ struct BridgeArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct PolicyArgs {
     /// `default` (the project's trained trot policy, embedded), `zero` (every action 0: the
     /// default pose under PD; stands, does not walk), or a weights file (blob/safetensors/.jit):
@@ -144,6 +148,7 @@ struct PolicyArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct RunArgs {
     /// go1 (the WTW controller from wtw-core), go2 (Unitree's legged_gym policy, the outside
     /// check of the harness), or a robot JSON file (see sim-harness/robots/go2.json).
@@ -218,6 +223,7 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 struct EvalArgs {
     #[command(flatten)]
     policy: PolicyArgs,
@@ -383,6 +389,7 @@ fn bridge(args: &BridgeArgs) -> Result<(), String> {
         reorder_ms: 5.0,
         ..LinkFaults::default()
     };
+    cfg.validate()?;
     eprintln!(
         "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s); start `wtw-go1 run --policy default` beside it",
         args.rc,

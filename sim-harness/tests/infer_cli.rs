@@ -83,3 +83,48 @@ fn infer_refuses_a_short_history_with_a_message() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("short") && err.contains("2100"), "{err}");
 }
+
+/// Negative numbers are values in every subcommand (`--vx -0.5`), and bad values are one line
+/// naming what is wrong.
+#[test]
+fn negative_numbers_are_values_and_bad_values_are_named() {
+    let out = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
+        .args([
+            "run",
+            "--scenario",
+            "trot",
+            "--vx",
+            "-0.5",
+            "--yaw",
+            "-1",
+            "--seconds",
+            "0.2",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.lines().last().unwrap().contains("\"survival\""));
+    for (args, why) in [
+        (&["run", "--seconds", "-1"][..], "seconds"),
+        (&["run", "--action-delay-ms", "-5"][..], "action delay"),
+        (&["run", "--drop-prob", "-0.1"][..], "drop probability"),
+        (&["bridge", "--state-latency-ms", "-1"][..], "latency"),
+        (&["bridge", "--physics-hz", "-1000"][..], "physics-hz"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} accepted");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: {err}");
+        assert!(lines[0].contains(why), "{args:?}: {err}");
+    }
+}

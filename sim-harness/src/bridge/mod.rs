@@ -224,30 +224,53 @@ fn rc_message(s: &rc_script::RcState) -> RcCommand {
 
 /// Runs the virtual bridge for the script's length (or `seconds`), in real time.
 pub fn run_bridge(cfg: &BridgeConfig) -> Result<(BridgeSummary, Vec<TraceTick>), String> {
-    cfg.state_link.validate("state link")?;
-    cfg.command_link.validate("command link")?;
-    if !(1..=10).contains(&cfg.power_level) {
-        return Err(format!(
-            "power level must be 1..10, got {}",
-            cfg.power_level
-        ));
+    let (substeps, seconds) = cfg.check()?;
+    run_checked(cfg, substeps, seconds)
+}
+
+impl BridgeConfig {
+    /// Everything checkable before the run: link faults, power level, physics step, watchdog,
+    /// length.
+    pub fn validate(&self) -> Result<(), String> {
+        self.check().map(|_| ())
     }
-    let substeps = (BRIDGE_DT / cfg.physics_dt).round() as u32;
-    if substeps == 0 || ((substeps as f64) * cfg.physics_dt - BRIDGE_DT).abs() > 1e-9 {
-        return Err(format!(
-            "the physics step ({} s) must divide the bridge period ({BRIDGE_DT} s)",
-            cfg.physics_dt
-        ));
-    }
-    if let Some(w) = cfg.watchdog_ms {
-        if !(w.is_finite() && w > 0.0) {
-            return Err("--watchdog-ms must be > 0".into());
+
+    /// Validates; returns the physics substeps per bridge tick and the run's length.
+    fn check(&self) -> Result<(u32, f64), String> {
+        let cfg = self;
+        cfg.state_link.validate("state link")?;
+        cfg.command_link.validate("command link")?;
+        if !(1..=10).contains(&cfg.power_level) {
+            return Err(format!(
+                "power level must be 1..10, got {}",
+                cfg.power_level
+            ));
         }
+        let substeps = (BRIDGE_DT / cfg.physics_dt).round() as u32;
+        if substeps == 0 || ((substeps as f64) * cfg.physics_dt - BRIDGE_DT).abs() > 1e-9 {
+            return Err(format!(
+                "the physics step ({} s) must divide the bridge period ({BRIDGE_DT} s)",
+                cfg.physics_dt
+            ));
+        }
+        if let Some(w) = cfg.watchdog_ms {
+            if !(w.is_finite() && w > 0.0) {
+                return Err("--watchdog-ms must be > 0".into());
+            }
+        }
+        let seconds = cfg.seconds.unwrap_or(cfg.script.seconds);
+        if !(seconds.is_finite() && seconds > 0.0) {
+            return Err("seconds must be > 0".into());
+        }
+        Ok((substeps, seconds))
     }
-    let seconds = cfg.seconds.unwrap_or(cfg.script.seconds);
-    if !(seconds.is_finite() && seconds > 0.0) {
-        return Err("seconds must be > 0".into());
-    }
+}
+
+fn run_checked(
+    cfg: &BridgeConfig,
+    substeps: u32,
+    seconds: f64,
+) -> Result<(BridgeSummary, Vec<TraceTick>), String> {
     let mut sim = Go1Sim::new(
         &cfg.terrain,
         SimOptions {
