@@ -10,6 +10,8 @@ export WTW_NO_SKIP=1
 bash scripts/setup.sh
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
+echo "== clippy, warnings are errors (core also denies unwrap/expect/panic outside tests)"
+cargo clippy -q --workspace --all-targets --features wtw-core/std -- -D warnings
 echo "== workspace tests"
 cargo test --workspace --features wtw-core/std
 echo "== no_std builds of the LCM codec and the runner logic"

@@ -113,8 +113,7 @@ fn main() {
         f.write_all(bytes).unwrap();
     }
     eprintln!(
-        "wrote {} ({} bytes) and {} ticks to {}",
-        "policy.wtwb",
+        "wrote policy.wtwb ({} bytes) and {} ticks to {}",
         blob.len(),
         ticks.len(),
         out.display()

@@ -275,7 +275,7 @@ mod tests {
         }
         // 50 steps × 0.06 = 3 cycles: back to (almost) zero.
         let g = c.index();
-        assert!(g < 1e-9 || g > 1.0 - 1e-9, "g = {g}");
+        assert!(!(1e-9..=1.0 - 1e-9).contains(&g), "g = {g}");
         c.advance(0.02, f64::NAN);
         assert_eq!(c.index(), g);
     }

@@ -8,6 +8,19 @@
 //! Modules follow the data flow of one tick: [`types`] in, [`observation`] frame, [`history`],
 //! [`policy`] ([`mlp`] networks loaded from [`weights`]), [`action`] map, out; the
 //! [`gait`] clock and the [`config`] of a robot/policy pair alongside.
+// No panicking shortcuts in the controller: errors are returned or end in the safe state
+// (tests may unwrap). Checked by clippy with -D warnings in CI.
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::todo,
+        clippy::unimplemented,
+        clippy::unreachable
+    )
+)]
 #![no_std]
 #![deny(unsafe_op_in_unsafe_fn)]
 

@@ -291,6 +291,8 @@ impl core::fmt::Display for NoShapeFits {
 impl<'a> WtwOrSmall<'a> {
     /// The published shape if the tensors fit it, else the small shape (module prefixes as in
     /// [`AdaptedPolicy::load_modules`]).
+    // Load time only, once: both shapes' reasons are worth reporting whole.
+    #[allow(clippy::result_large_err)]
     pub fn load_modules(
         adaptation: &dyn TensorSource<'a>,
         body: &dyn TensorSource<'a>,

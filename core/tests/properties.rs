@@ -188,7 +188,7 @@ fn wtw_tensors() -> &'static (OwnedTensors, OwnedTensors) {
 
 fn wtw_controller() -> Controller<WtwPolicy<'static>, 30> {
     let (a, b) = wtw_tensors();
-    let p = WtwPolicy::from_owned(&a, &b).unwrap();
+    let p = WtwPolicy::from_owned(a, b).unwrap();
     Controller::new(p, GO1_WTW, ControllerOptions::default()).unwrap()
 }
 
@@ -300,7 +300,7 @@ proptest! {
     fn mlp_shapes_beyond_the_simd_width_match_nalgebra(l0 in layer(37, 20), x in prop::collection::vec(-3.0f32..3.0, 37)) {
         let w: Linear<37, 20> = Linear::new(&l0.2, l0.3.as_slice().try_into().unwrap(), Kernel::detect()).unwrap();
         let net = Output { layer: w };
-        let want = nalgebra_reference(&[l0.clone()], &x, Activation::Identity);
+        let want = nalgebra_reference(std::slice::from_ref(&l0), &x, Activation::Identity);
         let mut y = [0.0f32; 20];
         net.forward(x.as_slice().try_into().unwrap(), &mut y).unwrap();
         for k in 0..20 {

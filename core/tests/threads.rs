@@ -86,6 +86,6 @@ fn the_worker_parks_when_idle_and_wakes_for_the_next_tick() {
         std::thread::sleep(wtw_core::mlp::threads::SPIN * 5);
         assert_eq!(run(&one, h), run(&two, h));
     }
-    drop(two);
+    let _ = two; // the split policy borrows the worker: done with it first
     drop(worker); // joins the thread
 }

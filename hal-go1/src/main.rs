@@ -331,20 +331,24 @@ fn run(a: &ArgMatches) -> Res {
     // newest frames of the same 30-frame controller).
     let policy = WtwOrSmall::load_modules(&adaptation.source(), &body.source())
         .map_err(|e| format!("building the policy: {e}"))?;
-    let mut options = ControllerOptions::default();
-    options.history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
+    let history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,
         Some("zeros") | None => HistoryFill::Zeros,
         Some(other) => {
             return Err(format!("--history-fill {other:?}: expected zeros or repeat").into())
         }
     };
-    options.clock_order = match a.get_one::<String>("clock-order").map(String::as_str) {
+    let clock_order = match a.get_one::<String>("clock-order").map(String::as_str) {
         Some("sim") => ClockOrder::Sim,
         Some("deploy") | None => ClockOrder::Deploy,
         Some(other) => {
             return Err(format!("--clock-order {other:?}: expected deploy or sim").into())
         }
+    };
+    let mut options = ControllerOptions {
+        history_fill,
+        clock_order,
+        ..ControllerOptions::default()
     };
     // Numeric options out of range are refused here, naming the option, before any socket.
     let positive = |name: &str, v: Option<f64>, max: f64| match v {

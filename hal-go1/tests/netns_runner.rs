@@ -97,7 +97,7 @@ fn fake_bridge(
                 publisher.publish_message("rc_command", &rc).unwrap();
                 if script.flood {
                     publisher.publish("bogus", b"LC02 garbage").unwrap();
-                    if k % 5 == 0 {
+                    if k.is_multiple_of(5) {
                         publisher.publish("camera1", &camera).unwrap();
                     }
                 }

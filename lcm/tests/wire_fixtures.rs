@@ -87,7 +87,10 @@ fn blob_payload(fingerprint: u64, data_len: usize) -> Vec<u8> {
     p
 }
 
-fn blob_messages() -> Vec<(String, Vec<u8>, Vec<Vec<u8>>, u32)> {
+/// (channel, payload, its datagrams, seqno) of a fragmented capture.
+type BlobMessage = (String, Vec<u8>, Vec<Vec<u8>>, u32);
+
+fn blob_messages() -> Vec<BlobMessage> {
     let f = load("udp_fragments.json");
     f["messages"]
         .as_array()

@@ -104,7 +104,7 @@ fn behaviour_tables(
     let mean_over_seeds = |c: &EvalConfig, patch: &CommandPatch| -> Result<Vec<f64>, String> {
         let mut sums = vec![0.0; 8];
         for seed in 0..c.seeds.max(1) {
-            let m = one_run(policy, c, &Terrain::default(), patch.clone(), seed)?;
+            let m = one_run(policy, c, &Terrain::default(), *patch, seed)?;
             let v = [
                 m.survival,
                 m.r_vx,

@@ -336,7 +336,7 @@ fn train(config: &Path, out: &Path, resume: bool, evaluate: bool) -> Result<(), 
     Ok(())
 }
 
-fn infer(adaptation: &PathBuf, body: &PathBuf, input: &PathBuf) -> Result<(), String> {
+fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
     let a = wtw_sim::infer::load_module(adaptation)?;
     let b = wtw_sim::infer::load_module(body)?;
     let text = if input.as_os_str() == "-" {

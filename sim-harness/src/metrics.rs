@@ -326,6 +326,6 @@ mod gait_tests {
     fn step_frequency_counts_touchdowns_per_foot_per_second() {
         let f = step_frequency(&gait([0.0, 0.5, 0.5, 0.0]), 0.02);
         assert!((f - 3.0).abs() < 0.1, "{f}");
-        assert_eq!(step_frequency(&vec![[true; 4]; 50], 0.02), 0.0);
+        assert_eq!(step_frequency(&[[true; 4]; 50], 0.02), 0.0);
     }
 }

@@ -130,7 +130,9 @@ pub fn write_run_plots(
             )
             .map_err(err)?;
         let rows = root.split_evenly((3, 1));
-        let series: [(&str, fn(&TraceTick) -> f64, fn(&TraceTick) -> f64); 3] = [
+        // (label, measured, commanded)
+        type Series = (&'static str, fn(&TraceTick) -> f64, fn(&TraceTick) -> f64);
+        let series: [Series; 3] = [
             ("vx [m/s]", |s| s.vx, |s| s.cmd[0] as f64),
             ("vy [m/s]", |s| s.vy, |s| s.cmd[1] as f64),
             ("yaw rate [rad/s]", |s| s.wz, |s| s.cmd[2] as f64),

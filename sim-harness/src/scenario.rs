@@ -156,8 +156,7 @@ impl Scenario {
     pub fn friction_change_in(&self, t0: f64, t1: f64) -> Option<f64> {
         self.friction_changes
             .iter()
-            .filter(|c| c.at >= t0 && c.at < t1)
-            .last()
+            .rfind(|c| c.at >= t0 && c.at < t1)
             .map(|c| c.friction)
     }
 

@@ -106,8 +106,10 @@ impl VideoRecorder {
         camera.azimuth = 135.0;
         camera.elevation = -20.0;
         // The training model keeps only collision geoms (group 3, hidden by default): show them.
-        let mut opts = MjvOption::default();
-        opts.geomgroup = [1; 6];
+        let opts = MjvOption {
+            geomgroup: [1; 6],
+            ..MjvOption::default()
+        };
         let renderer = MjRenderer::builder()
             .width(config.width)
             .height(config.height)
@@ -151,7 +153,7 @@ impl VideoRecorder {
 
     /// Whether control tick `k` gets a frame.
     pub fn wants(&self, k: u64) -> bool {
-        k % self.every == 0
+        k.is_multiple_of(self.every)
     }
 
     /// Renders the current state with `caption` and appends it.

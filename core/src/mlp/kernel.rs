@@ -478,6 +478,7 @@ mod x86 {
     ///
     /// SAFETY: `base` points to `m` rows of `n` elements; `n == head.len() + tail.len()`.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)] // the streams' shared geometry; always inlined
     unsafe fn eight_streams<T>(
         base: *const T,
         m: usize,

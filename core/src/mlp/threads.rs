@@ -121,7 +121,7 @@ fn worker_loop(s: &Shared) {
                 return;
             }
             spins = spins.wrapping_add(1);
-            if spins % 1024 == 0 && since.elapsed() > SPIN {
+            if spins.is_multiple_of(1024) && since.elapsed() > SPIN {
                 s.sleeping.store(true, Ordering::SeqCst);
                 if s.seq.load(Ordering::SeqCst) == last && !s.stop.load(Ordering::SeqCst) {
                     thread::park();

@@ -133,7 +133,7 @@ impl<'a> Blob<'a> {
         if file_len != bytes.len() as u64 {
             return Err(WeightError::Truncated);
         }
-        if data_offset % ALIGN != 0
+        if !data_offset.is_multiple_of(ALIGN)
             || data_offset < HEADER_LEN + RECORD_LEN * n
             || data_offset > bytes.len()
         {

@@ -181,8 +181,7 @@ impl OwnedTensors {
     /// Orders tensors as layers run: by the numbers in their dotted names (so `body.10` follows
     /// `body.2`), weight before bias. Safetensors headers carry no order of their own.
     pub fn sort_natural(&mut self) {
-        self.tensors
-            .sort_by(|a, b| natural_key(&a.name).cmp(&natural_key(&b.name)));
+        self.tensors.sort_by_key(|a| natural_key(&a.name));
     }
 }
 

@@ -88,7 +88,7 @@ pub fn write(tensors: &OwnedTensors) -> Vec<u8> {
     }
     let mut json = serde_json::to_vec(&serde_json::Value::Object(header)).unwrap_or_default();
     // Pad the header with spaces so the data starts 8-byte aligned, as the reference writer does.
-    while (8 + json.len()) % 8 != 0 {
+    while !(8 + json.len()).is_multiple_of(8) {
         json.push(b' ');
     }
     let mut out = Vec::with_capacity(8 + json.len() + offset);

@@ -408,7 +408,7 @@ impl<'a> Machine<'a> {
     }
 
     fn extend_dict(&mut self, items: Vec<Rc<Value>>) -> Result<(), WeightError> {
-        if items.len() % 2 != 0 {
+        if !items.len().is_multiple_of(2) {
             return Err(E_PKL);
         }
         let top = self.pop()?;

@@ -605,8 +605,10 @@ mod tests {
         assert_eq!(t.q_des[4], 1.0);
         assert_eq!((t.kp[3], t.kd[3], t.tau_ff[5]), (20.0, 0.5, 1.5));
         assert!(!t.is_damping());
-        let mut damping = PdTauTargets::default();
-        damping.kd = [2.0; 12];
+        let damping = PdTauTargets {
+            kd: [2.0; 12],
+            ..PdTauTargets::default()
+        };
         assert!(motor_command(&damping).is_damping());
     }
 

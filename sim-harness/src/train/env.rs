@@ -354,11 +354,17 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             });
             self.reset(cfg, curricula);
         } else {
-            if self.episode_step % cfg.commands.resample_steps == 0 {
+            if self
+                .episode_step
+                .is_multiple_of(cfg.commands.resample_steps)
+            {
                 self.close_interval(cfg);
                 self.sample_command(cfg, curricula);
             }
-            if self.episode_step % cfg.domain_rand.motor_resample_steps == 0 {
+            if self
+                .episode_step
+                .is_multiple_of(cfg.domain_rand.motor_resample_steps)
+            {
                 self.sample_motors(cfg);
             }
         }

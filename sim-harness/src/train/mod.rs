@@ -407,12 +407,12 @@ fn run<const F: usize, const LEN: usize>(
                 b.set_message(msg);
             }
             None => {
-                if state.iteration % 10 == 0 || state.iteration == 1 {
+                if state.iteration.is_multiple_of(10) || state.iteration == 1 {
                     eprintln!("iter {} | {msg}", state.iteration);
                 }
             }
         }
-        if state.iteration % cfg.run.checkpoint_every == 0 {
+        if state.iteration.is_multiple_of(cfg.run.checkpoint_every) {
             save_checkpoint(out, &ppo, &state)?;
             export_policy(out, &ppo)?;
             log.flush().map_err(err)?;
@@ -488,6 +488,21 @@ impl ReturnNormalizer {
     }
 }
 
+fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_position(start);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} iter {pos}/{len} [{elapsed_precise}] {wide_msg}",
+    ) {
+        bar.set_style(style);
+    }
+    Some(bar)
+}
+
 #[cfg(test)]
 mod tests {
     use super::ReturnNormalizer;
@@ -525,19 +540,4 @@ mod tests {
             );
         }
     }
-}
-
-fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if !show || !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_position(start);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{spinner} iter {pos}/{len} [{elapsed_precise}] {wide_msg}",
-    ) {
-        bar.set_style(style);
-    }
-    Some(bar)
 }

@@ -278,6 +278,9 @@ impl Default for Rollout {
     }
 }
 
+/// What [`act`] returns per batch: (actions, log-probs, means, values), env-major.
+pub type Acted = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>);
+
 /// Samples actions a = μ + σ·ε for a batch; returns (actions, log-probs, means, values).
 pub fn act(
     model: &ActorCritic,
@@ -285,7 +288,7 @@ pub fn act(
     privileged: &[f32],
     envs: usize,
     rngs: &mut [SplitMix64],
-) -> R<(Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>)> {
+) -> R<Acted> {
     let dev = &model.device;
     let o = Tensor::from_slice(obs, (envs, model.obs_len), dev)?;
     let p = Tensor::from_slice(privileged, (envs, PRIVILEGED_LEN), dev)?;
