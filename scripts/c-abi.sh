@@ -7,14 +7,20 @@ cd "$(dirname "$0")/.."
 out=target/capi
 mkdir -p "$out"
 cargo build --release -q -p wtw-capi
-cargo run --release -q -p wtw-capi --example record -- "$out"
 lib=target/release/libwtw_capi.a
-gcc -std=c11 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$out/policy.wtwb\"" \
-  capi/examples/c/replay.c "$lib" -lpthread -ldl -lm -o "$out/replay_c"
-g++ -std=c++17 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$out/policy.wtwb\"" \
-  capi/examples/c/replay.cpp "$lib" -lpthread -ldl -lm -o "$out/replay_cpp"
-"$out/replay_c" "$out/ticks.bin"
-"$out/replay_cpp" "$out/ticks.bin"
+# Both policy shapes: the published one (stand-in body) and the trained default policy.
+for policy in standin default; do
+  dir="$out/$policy"
+  mkdir -p "$dir"
+  cargo run --release -q -p wtw-capi --example record -- "$dir" "$policy"
+  gcc -std=c11 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$dir/policy.wtwb\"" \
+    capi/examples/c/replay.c "$lib" -lpthread -ldl -lm -o "$dir/replay_c"
+  g++ -std=c++17 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$dir/policy.wtwb\"" \
+    capi/examples/c/replay.cpp "$lib" -lpthread -ldl -lm -o "$dir/replay_cpp"
+  echo "c-abi: $policy policy"
+  "$dir/replay_c" "$dir/ticks.bin"
+  "$dir/replay_cpp" "$dir/ticks.bin"
+done
 # The shared library exports exactly the header's functions.
 exported=$(nm -D --defined-only target/release/libwtw_capi.so | awk '{print $3}' | grep '^wtw_' | sort | tr '\n' ' ')
 declared=$(grep -oE '\bwtw_[a-z_]+\(' capi/include/wtw.h | tr -d '(' | sort -u | tr '\n' ' ')

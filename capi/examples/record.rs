@@ -2,7 +2,8 @@
 //! stand-in body in one blob) and `ticks.bin`, a recorded 300-tick session (gait switches, a NaN
 //! sensor fault, a reset) with the targets and status the Rust side produced for each tick.
 //!
-//! `cargo run -p wtw-capi --example record -- OUT_DIR`
+//! `cargo run -p wtw-capi --example record -- OUT_DIR [standin|default]`: the published shape
+//! with the stand-in body (default), or the project's trained default policy (the reduced shape).
 //!
 //! `ticks.bin`: "WTWT", u32 LE count, then `count` × `Tick` (repr(C), host byte order).
 
@@ -31,14 +32,23 @@ fn main() {
     );
     std::fs::create_dir_all(&out).unwrap();
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data");
-    let mut all =
-        OwnedTensors::from_file(&data.join("wtw-pretrain-v0/wtw_adaptation_module.safetensors"))
+    let blob = match std::env::args().nth(2).as_deref() {
+        Some("default") => {
+            std::fs::read(data.join("../../policies/go1-trot-small/policy.wtwb")).unwrap()
+        }
+        Some("standin") | None => {
+            let mut all = OwnedTensors::from_file(
+                &data.join("wtw-pretrain-v0/wtw_adaptation_module.safetensors"),
+            )
             .unwrap();
-    all.extend(
-        OwnedTensors::from_file(&data.join("wtw-standin-body/wtw_standin_body.safetensors"))
-            .unwrap(),
-    );
-    let blob = all.to_blob().unwrap();
+            all.extend(
+                OwnedTensors::from_file(&data.join("wtw-standin-body/wtw_standin_body.safetensors"))
+                    .unwrap(),
+            );
+            all.to_blob().unwrap()
+        }
+        Some(other) => panic!("record: {other:?}: expected standin or default"),
+    };
     std::fs::write(out.join("policy.wtwb"), &blob).unwrap();
 
     let mut c = WtwController::new(&blob, ControllerOptions::default()).unwrap();

@@ -5,7 +5,8 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use wtw_core::controller::{ClockOrder, ControllerOptions, Fault, HistoryFill};
 use wtw_core::weights::blob::Blob;
-use wtw_core::{Command, Controller, JointTargets, SensorFrame, WtwPolicy, GO1_WTW};
+use wtw_core::policy::WtwOrSmall;
+use wtw_core::{Command, Controller, JointTargets, SensorFrame, GO1_WTW};
 
 /// Status codes (`wtw_status`).
 #[repr(C)]
@@ -140,8 +141,11 @@ pub fn fault_code(f: Option<Fault>) -> i32 {
 }
 
 /// The opaque handle. Field order matters: the controller (which borrows the blob) drops first.
+/// The blob may hold either policy shape the project uses — the published WTW one (30 × 70
+/// history) or the reduced one the trainer exports (5 frames; the embedded default policy) —
+/// and the blob's tensor shapes decide (fixed-size types, no heap at run time).
 pub struct WtwController {
-    controller: Controller<WtwPolicy<'static>, 30>,
+    controller: Controller<WtwOrSmall<'static>, 30>,
     _blob: Box<[u64]>,
     poisoned: bool,
 }
@@ -159,7 +163,7 @@ impl WtwController {
         let stable: &'static [u8] =
             unsafe { std::slice::from_raw_parts(words.as_ptr() as *const u8, bytes.len()) };
         let blob = Blob::parse(stable).map_err(|_| WtwStatus::ErrBlob)?;
-        let policy = WtwPolicy::from_blob(&blob).map_err(|_| WtwStatus::ErrWeights)?;
+        let policy = WtwOrSmall::load_modules(&blob, &blob).map_err(|_| WtwStatus::ErrWeights)?;
         let controller =
             Controller::new(policy, GO1_WTW, options).map_err(|_| WtwStatus::ErrWeights)?;
         Ok(Box::new(WtwController {

@@ -1,22 +1,27 @@
-//! Runs 50 controller ticks on a standing robot with weights embedded in the binary, prints the
-//! first joint targets, and exits 0 only if every target was finite, within limits and not the
-//! safe state. No std, no heap, no libc: the entry point, `memcpy`/`memset` and the exit are
-//! written here.
+//! Runs 50 controller ticks on a standing robot with weights embedded in the binary — once with
+//! the published WTW shape (the stand-in body) and once with the project's trained default
+//! policy (the core's `default-policy` blob, the reduced shape) — prints the first joint targets
+//! of each, and exits 0 only if every target was finite, within limits and not the safe state.
+//! The blob's tensor shapes pick the policy type (`WtwOrSmall`, fixed sizes, no heap). No std,
+//! no heap, no libc: the entry point, `memcpy`/`memset` and the exit are written here.
 #![no_std]
 #![no_main]
 
 use core::fmt::Write;
 use core::mem::MaybeUninit;
 use wtw_core::weights::blob::{Aligned, Blob};
-use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
+use wtw_core::policy::WtwOrSmall;
+use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, GO1_WTW};
 
 /// The weights, in the binary's read-only data, 64-byte aligned so they are read in place.
 static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/policy.wtwb")));
 
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
-static mut BLOB_INDEX: MaybeUninit<Blob<'static>> = MaybeUninit::uninit();
-static mut CONTROLLER: MaybeUninit<Controller<WtwPolicy<'static>, 30>> = MaybeUninit::uninit();
+/// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy).
+static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
+static mut CONTROLLER: [MaybeUninit<Controller<WtwOrSmall<'static>, 30>>; 2] =
+    [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
 core::arch::global_asm!(
     ".globl _start",
@@ -62,15 +67,25 @@ extern "C" fn rust_main() -> ! {
 }
 
 fn run(out: &mut Stdout) -> i32 {
-    // SAFETY: single-threaded start-up; each static is written once here, before any use.
-    let blob: &'static Blob<'static> = match Blob::parse(&BLOB.0) {
-        Ok(b) => unsafe { (*core::ptr::addr_of_mut!(BLOB_INDEX)).write(b) },
+    let code = fly(out, 0, "stand-in WTW shape", &BLOB.0);
+    if code != 0 {
+        return code;
+    }
+    fly(out, 1, "default policy", wtw_core::default_policy::wtwb())
+}
+
+/// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and
+/// controller.
+fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
+    // SAFETY: single-threaded; each slot is written once here, before any use of it.
+    let blob: &'static Blob<'static> = match Blob::parse(bytes) {
+        Ok(b) => unsafe { (*core::ptr::addr_of_mut!(BLOB_INDEX))[k].write(b) },
         Err(e) => {
             let _ = writeln!(out, "blob rejected: {e}");
             return 2;
         }
     };
-    let policy = match WtwPolicy::from_blob(blob) {
+    let policy = match WtwOrSmall::load_modules(blob, blob) {
         Ok(p) => p,
         Err(e) => {
             let _ = writeln!(out, "weights rejected: {e}");
@@ -81,7 +96,7 @@ fn run(out: &mut Stdout) -> i32 {
         return 4;
     };
     // SAFETY: as above; from here on the controller is only reached through this reference.
-    let controller = unsafe { (*core::ptr::addr_of_mut!(CONTROLLER)).write(c) };
+    let controller = unsafe { (*core::ptr::addr_of_mut!(CONTROLLER))[k].write(c) };
     let mut sensors = SensorFrame::at_rest(GO1_WTW.default_pose_sdk());
     let mut targets = controller.reset();
     let mut ok = true;
@@ -93,7 +108,7 @@ fn run(out: &mut Stdout) -> i32 {
     let latent = controller.last_report().policy.latent;
     let _ = writeln!(
         out,
-        "wtw-nostd-link: 50 ticks, ok={ok}, latent=({:.4}, {:.4}), q_des[FR]=({:.4}, {:.4}, {:.4})",
+        "wtw-nostd-link: {label}: 50 ticks, ok={ok}, latent=({:.4}, {:.4}), q_des[FR]=({:.4}, {:.4}, {:.4})",
         latent[0], latent[1], targets.q_des[0], targets.q_des[1], targets.q_des[2]
     );
     if ok {
