@@ -42,8 +42,10 @@ fn main() {
             )
             .unwrap();
             all.extend(
-                OwnedTensors::from_file(&data.join("wtw-standin-body/wtw_standin_body.safetensors"))
-                    .unwrap(),
+                OwnedTensors::from_file(
+                    &data.join("wtw-standin-body/wtw_standin_body.safetensors"),
+                )
+                .unwrap(),
             );
             all.to_blob().unwrap()
         }

@@ -4,8 +4,8 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use wtw_core::controller::{ClockOrder, ControllerOptions, Fault, HistoryFill};
-use wtw_core::weights::blob::Blob;
 use wtw_core::policy::WtwOrSmall;
+use wtw_core::weights::blob::Blob;
 use wtw_core::{Command, Controller, JointTargets, SensorFrame, GO1_WTW};
 
 /// Status codes (`wtw_status`).

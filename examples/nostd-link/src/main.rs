@@ -9,8 +9,8 @@
 
 use core::fmt::Write;
 use core::mem::MaybeUninit;
-use wtw_core::weights::blob::{Aligned, Blob};
 use wtw_core::policy::WtwOrSmall;
+use wtw_core::weights::blob::{Aligned, Blob};
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, GO1_WTW};
 
 /// The weights, in the binary's read-only data, 64-byte aligned so they are read in place.
@@ -19,7 +19,8 @@ static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), 
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
 /// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy).
-static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
+static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 2] =
+    [MaybeUninit::uninit(), MaybeUninit::uninit()];
 static mut CONTROLLER: [MaybeUninit<Controller<WtwOrSmall<'static>, 30>>; 2] =
     [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
@@ -60,7 +61,10 @@ impl Write for Stdout {
 }
 
 extern "C" fn rust_main() -> ! {
-    let mut out = Stdout { buf: [0; 512], len: 0 };
+    let mut out = Stdout {
+        buf: [0; 512],
+        len: 0,
+    };
     let code = run(&mut out);
     sys_write(1, &out.buf[..out.len]);
     sys_exit(code)
