@@ -30,7 +30,8 @@ pub fn targets_from_actions(cfg: &RobotConfig, actions: &[f32; NUM_JOINTS]) -> (
         if HIP_INDICES.contains(&i) {
             delta *= cfg.hip_scale;
         }
-        let q = (delta as f64 + cfg.default_pose[i] as f64) as f32;
+        // q_default as the deploy holds it (`RobotConfig::constant`; the WTW deploy's f64, § 9).
+        let q = (delta as f64 + cfg.constant(cfg.default_pose[i])) as f32;
         let c = q.clamp(cfg.q_min[i], cfg.q_max[i]);
         if c != q {
             limited_sim |= 1 << i;

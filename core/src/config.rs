@@ -39,6 +39,19 @@ pub struct RobotConfig {
     pub dof_vel_scale: f32,
     /// Control period [s].
     pub dt: f32,
+    /// How the reference deploy holds these constants: as Python floats (true: the WTW deploy,
+    /// so 0.05 means the f64 0.05, see [`decimal`]) or as float32 arrays (false: Unitree's
+    /// legged_gym deploy). The frame and the action map compute with them as the deploy does.
+    pub f64_constants: bool,
+}
+
+/// The f64 a configuration constant means: the reference deploy computes with Python floats
+/// (0.05, 0.15, 0.1 …), while this config stores f32s (0.0500000007…). Rounding the widened f32
+/// to 7 decimal places recovers the decimal for every constant given to at most 7 places — all
+/// of them here. Exact: the division of an integer by 10⁷ is correctly rounded.
+#[inline]
+pub fn decimal(x: f32) -> f64 {
+    libm::round(f64::from(x) * 1e7) / 1e7
 }
 
 /// Go1 joint remap between SDK order (FR, FL, RR, RL) and policy order (FL, FR, RL, RR).
@@ -88,6 +101,7 @@ pub const GO1_WTW: RobotConfig = RobotConfig {
     dof_pos_scale: 1.0,
     dof_vel_scale: 0.05,
     dt: 0.02,
+    f64_constants: true,
 };
 
 impl RobotConfig {
@@ -101,22 +115,22 @@ impl RobotConfig {
         core::array::from_fn(|i| sdk[self.joint_map[i] % NUM_JOINTS])
     }
 
-    /// The control period as the reference's Python float (0.02 s), for the gait clock: `dt`
-    /// rounded to 7 significant decimal digits (all an f32 carries), not its f32 value widened
-    /// (0.019999999552…), whose error drifts the clock by ~1.5e-3 per hour at 3 Hz
-    /// (`gait-clock.md` § 2, `observation-and-action.md` § 9).
+    /// The control period as the reference's Python float (0.02 s), for the gait clock
+    /// ([`decimal`]), not its f32 value widened (0.019999999552…), whose error drifts the clock
+    /// by ~1.5e-3 per hour at 3 Hz (`gait-clock.md` § 2, `observation-and-action.md` § 9).
     pub fn clock_dt(&self) -> f64 {
-        let d = f64::from(self.dt);
-        if !(d.is_finite() && d > 0.0) {
-            return d;
+        self.constant(self.dt)
+    }
+
+    /// A constant of this config as the reference deploy computes with it (see
+    /// `f64_constants`).
+    #[inline]
+    pub fn constant(&self, x: f32) -> f64 {
+        if self.f64_constants {
+            decimal(x)
+        } else {
+            f64::from(x)
         }
-        // 10^(6 − floor(log10 d)), built by exact multiplications.
-        let digits = 6 - libm::floor(libm::log10(d)) as i32;
-        let mut scale = 1.0f64;
-        for _ in 0..digits.clamp(0, 22) {
-            scale *= 10.0;
-        }
-        libm::round(d * scale) / scale
     }
 
     /// The default pose in SDK order.
@@ -162,4 +176,33 @@ pub const GO2_LEGGED_GYM: RobotConfig = RobotConfig {
     dof_pos_scale: 1.0,
     dof_vel_scale: 0.05,
     dt: 0.02,
+    f64_constants: false,
 };
+
+#[cfg(test)]
+mod decimal_tests {
+    use super::*;
+
+    #[test]
+    fn decimal_recovers_the_python_floats_of_the_constants() {
+        assert_eq!(decimal(0.05), 0.05);
+        assert_eq!(decimal(0.15), 0.15);
+        assert_eq!(decimal(0.1), 0.1);
+        assert_eq!(decimal(-1.5), -1.5);
+        assert_eq!(decimal(0.02), 0.02);
+        assert_ne!(
+            f64::from(0.05f32),
+            0.05,
+            "the widened f32 is not the decimal"
+        );
+        // Every Go1 constant the frame and the action map use survives the round trip.
+        let c = GO1_WTW;
+        for x in c.default_pose.iter().chain(&c.command_scales).chain([
+            &c.dof_pos_scale,
+            &c.dof_vel_scale,
+            &c.dt,
+        ]) {
+            assert_eq!(decimal(*x) as f32, *x, "{x}");
+        }
+    }
+}

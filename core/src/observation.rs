@@ -165,18 +165,21 @@ pub fn build_frame(
     sensors: &SensorFrame,
     inputs: &FrameInputs<'_>,
 ) -> [f32; FRAME_LEN] {
+    // Constants as the deploy holds them (`RobotConfig::constant`): for the WTW deploy Python
+    // floats, 0.05 and not 0.0500000007.
+    let decimal = |x: f32| cfg.constant(x);
     let mut f = [0.0f64; FRAME_LEN];
     let g = projected_gravity(sensors.rpy);
     f[layout::GRAVITY].copy_from_slice(&g);
     for (i, slot) in f[layout::COMMANDS].iter_mut().enumerate() {
-        *slot = inputs.command[i] as f64 * cfg.command_scales[i] as f64;
+        *slot = inputs.command[i] as f64 * decimal(cfg.command_scales[i]);
     }
     let q = cfg.to_sim(&sensors.q);
     let qd = cfg.to_sim(&sensors.qd);
+    let (pos_scale, vel_scale) = (decimal(cfg.dof_pos_scale), decimal(cfg.dof_vel_scale));
     for i in 0..NUM_JOINTS {
-        f[layout::DOF_POS.start + i] =
-            (q[i] as f64 - cfg.default_pose[i] as f64) * cfg.dof_pos_scale as f64;
-        f[layout::DOF_VEL.start + i] = qd[i] as f64 * cfg.dof_vel_scale as f64;
+        f[layout::DOF_POS.start + i] = (q[i] as f64 - decimal(cfg.default_pose[i])) * pos_scale;
+        f[layout::DOF_VEL.start + i] = qd[i] as f64 * vel_scale;
         f[layout::ACTIONS.start + i] = inputs.actions[i] as f64;
         f[layout::LAST_ACTIONS.start + i] = inputs.last_actions[i] as f64;
     }
@@ -226,7 +229,14 @@ mod tests {
         assert_eq!(&frame[0..3], &[0.0, 0.0, -1.0]);
         assert_eq!(frame[7], 3.0); // frequency ×1
         assert_eq!(frame[12], (0.08f64 * 0.15) as f32); // footswing ×0.15
-        assert!(frame[18..30].iter().all(|&v| v == 0.0)); // at the default pose
+                                                        // At the default pose as the robot reports it (f32), the deploy sees the f32 rounding
+                                                        // residue against its f64 default: 0.1f32 − 0.1 = 1.49e-9, and so on.
+        let sim_pose = cfg.default_pose;
+        for i in 0..12 {
+            let want = (f64::from(sim_pose[i]) - cfg.constant(sim_pose[i])) as f32;
+            assert_eq!(frame[18 + i], want, "joint {i}");
+            assert!(frame[18 + i].abs() < 3e-8);
+        }
         assert_eq!(&frame[42..54], &a);
         assert_eq!(&frame[66..70], &[0.5; 4]);
     }

@@ -92,7 +92,8 @@ fn frames_carry_sensors_commands_actions_and_the_lagged_clock() {
         assert_eq!(frame[3], (0.7f64 * 2.0) as f32);
         assert_eq!(
             frame[18 + 3],
-            ((-0.1f32 + 0.01 * k as f32) as f64 - (-0.1f64 as f32) as f64) as f32
+            // q arrives as f32; the deploy's default is the f64 −0.1 (§ 9).
+            ((-0.1f32 + 0.01 * k as f32) as f64 - (-0.1f64)) as f32
         );
         assert_eq!(frame[30 + 1], (1.0f64 * 0.05) as f32);
         // a_t in the frame is the action sent before this tick.
