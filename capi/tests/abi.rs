@@ -4,16 +4,10 @@ use std::ptr::{null, null_mut};
 use wtw_capi::*;
 use wtw_core::weights::owned::OwnedTensors;
 
+mod common;
+
 fn blob() -> Vec<u8> {
-    let data = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data");
-    let mut t =
-        OwnedTensors::from_file(&data.join("wtw-pretrain-v0/wtw_adaptation_module.safetensors"))
-            .unwrap();
-    t.extend(
-        OwnedTensors::from_file(&data.join("wtw-standin-body/wtw_standin_body.safetensors"))
-            .unwrap(),
-    );
-    t.to_blob().unwrap()
+    common::standin_blob()
 }
 
 #[test]

@@ -3,21 +3,13 @@
 
 use std::ptr::{null, null_mut};
 use wtw_capi::*;
-use wtw_core::weights::owned::OwnedTensors;
+mod common;
 
 wtw_testkit::counting_allocator!();
 
 #[test]
 fn wtw_step_and_reset_allocate_nothing() {
-    let data = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data");
-    let mut t =
-        OwnedTensors::from_file(&data.join("wtw-pretrain-v0/wtw_adaptation_module.safetensors"))
-            .unwrap();
-    t.extend(
-        OwnedTensors::from_file(&data.join("wtw-standin-body/wtw_standin_body.safetensors"))
-            .unwrap(),
-    );
-    let blob = t.to_blob().unwrap();
+    let blob = common::standin_blob();
     let mut c: *mut WtwController = null_mut();
     unsafe {
         assert_eq!(

@@ -455,7 +455,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
         max_ticks: a.get_one::<u64>("max-ticks").copied(),
         run_for: a
             .get_one::<f64>("seconds")
-            .map(|s| Duration::from_secs_f64(s.max(0.0))),
+            .map(|&s| Duration::from_secs_f64(s)), // validated > 0 above
         status: !a.get_flag("no-status"),
         session_log: a.get_one::<String>("log").map(PathBuf::from),
         l2_log_dir: a.get_one::<String>("log-dir").map(PathBuf::from),
@@ -463,8 +463,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
         warm_lead: Duration::from_secs_f64(
             a.get_one::<f64>("warm-lead-ms")
                 .copied()
-                .unwrap_or(2.0)
-                .clamp(0.0, 19.0)
+                .unwrap_or(2.0) // validated in [0, 19] above
                 / 1e3,
         ),
         ..LoopConfig::default()

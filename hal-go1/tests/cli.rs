@@ -252,10 +252,7 @@ fn numeric_options_take_negative_values_and_bad_ones_are_named() {
             .args(args)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} accepted");
-        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
-        assert_eq!(lines.len(), 1, "{args:?}: {err}");
-        assert!(lines[0].contains(why), "{args:?}: {err}");
+        let line = common::refused_in_one_line(&out, &format!("{args:?}"));
+        assert!(line.contains(why), "{args:?}: {line}");
     }
 }

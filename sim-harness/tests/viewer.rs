@@ -14,13 +14,10 @@ fn without_a_display_the_viewer_refuses_in_one_line() {
         .env_remove("WAYLAND_DISPLAY")
         .output()
         .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "{err}");
+    let line = wtw_testkit::refused_in_one_line(&out, "--viewer without a display");
     assert!(
-        lines[0].contains("needs a display") && lines[0].contains("--video"),
-        "{err}"
+        line.contains("needs a display") && line.contains("--video"),
+        "{line}"
     );
 }
 

@@ -148,6 +148,16 @@ impl RealLcm {
     }
 }
 
+/// Asserts that a command failed with exactly one non-empty line on stderr, and returns it (the
+/// CLIs' promise for bad input: one line that names what is wrong).
+pub fn refused_in_one_line(out: &std::process::Output, what: &str) -> String {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{what}: accepted");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: {err}");
+    lines[0].to_string()
+}
+
 /// Declares a counting global allocator for this test binary, an `allocations_during(f)` that
 /// returns how many allocations `f` made, and `ticks_allocate_nothing(policy)` (for the
 /// no-allocation checks; keep such a check the only test of its binary).
