@@ -30,6 +30,8 @@ pub struct EvalConfig {
     /// in the output folder, `video_seconds` each.
     pub videos: bool,
     pub video_seconds: f64,
+    /// The physics model every run uses (default: the full one).
+    pub physics: crate::model::PhysicsModel,
 }
 
 impl Default for EvalConfig {
@@ -50,6 +52,7 @@ impl Default for EvalConfig {
             footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
             videos: false,
             video_seconds: 6.0,
+            physics: crate::model::PhysicsModel::Full,
         }
     }
 }
@@ -225,6 +228,7 @@ fn one_run_with_latency(
     rc.actuator = cfg.actuator;
     rc.action_delay_s = Some(delay_s);
     rc.drop_probability = Some(drop);
+    rc.physics = cfg.physics.clone();
     Ok(run(policy, &rc)?.metrics)
 }
 
@@ -250,6 +254,7 @@ fn key_videos(
         let mut rc = RunConfig::new(Scenario::load(&name)?);
         rc.seconds = Some(cfg.video_seconds);
         rc.actuator = cfg.actuator;
+        rc.physics = cfg.physics.clone();
         let path = out.join(format!("video_{name}.gif"));
         rc.video = Some(crate::video::VideoConfig::new(&path));
         let r = run(policy, &rc)?;

@@ -12,6 +12,7 @@ pub mod infer;
 pub mod legged_gym;
 pub mod metrics;
 pub mod model;
+pub mod physics_ceiling;
 pub mod plot;
 pub mod policy;
 pub mod rng;

@@ -76,6 +76,29 @@ enum Cmd {
     Bridge(BridgeArgs),
     /// List the built-in RC scripts of `bridge --rc`.
     RcScripts,
+    /// Raw MuJoCo throughput of the Go1 model (no controller, no policy): the trainer's
+    /// physics-only ceiling on this machine, for the full and the training model.
+    PhysicsCeiling {
+        /// full | training (default: both, back to back).
+        #[arg(long)]
+        physics: Option<String>,
+        /// <option> attributes replacing the full model's cone and impratio (exploring solver
+        /// settings), e.g. 'cone="elliptic" impratio="100" tolerance="1e-6"'.
+        #[arg(long)]
+        option: Option<String>,
+        /// Robots stepped in parallel.
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Simulated seconds per robot.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// One JSON line per measurement instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Args)]
@@ -145,6 +168,10 @@ struct PolicyArgs {
     /// Actuator model: pd (the drivers' PD law) or net (the WTW actuator network).
     #[arg(long, default_value = "pd")]
     actuator: String,
+    /// Physics model: full (evaluation's) or training (the trainer's cheaper solver settings;
+    /// for measuring the gap between the two).
+    #[arg(long, default_value = "full")]
+    physics: String,
 }
 
 #[derive(Args)]
@@ -268,6 +295,14 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
+        Cmd::PhysicsCeiling {
+            physics,
+            option,
+            envs,
+            seconds,
+            threads,
+            json,
+        } => physics_ceiling(physics.as_deref(), option, envs, seconds, threads, json),
         Cmd::Scenarios => {
             for (name, text) in wtw_sim::scenario::BUILTIN {
                 let d = Scenario::from_json(text)
@@ -285,6 +320,58 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn physics_ceiling(
+    physics: Option<&str>,
+    option: Option<String>,
+    envs: usize,
+    seconds: f64,
+    threads: usize,
+    json: bool,
+) -> Result<(), String> {
+    use wtw_sim::model::PhysicsModel;
+    if threads > 0 {
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global();
+    }
+    let models = match (physics, option) {
+        (_, Some(option)) => vec![PhysicsModel::Custom { option }],
+        (Some(p), None) => vec![PhysicsModel::parse(p)?],
+        (None, None) => vec![PhysicsModel::Full, PhysicsModel::Training],
+    };
+    let mut rows = Vec::new();
+    for m in &models {
+        rows.push(wtw_sim::physics_ceiling::measure(m, envs, seconds)?);
+    }
+    if json {
+        for r in &rows {
+            outln!("{}", serde_json::to_string(r).map_err(|e| e.to_string())?);
+        }
+        return Ok(());
+    }
+    outln!("| physics | threads | envs | physics steps/s | env-steps/s ceiling | contacts/step | final height [m] |");
+    outln!("|---|---:|---:|---:|---:|---:|---:|");
+    for r in &rows {
+        outln!(
+            "| {} | {} | {} | {:.0} | {:.0} | {:.1} | {:.3} |",
+            r.physics,
+            r.threads,
+            r.envs,
+            r.physics_steps_per_s,
+            r.env_steps_per_s,
+            r.mean_contacts,
+            r.final_height
+        );
+    }
+    if let [full, training] = rows.as_slice() {
+        outln!(
+            "training / full: {:.2}×",
+            training.physics_steps_per_s / full.physics_steps_per_s
+        );
+    }
+    Ok(())
 }
 
 fn train(config: &Path, out: &Path, resume: bool, evaluate: bool) -> Result<(), String> {
@@ -456,6 +543,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.seconds = args.seconds;
     cfg.seed = args.seed;
     cfg.actuator = actuator;
+    cfg.physics = wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?;
     cfg.action_delay_s = args.action_delay_ms.map(|ms| ms / 1000.0);
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
@@ -615,6 +703,7 @@ fn eval(args: &EvalArgs) -> Result<(), String> {
         seconds: args.seconds,
         actuator,
         videos: args.video,
+        physics: wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?,
         ..Default::default()
     };
     let note = format!("policy `{}` — {}", spec.label(), spec.disclaimer());

@@ -84,9 +84,68 @@ fn default_width() -> f64 {
     4.0
 }
 
+/// Which physics the Go1 runs on. Training may take the cheaper model; evaluation, the demo, the
+/// bridge and the Go2 outside check stay on the full one (docs/training.md reports the gap
+/// between the two on the same policy).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhysicsModel {
+    /// The Isaac-Gym-like model as derived: every collision pair, the model's solver settings.
+    #[default]
+    Full,
+    /// The training model: the same bodies, geoms and contacts, with [`TRAINING_SOLVER`] for the
+    /// constraint solver.
+    Training,
+    /// Exploration (`wtw-sim physics-ceiling --option`): the full model with these `<option>`
+    /// attributes in place of its cone and impratio (the time step stays).
+    Custom { option: String },
+}
+
+/// The training model's solver settings (`<option>` attributes), chosen with
+/// `wtw-sim physics-ceiling` (docs/training.md, "Physics model"): MuJoCo's pyramidal friction
+/// cone in place of the elliptic one (the Newton solver's cone Hessian was the largest single
+/// cost of a rollout), and a solver tolerance of 1e-6 in place of 1e-8.
+pub const TRAINING_SOLVER: &str = r#"cone="pyramidal" impratio="100" tolerance="1e-6""#;
+
+impl PhysicsModel {
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "full" => Ok(PhysicsModel::Full),
+            "train" | "training" => Ok(PhysicsModel::Training),
+            other => Err(format!("unknown physics model {other:?} (full | training)")),
+        }
+    }
+
+    /// `xml` (the robot file) with this model's `<option>`.
+    fn apply(&self, xml: String) -> Result<String, String> {
+        const OPTION: &str = r#"<option timestep="0.005" cone="elliptic" impratio="100"/>"#;
+        if !xml.contains(OPTION) {
+            return Err("the embedded Go1 MJCF lacks its <option>".into());
+        }
+        let extra = match self {
+            PhysicsModel::Full => return Ok(xml),
+            PhysicsModel::Training => TRAINING_SOLVER,
+            PhysicsModel::Custom { option } => option,
+        };
+        if extra.contains(['<', '>', '/']) {
+            return Err(format!("physics option {extra:?} must be bare attributes"));
+        }
+        Ok(xml.replacen(OPTION, &format!(r#"<option timestep="0.005" {extra}/>"#), 1))
+    }
+}
+
 /// The full MJCF text: the Go1 on `terrain`. Platform heights come from `seed`, so a seed gives
 /// the same course every time.
 pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
+    go1_scene_on(terrain, seed, &PhysicsModel::Full)
+}
+
+/// [`go1_scene`] on the given physics model.
+pub fn go1_scene_on(
+    terrain: &Terrain,
+    seed: u64,
+    physics: &PhysicsModel,
+) -> Result<String, String> {
     if !(terrain.friction.is_finite() && terrain.friction > 0.0) {
         return Err(format!(
             "terrain friction must be > 0, got {}",
@@ -133,14 +192,16 @@ pub fn go1_scene(terrain: &Terrain, seed: u64) -> Result<String, String> {
     if !GO1_ISAAC_MJCF.contains(TERRAIN_MARKER) {
         return Err("the embedded Go1 MJCF lacks its terrain marker".into());
     }
-    Ok(GO1_ISAAC_MJCF
-        .replacen(TERRAIN_MARKER, &geoms, 1)
-        .replacen("<worldbody>", VISUALS, 1)
-        .replacen(
-            "<geom group=\"3\" type=\"capsule\"/>",
-            // Group 2 is drawn by default (3 is not); MuJoCo collides by contype/conaffinity,
-            // never by group.
-            "<geom group=\"2\" type=\"capsule\" rgba=\"0.85 0.5 0.15 1\"/>",
-            1,
-        ))
+    physics.apply(
+        GO1_ISAAC_MJCF
+            .replacen(TERRAIN_MARKER, &geoms, 1)
+            .replacen("<worldbody>", VISUALS, 1)
+            .replacen(
+                "<geom group=\"3\" type=\"capsule\"/>",
+                // Group 2 is drawn by default (3 is not); MuJoCo collides by contype/conaffinity,
+                // never by group.
+                "<geom group=\"2\" type=\"capsule\" rgba=\"0.85 0.5 0.15 1\"/>",
+                1,
+            ),
+    )
 }

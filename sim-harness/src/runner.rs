@@ -44,6 +44,8 @@ pub struct RunConfig {
     /// Show the run in MuJoCo's interactive viewer, paced at real time (needs a display);
     /// closing the window ends the run.
     pub viewer: bool,
+    /// The physics model (evaluation: the full one).
+    pub physics: crate::model::PhysicsModel,
 }
 
 impl RunConfig {
@@ -61,6 +63,7 @@ impl RunConfig {
             controller: ControllerOptions::default(),
             video: None,
             viewer: false,
+            physics: crate::model::PhysicsModel::Full,
         }
     }
 }
@@ -151,6 +154,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
             action_delay_s: delay,
             noise: scenario.noise,
             seed: cfg.seed,
+            physics: cfg.physics.clone(),
             ..SimOptions::default()
         },
     )?;

@@ -3,7 +3,7 @@
 //! about observations or actions — those belong to `wtw_core::Controller`.
 
 use crate::actuator::{ActuatorModel, Actuators};
-use crate::model::{self, Terrain, DECIMATION, INITIAL_HEIGHT, PHYSICS_DT};
+use crate::model::{self, PhysicsModel, Terrain, DECIMATION, INITIAL_HEIGHT, PHYSICS_DT};
 use crate::rng::SplitMix64;
 use mujoco_rs::prelude::*;
 use std::collections::VecDeque;
@@ -48,6 +48,8 @@ pub struct SimOptions {
     /// MuJoCo step [s]: the training model's 5 ms by default; the virtual bridge steps at 1 ms
     /// (its 500 Hz state and a motor PD closer to the drives' own fast loop).
     pub physics_dt: f64,
+    /// Full model, or the cheaper training model ([`PhysicsModel`]).
+    pub physics: PhysicsModel,
 }
 
 impl Default for SimOptions {
@@ -59,6 +61,7 @@ impl Default for SimOptions {
             noise: SensorNoise::default(),
             seed: 0,
             physics_dt: PHYSICS_DT,
+            physics: PhysicsModel::Full,
         }
     }
 }
@@ -175,7 +178,7 @@ impl Go1Sim {
                 options.physics_dt
             ));
         }
-        let xml = model::go1_scene(terrain, options.seed)?;
+        let xml = model::go1_scene_on(terrain, options.seed, &options.physics)?;
         let mut model =
             MjModel::from_xml_string(&xml).map_err(|e| format!("loading the Go1 MJCF: {e}"))?;
         model.opt_mut().timestep = options.physics_dt;
@@ -379,6 +382,11 @@ impl Go1Sim {
     pub fn set_joint_torque_limit(&mut self, limit: Option<[f64; NUM_JOINTS]>) {
         self.joint_torque_limit =
             limit.map(|l| l.map(|x| if x.is_finite() { x.abs() } else { 0.0 }));
+    }
+
+    /// Contacts MuJoCo found in the last step.
+    pub fn contact_count(&self) -> usize {
+        self.data.contact().len()
     }
 
     /// Physics steps in which the per-joint torque limit cut at least one torque.

@@ -61,6 +61,9 @@ pub struct EnvConfig {
     /// Reset randomisation: joints = default × U[1 − s, 1 + s], base velocity U[±v].
     pub reset_joint_scale: f64,
     pub reset_base_velocity: f64,
+    /// Physics model: "training" (pyramidal friction cone, solver tolerance 1e-6; its gap to
+    /// the full model on one policy is in docs/training.md) or "full" (what evaluation runs on).
+    pub physics: crate::model::PhysicsModel,
 }
 
 impl Default for EnvConfig {
@@ -78,6 +81,7 @@ impl Default for EnvConfig {
             noise_qd: 1.5 / 3f64.sqrt(),
             reset_joint_scale: 0.5,
             reset_base_velocity: 0.5,
+            physics: crate::model::PhysicsModel::Training,
         }
     }
 }

@@ -112,6 +112,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                     qd: cfg.env.noise_qd,
                 },
                 seed,
+                physics: cfg.env.physics.clone(),
                 ..SimOptions::default()
             },
         )?;
