@@ -93,7 +93,9 @@ pub enum PhysicsModel {
     /// The Isaac-Gym-like model as derived: every collision pair, the model's solver settings.
     #[default]
     Full,
-    /// The training model: the same bodies, geoms and contacts, with [`TRAINING_SOLVER`] for the
+    /// The training model: the same bodies and geoms; contacts only between the robot and the
+    /// terrain (feet on the ground; trunk, thighs and calves for the termination and the
+    /// collision penalty), none between the robot's own parts; [`TRAINING_SOLVER`] for the
     /// constraint solver.
     Training,
     /// Exploration (`wtw-sim physics-ceiling --option`): the full model with these `<option>`
@@ -104,8 +106,10 @@ pub enum PhysicsModel {
 /// The training model's solver settings (`<option>` attributes), chosen with
 /// `wtw-sim physics-ceiling` (docs/training.md, "Physics model"): MuJoCo's pyramidal friction
 /// cone in place of the elliptic one (the Newton solver's cone Hessian was the largest single
-/// cost of a rollout), and a solver tolerance of 1e-6 in place of 1e-8.
-pub const TRAINING_SOLVER: &str = r#"cone="pyramidal" impratio="100" tolerance="1e-6""#;
+/// cost of a rollout), a solver tolerance of 1e-6 in place of 1e-8, at most 5 line-search
+/// iterations per Newton step in place of 50.
+pub const TRAINING_SOLVER: &str =
+    r#"cone="pyramidal" impratio="100" tolerance="1e-6" ls_iterations="5""#;
 
 impl PhysicsModel {
     pub fn parse(s: &str) -> Result<Self, String> {
@@ -130,7 +134,17 @@ impl PhysicsModel {
         if extra.contains(['<', '>', '/']) {
             return Err(format!("physics option {extra:?} must be bare attributes"));
         }
-        Ok(xml.replacen(OPTION, &format!(r#"<option timestep="0.005" {extra}/>"#), 1))
+        let xml = xml.replacen(OPTION, &format!(r#"<option timestep="0.005" {extra}/>"#), 1);
+        if matches!(self, PhysicsModel::Training) {
+            // contype 2 / conaffinity 1 on the robot, 1/1 on the terrain: robot–terrain pairs
+            // pass MuJoCo's filter (1 & 1), robot–robot pairs do not (2 & 1 both ways).
+            return Ok(xml.replacen(
+                r#"<geom friction="1" margin="0.001" condim="3"/>"#,
+                r#"<geom friction="1" margin="0.001" condim="3" contype="2" conaffinity="1"/>"#,
+                1,
+            ));
+        }
+        Ok(xml)
     }
 }
 

@@ -114,6 +114,9 @@ pub struct TrainState {
     pub trunk_force: f64,
     /// The trunk is in contact with the world at all (the harness's fall test).
     pub trunk_touch: bool,
+    /// Unit gravity direction in the body frame (the reference's `projected_gravity`, which
+    /// follows the gravity offset).
+    pub gravity_body: [f64; 3],
 }
 
 /// The simulated Go1.
@@ -154,6 +157,8 @@ struct Ids {
 }
 
 const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+/// Mixed into the seed of the sensor-noise generator.
+const NOISE_STREAM: u64 = 0x6e6f_6973_655f_7374;
 /// Radius of the Go1 foot sphere [m] (the MJCF's foot geom).
 pub const FOOT_RADIUS: f64 = 0.02;
 
@@ -191,7 +196,9 @@ impl Go1Sim {
         let mut sim = Go1Sim {
             data,
             actuators: Actuators::new(options.actuator, options.torque_limit)?,
-            rng: SplitMix64::new(options.seed),
+            // Its own stream, distinct from anything else seeded with `seed` (the training
+            // env's randomisation draws use the same seed).
+            rng: SplitMix64::new(options.seed ^ NOISE_STREAM),
             options,
             delay_line: VecDeque::new(),
             applied: default_targets(),
@@ -226,7 +233,7 @@ impl Go1Sim {
         self.delay_line.clear();
         self.applied = default_targets();
         self.step_count = 0;
-        self.rng = SplitMix64::new(self.options.seed);
+        // The noise stream is not re-seeded: each episode of a training env draws new noise.
         self.last_torque = [0.0; NUM_JOINTS];
         self.power_acc = 0.0;
         self.power_steps = 0;
@@ -376,6 +383,18 @@ impl Go1Sim {
         for _ in 0..steps {
             self.physics_step();
         }
+        self.refresh_kinematics();
+    }
+
+    /// Positions and velocities of every body and geom for the state after the last step.
+    /// `mj_step` computes them at its start, before integrating, so without this the feet
+    /// (geom positions, object velocities) would be read one physics step behind the base
+    /// (qpos/qvel). Contact forces stay the last step's, the forces that acted during it (as
+    /// Isaac Gym's net contact forces are).
+    pub fn refresh_kinematics(&mut self) {
+        self.data.kinematics();
+        self.data.com_pos();
+        self.data.com_vel();
     }
 
     /// Limits each joint's torque to `limit` [N·m] on top of the actuator clip (`None`: off).
@@ -474,6 +493,26 @@ impl Go1Sim {
         }
     }
 
+    /// Places the trunk's centre of mass at `offset` [m] in the trunk frame. The reference trainer
+    /// sets it to its COM displacement (zero unless randomised) in place of the URDF's
+    /// (11.6, 4.4, 0.1) mm (`go1_gym`'s `_process_rigid_body_props`); training does the same.
+    pub fn set_trunk_com(&mut self, offset: [f64; 3]) {
+        let b = self.ids.trunk_body;
+        if !offset.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        // SAFETY: one body's inertial offset changes; no size, index or address table does.
+        let model = unsafe { self.data.model_mut() };
+        if let Some(p) = model.body_ipos_mut().get_mut(b) {
+            *p = offset;
+        }
+    }
+
+    /// The trunk's centre of mass in the trunk frame [m].
+    pub fn trunk_com(&self) -> [f64; 3] {
+        self.data.model().body_ipos()[self.ids.trunk_body]
+    }
+
     /// World gravity [m/s²] (gravity-offset randomisation).
     pub fn set_gravity(&mut self, g: [f64; 3]) {
         self.data.model_opt_mut().gravity = g;
@@ -492,6 +531,11 @@ impl Go1Sim {
             qd: std::array::from_fn(|j| qvel[6 + j]),
             q: std::array::from_fn(|j| qpos[7 + j]),
             torque: self.last_torque,
+            gravity_body: {
+                let g = self.data.model().opt().gravity;
+                let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt().max(1e-9);
+                rotate_inverse(quat, [g[0] / n, g[1] / n, g[2] / n])
+            },
             ..TrainState::default()
         };
         let xpos = self.data.geom_xpos();
@@ -554,7 +598,13 @@ impl SensorSource for Go1Sim {
         // the 5 ms lag, like a sampled IMU and force sensor would.
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
-        let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+        // An IMU's attitude estimate is relative to the gravity it measures: with the gravity
+        // offset on, roll and pitch are reported against the tilted gravity, so the policy's
+        // projected gravity follows its direction as in the reference (`training.md` § 5).
+        let quat = attitude_relative_to_gravity(
+            [qpos[3], qpos[4], qpos[5], qpos[6]],
+            self.data.model().opt().gravity,
+        );
         let gyro = [qvel[3], qvel[4], qvel[5]];
         let accel = [
             sd[ids.accel_adr],
@@ -674,6 +724,42 @@ pub fn rotate_inverse(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
         ],
     ];
     std::array::from_fn(|i| r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2])
+}
+
+/// The body orientation `q` (w, x, y, z) as an IMU would estimate it under gravity `g`: relative
+/// to the frame whose z axis points against `g` (the smallest rotation from world z to −ĝ), so
+/// that Rᵀ·(0, 0, −1) of the result is the body-frame direction of `g`. Under the nominal
+/// gravity (0, 0, −|g|) it returns `q` unchanged, bit for bit.
+pub fn attitude_relative_to_gravity(q: [f64; 4], g: [f64; 3]) -> [f64; 4] {
+    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if !(n.is_finite() && n > 0.0) || (g[0] == 0.0 && g[1] == 0.0 && g[2] < 0.0) {
+        return q;
+    }
+    // Up = −ĝ; rotation taking ẑ to up: axis ẑ × up, angle acos(ẑ·up), as a half-angle quat.
+    let up = [-g[0] / n, -g[1] / n, -g[2] / n];
+    let c = up[2];
+    if c <= -1.0 + 1e-12 {
+        // Gravity pointing up: a half turn about x.
+        return quat_mul([0.0, -1.0, 0.0, 0.0], q);
+    }
+    let w = ((1.0 + c) / 2.0).sqrt();
+    let k = 1.0 / (2.0 * w);
+    // ẑ × up = (−up_y, up_x, 0).
+    let qg = [w, -up[1] * k, up[0] * k, 0.0];
+    // q' = conj(q_g) ⊗ q.
+    quat_mul([qg[0], -qg[1], -qg[2], -qg[3]], q)
+}
+
+/// Hamilton product a ⊗ b of quaternions (w, x, y, z).
+pub fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [aw, ax, ay, az] = a;
+    let [bw, bx, by, bz] = b;
+    [
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ]
 }
 
 /// Roll, pitch, yaw with R = Rz(yaw)·Ry(pitch)·Rx(roll), the convention the Go1 IMU estimate

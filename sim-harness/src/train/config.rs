@@ -64,6 +64,10 @@ pub struct EnvConfig {
     /// Physics model: "training" (pyramidal friction cone, solver tolerance 1e-6; its gap to
     /// the full model on one policy is in docs/training.md) or "full" (what evaluation runs on).
     pub physics: crate::model::PhysicsModel,
+    /// The trunk's centre of mass at the trunk origin, as the reference trainer has it (it sets
+    /// the COM to its displacement, zero when not randomised); false keeps the URDF's
+    /// (11.6, 4.4, 0.1) mm, what the evaluation model has.
+    pub trunk_com_at_origin: bool,
 }
 
 impl Default for EnvConfig {
@@ -82,6 +86,7 @@ impl Default for EnvConfig {
             reset_joint_scale: 0.5,
             reset_base_velocity: 0.5,
             physics: crate::model::PhysicsModel::Training,
+            trunk_com_at_origin: true,
         }
     }
 }
@@ -305,6 +310,10 @@ pub struct PpoConfig {
     pub adaptation_lr: f64,
     /// Fraction of each minibatch the adaptation regression trains on (the rest is its test).
     pub adaptation_train_fraction: f64,
+    /// Run the next rollout while the learner updates on the last one (the two use the two
+    /// cores together). The next rollout then acts with the policy from before the update, one
+    /// update old; docs/training.md measures what that costs learning. The reference: off.
+    pub overlap: bool,
 }
 
 impl Default for PpoConfig {
@@ -326,6 +335,7 @@ impl Default for PpoConfig {
             normalize_rewards: false,
             adaptation_lr: 1e-3,
             adaptation_train_fraction: 0.8,
+            overlap: true,
         }
     }
 }

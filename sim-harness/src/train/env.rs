@@ -76,6 +76,10 @@ pub struct Env<const F: usize, const LEN: usize> {
     finished: Option<EpisodeRecord>,
     /// Finished command intervals waiting for the curriculum: (gait, cell, score).
     pub intervals: Vec<(usize, usize, IntervalScore)>,
+    /// Time spent since the last [`VecEnv::take_timing`]: in MuJoCo, and in `step` + `observe`
+    /// altogether [s].
+    physics_s: f64,
+    busy_s: f64,
 }
 
 /// What one step of one environment produced.
@@ -120,6 +124,9 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         // terrain's (it has the higher priority), so the terrain carries the average.
         sim.set_terrain_friction(0.5 * (friction + 1.0))?;
         sim.set_added_trunk_mass(uniform(&mut rng, dr.added_mass));
+        if cfg.env.trunk_com_at_origin {
+            sim.set_trunk_com([0.0; 3]);
+        }
         let controller = Controller::new(
             LearnerActions::<LEN>,
             GO1_WTW,
@@ -152,6 +159,8 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             episode_reward: 0.0,
             finished: None,
             intervals: Vec::new(),
+            physics_s: 0.0,
+            busy_s: 0.0,
         })
     }
 
@@ -165,6 +174,11 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
 
     pub fn gait(&self) -> usize {
         self.gait
+    }
+
+    /// The simulated robot (tests, diagnostics).
+    pub fn sim(&self) -> &Go1Sim {
+        &self.sim
     }
 
     fn sample_command(&mut self, cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
@@ -262,6 +276,17 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
 
     /// Reads the sensors and builds this step's history into `obs` (`LEN` values).
     pub fn observe(&mut self, obs: &mut [f32], cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
+        let started = std::time::Instant::now();
+        self.observe_untimed(obs, cfg, curricula);
+        self.busy_s += started.elapsed().as_secs_f64();
+    }
+
+    fn observe_untimed(
+        &mut self,
+        obs: &mut [f32],
+        cfg: &TrainConfig,
+        curricula: &[GridCurriculum; 4],
+    ) {
         for _ in 0..2 {
             let ok = match self.sim.read_sensors() {
                 Ok(sensors) => match self.controller.observe(&sensors, &self.command) {
@@ -292,11 +317,27 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         curricula: &[GridCurriculum; 4],
         weights: &[f64; NUM_TERMS],
     ) -> StepResult {
+        let started = std::time::Instant::now();
+        let r = self.step_untimed(action, gravity, cfg, curricula, weights);
+        self.busy_s += started.elapsed().as_secs_f64();
+        r
+    }
+
+    fn step_untimed(
+        &mut self,
+        action: &[f32; NUM_JOINTS],
+        gravity: [f64; 3],
+        cfg: &TrainConfig,
+        curricula: &[GridCurriculum; 4],
+        weights: &[f64; NUM_TERMS],
+    ) -> StepResult {
         self.sim.set_gravity(gravity);
         let last_actions_before = *self.controller.actions();
         let targets = self.controller.act(action);
         let _ = self.sim.write_targets(&targets);
+        let physics_started = std::time::Instant::now();
         self.sim.control_period();
+        self.physics_s += physics_started.elapsed().as_secs_f64();
         let state = self.sim.train_state();
         let report = *self.controller.last_report();
         let (terms, contact) = rewards::compute(
@@ -475,6 +516,17 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             }
         }
         (results, episodes)
+    }
+
+    /// (MuJoCo, all environment work) CPU seconds summed over the environments since the last
+    /// call; resets the counters.
+    pub fn take_timing(&mut self) -> (f64, f64) {
+        let mut t = (0.0, 0.0);
+        for e in self.envs.iter_mut() {
+            t.0 += std::mem::take(&mut e.physics_s);
+            t.1 += std::mem::take(&mut e.busy_s);
+        }
+        t
     }
 
     /// Gait categories in use, with their curriculum coverage.

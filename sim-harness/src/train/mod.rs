@@ -10,6 +10,7 @@
 pub mod config;
 pub mod curriculum;
 pub mod env;
+pub mod nn;
 pub mod ppo;
 pub mod rewards;
 
@@ -41,6 +42,10 @@ pub struct CheckpointState {
     pub adaptation_adam_t: u64,
     pub curricula: Vec<GridCurriculum>,
     pub config: TrainConfig,
+    /// The action-std tensor holds σ (true since the σ parameterisation); checkpoints written
+    /// before it hold log σ, converted on restore (their σ moments restart at zero).
+    #[serde(default)]
+    pub std_is_sigma: bool,
 }
 
 /// What a finished run reports.
@@ -120,19 +125,21 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
 fn save_checkpoint(out: &Path, ppo: &Ppo, state: &CheckpointState) -> Result<(), String> {
     let dir = out.join("checkpoint");
     std::fs::create_dir_all(&dir).map_err(err)?;
+    let model = &ppo.model;
+    let adaptation_slots = &model.slots[..2 * model.adaptation.layers.len()];
     let (o, a) = (&ppo.optimizer, &ppo.adaptation_optimizer);
-    let groups: [Vec<&candle_core::Tensor>; 5] = [
-        o.params.iter().map(|p| p.as_tensor()).collect(),
-        o.m.iter().collect(),
-        o.v.iter().collect(),
-        a.m.iter().collect(),
-        a.v.iter().collect(),
+    let groups: [(&[ppo::Slot], &[f32]); 5] = [
+        (&model.slots, &model.params),
+        (&model.slots, &o.m),
+        (&model.slots, &o.v),
+        (adaptation_slots, &a.m),
+        (adaptation_slots, &a.v),
     ];
-    for (name, tensors) in CHECKPOINT_GROUPS.iter().zip(groups) {
-        let t = tensors
+    for (name, (slots, data)) in CHECKPOINT_GROUPS.iter().zip(groups) {
+        let t = slots
             .iter()
             .enumerate()
-            .map(|(i, x)| ppo::owned_tensor(format!("{name}.{i}"), x).map_err(err))
+            .map(|(i, s)| ppo::owned_tensor(format!("{name}.{i}"), &s.dims, &data[s.range()]))
             .collect::<Result<Vec<_>, _>>()?;
         let blob = wtw_core::weights::blob::to_vec(&OwnedTensors { tensors: t }.source())
             .map_err(|e| err(format!("{e:?}")))?;
@@ -143,36 +150,41 @@ fn save_checkpoint(out: &Path, ppo: &Ppo, state: &CheckpointState) -> Result<(),
 }
 
 fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<(), String> {
-    let dev = ppo.model.device.clone();
     let dir = out.join("checkpoint");
     let mut groups = Vec::new();
     for name in CHECKPOINT_GROUPS {
-        let file = OwnedTensors::from_file(&dir.join(format!("{name}.wtwb")))?;
-        groups.push(file);
+        groups.push(OwnedTensors::from_file(&dir.join(format!("{name}.wtwb")))?);
     }
-    let load =
-        |g: usize, i: usize, like: &candle_core::Tensor| -> Result<candle_core::Tensor, String> {
+    // Each group's tensors into `dst` at the slots' offsets, shapes checked.
+    let load = |g: usize, slots: &[ppo::Slot], dst: &mut [f32]| -> Result<(), String> {
+        for (i, s) in slots.iter().enumerate() {
             let name = format!("{}.{i}", CHECKPOINT_GROUPS[g]);
             let t = groups[g]
                 .tensors
                 .iter()
                 .find(|t| t.name == name)
                 .ok_or_else(|| err(format!("checkpoint has no tensor {name}")))?;
-            let dims = like.dims().to_vec();
-            if t.shape.as_slice() != dims.as_slice() {
+            if t.shape.as_slice() != s.dims.as_slice() || t.data.len() != s.len() {
                 return Err(err(format!("checkpoint tensor {name} has the wrong shape")));
             }
-            candle_core::Tensor::from_slice(&t.data, dims, &dev).map_err(err)
-        };
-    for i in 0..ppo.optimizer.params.len() {
-        let p = load(0, i, ppo.optimizer.params[i].as_tensor())?;
-        ppo.optimizer.params[i].set(&p).map_err(err)?;
-        ppo.optimizer.m[i] = load(1, i, &ppo.optimizer.m[i])?;
-        ppo.optimizer.v[i] = load(2, i, &ppo.optimizer.v[i])?;
-    }
-    for i in 0..ppo.adaptation_optimizer.params.len() {
-        ppo.adaptation_optimizer.m[i] = load(3, i, &ppo.adaptation_optimizer.m[i])?;
-        ppo.adaptation_optimizer.v[i] = load(4, i, &ppo.adaptation_optimizer.v[i])?;
+            dst[s.range()].copy_from_slice(&t.data);
+        }
+        Ok(())
+    };
+    let slots = ppo.model.slots.clone();
+    let adaptation_slots = slots[..2 * ppo.model.adaptation.layers.len()].to_vec();
+    load(0, &slots, &mut ppo.model.params)?;
+    load(1, &slots, &mut ppo.optimizer.m)?;
+    load(2, &slots, &mut ppo.optimizer.v)?;
+    load(3, &adaptation_slots, &mut ppo.adaptation_optimizer.m)?;
+    load(4, &adaptation_slots, &mut ppo.adaptation_optimizer.v)?;
+    if !state.std_is_sigma {
+        let r = ppo.model.std.range();
+        for x in &mut ppo.model.params[r.clone()] {
+            *x = x.exp();
+        }
+        ppo.optimizer.m[r.clone()].fill(0.0);
+        ppo.optimizer.v[r].fill(0.0);
     }
     ppo.optimizer.t = state.adam_t;
     ppo.adaptation_optimizer.t = state.adaptation_adam_t;
@@ -219,7 +231,120 @@ fn csv_header() -> String {
         h.push(format!("coverage_{g}"));
         h.push(format!("reach_vx_{g}"));
     }
+    // Where the time goes: the iteration's wall time; CPU seconds in MuJoCo and in the rest of
+    // the environments' work (summed over threads); whether the learner overlapped the next
+    // rollout. rollout_s, inference_s and learn_s above are wall times.
+    h.extend(
+        [
+            "iteration_s",
+            "physics_cpu_s",
+            "env_other_cpu_s",
+            "overlapped",
+        ]
+        .map(String::from),
+    );
     h.join(",")
+}
+
+/// Everything a rollout mutates besides the learner: the environments, the sampling RNGs, the
+/// current observations, the reward normaliser and the episode log. Disjoint from [`Ppo`], so
+/// a rollout can run while the learner updates.
+struct Collector<const F: usize, const LEN: usize> {
+    venv: VecEnv<F, LEN>,
+    action_rngs: Vec<SplitMix64>,
+    obs: Vec<f32>,
+    privileged: Vec<f32>,
+    reward_norm: Option<ReturnNormalizer>,
+    episodes: VecDeque<EpisodeRecord>,
+    steps_per_env: usize,
+}
+
+/// One collected rollout and what it cost.
+struct Collected {
+    ro: Rollout,
+    /// V(s) after the last step, by the policy that collected it (the GAE bootstrap).
+    last_values: Vec<f32>,
+    reward_sum: f64,
+    /// Wall time of the whole rollout, and of the batched policy evaluations in it [s].
+    rollout_s: f64,
+    inference_s: f64,
+    /// CPU time summed over the environments: in MuJoCo, and in everything an environment
+    /// does (physics, sensors, controller, rewards, resets) [s].
+    physics_cpu_s: f64,
+    env_cpu_s: f64,
+}
+
+impl<const F: usize, const LEN: usize> Collector<F, LEN> {
+    /// `steps_per_env` steps of every environment with the policy `acting`.
+    fn collect(&mut self, acting: &ActorCritic) -> Collected {
+        let started = Instant::now();
+        let envs = self.venv.num_envs();
+        let mut ro = Rollout::new();
+        ro.log_std = acting.log_std().to_vec();
+        let (mut reward_sum, mut inference_s) = (0.0f64, 0.0f64);
+        self.venv.take_timing();
+        for _ in 0..self.steps_per_env {
+            let ti = Instant::now();
+            let (actions, lp, means, values) = ppo::act(
+                acting,
+                &self.obs,
+                &self.privileged,
+                envs,
+                &mut self.action_rngs,
+            );
+            inference_s += ti.elapsed().as_secs_f64();
+            ro.obs.extend_from_slice(&self.obs);
+            ro.privileged.extend_from_slice(&self.privileged);
+            ro.actions.extend_from_slice(&actions);
+            ro.log_probs.extend_from_slice(&lp);
+            ro.means.extend_from_slice(&means);
+            ro.values.extend_from_slice(&values);
+            let (results, finished) = self.venv.step(&actions);
+            for (e, r) in results.iter().enumerate() {
+                let scaled = match &mut self.reward_norm {
+                    Some(n) => n.scale(e, r.reward, r.done),
+                    None => r.reward,
+                };
+                ro.rewards.push(scaled as f32);
+                ro.dones.push(r.done);
+                ro.timeouts.push(r.timed_out);
+                reward_sum += r.reward;
+            }
+            for e in finished {
+                if self.episodes.len() == EPISODE_WINDOW {
+                    self.episodes.pop_front();
+                }
+                self.episodes.push_back(e);
+            }
+            self.venv.observe(&mut self.obs, &mut self.privileged);
+        }
+        let ti = Instant::now();
+        let last_values = ppo::values(acting, &self.obs, &self.privileged, envs);
+        inference_s += ti.elapsed().as_secs_f64();
+        let (physics_cpu_s, env_cpu_s) = self.venv.take_timing();
+        Collected {
+            ro,
+            last_values,
+            reward_sum,
+            rollout_s: started.elapsed().as_secs_f64(),
+            inference_s,
+            physics_cpu_s,
+            env_cpu_s,
+        }
+    }
+}
+
+/// The learner's step on one rollout: advantages, then the PPO update; returns its wall time.
+fn learn(
+    ppo: &mut Ppo,
+    c: &Collected,
+    envs: usize,
+    cfg: &config::PpoConfig,
+) -> (ppo::UpdateStats, f64) {
+    let t = Instant::now();
+    let (adv, ret) = ppo::advantages(&c.ro, &c.last_values, envs, cfg);
+    let stats = ppo.update(&c.ro, &adv, &ret);
+    (stats, t.elapsed().as_secs_f64())
 }
 
 fn run<const F: usize, const LEN: usize>(
@@ -229,10 +354,10 @@ fn run<const F: usize, const LEN: usize>(
     progress: bool,
 ) -> Result<TrainSummary, String> {
     let started = Instant::now();
-    let mut venv = VecEnv::<F, LEN>::new(cfg)?;
+    let venv = VecEnv::<F, LEN>::new(cfg)?;
     let envs = venv.num_envs();
-    let model = ActorCritic::new(LEN, &cfg.network, cfg.seed).map_err(err)?;
-    let mut ppo = Ppo::new(model, &cfg.ppo, cfg.seed).map_err(err)?;
+    let model = ActorCritic::new(LEN, &cfg.network, cfg.seed)?;
+    let mut ppo = Ppo::new(model, &cfg.ppo, cfg.seed);
     let mut state = CheckpointState {
         iteration: 0,
         env_steps: 0,
@@ -242,14 +367,31 @@ fn run<const F: usize, const LEN: usize>(
         adaptation_adam_t: 0,
         curricula: venv.curricula.to_vec(),
         config: cfg.clone(),
+        std_is_sigma: true,
+    };
+    let mut collector = Collector {
+        venv,
+        action_rngs: Vec::new(),
+        obs: vec![0.0f32; envs * LEN],
+        privileged: vec![0.0f32; envs * PRIVILEGED_LEN],
+        reward_norm: cfg
+            .ppo
+            .normalize_rewards
+            .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma)),
+        episodes: VecDeque::new(),
+        steps_per_env: cfg.ppo.steps_per_env,
     };
     if resume {
         state = load_state(out)?;
         restore_checkpoint(out, &mut ppo, &state)?;
-        for (c, saved) in venv.curricula.iter_mut().zip(&state.curricula) {
+        state.std_is_sigma = true;
+        for (c, saved) in collector.venv.curricula.iter_mut().zip(&state.curricula) {
             *c = saved.clone();
         }
     }
+    collector.action_rngs = (0..envs)
+        .map(|e| SplitMix64::new(cfg.seed ^ (state.iteration << 20) ^ (e as u64 * 0x2545_f491)))
+        .collect();
     std::fs::write(
         out.join("config.json"),
         serde_json::to_string_pretty(cfg).map_err(err)?,
@@ -266,77 +408,50 @@ fn run<const F: usize, const LEN: usize>(
     if !resume {
         writeln!(log, "{}", csv_header()).map_err(err)?;
     }
-    let mut action_rngs: Vec<SplitMix64> = (0..envs)
-        .map(|e| SplitMix64::new(cfg.seed ^ (state.iteration << 20) ^ (e as u64 * 0x2545_f491)))
-        .collect();
-    let mut obs = vec![0.0f32; envs * LEN];
-    let mut privileged = vec![0.0f32; envs * PRIVILEGED_LEN];
-    venv.observe(&mut obs, &mut privileged);
-    let mut ro = Rollout::new();
-    let mut reward_norm = cfg
-        .ppo
-        .normalize_rewards
-        .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma));
-    let mut episodes: VecDeque<EpisodeRecord> = VecDeque::new();
+    collector
+        .venv
+        .observe(&mut collector.obs, &mut collector.privileged);
     let total = cfg.run.max_iterations;
     let bar = progress_bar(progress, total, state.iteration);
     let wall_before = state.wall_s;
     let (mut rollout_total, mut learn_total) = (0.0f64, 0.0f64);
     let mut summary = TrainSummary::default();
+    let out_of_time = |extra: f64| {
+        cfg.run.max_wall_s > 0.0
+            && wall_before + started.elapsed().as_secs_f64() + extra >= cfg.run.max_wall_s
+    };
+    // The policy the rollouts act with. With `ppo.overlap`, rollout i + 1 runs while the
+    // learner updates on rollout i, so it acts with the parameters from before that update
+    // (one update old); PPO's ratio is taken against the policy that acted, as always.
+    let mut acting = ppo.model.clone();
+    let mut pending: Option<Collected> = None;
+    let mut last_iteration_end = Instant::now();
 
     while state.iteration < total {
-        if cfg.run.max_wall_s > 0.0
-            && wall_before + started.elapsed().as_secs_f64() >= cfg.run.max_wall_s
-        {
+        if out_of_time(0.0) {
             break;
         }
-        let t0 = Instant::now();
-        ro.clear();
-        ro.log_std = ppo
-            .model
-            .log_std
-            .as_tensor()
-            .to_vec1::<f32>()
-            .map_err(err)?;
-        let mut reward_sum = 0.0f64;
-        let mut inference_s = 0.0f64;
-        for _ in 0..cfg.ppo.steps_per_env {
-            let ti = Instant::now();
-            let (actions, lp, means, values) =
-                ppo::act(&ppo.model, &obs, &privileged, envs, &mut action_rngs).map_err(err)?;
-            inference_s += ti.elapsed().as_secs_f64();
-            ro.obs.extend_from_slice(&obs);
-            ro.privileged.extend_from_slice(&privileged);
-            ro.actions.extend_from_slice(&actions);
-            ro.log_probs.extend_from_slice(&lp);
-            ro.means.extend_from_slice(&means);
-            ro.values.extend_from_slice(&values);
-            let (results, finished) = venv.step(&actions);
-            for (e, r) in results.iter().enumerate() {
-                let scaled = match &mut reward_norm {
-                    Some(n) => n.scale(e, r.reward, r.done),
-                    None => r.reward,
-                };
-                ro.rewards.push(scaled as f32);
-                ro.dones.push(r.done);
-                ro.timeouts.push(r.timed_out);
-                reward_sum += r.reward;
-            }
-            for e in finished {
-                if episodes.len() == EPISODE_WINDOW {
-                    episodes.pop_front();
-                }
-                episodes.push_back(e);
-            }
-            venv.observe(&mut obs, &mut privileged);
-        }
-        let last_values = ppo::values(&ppo.model, &obs, &privileged, envs).map_err(err)?;
-        let rollout_s = t0.elapsed().as_secs_f64();
-        let t1 = Instant::now();
-        let (adv, ret) = ppo::advantages(&ro, &last_values, envs, &cfg.ppo);
-        let stats = ppo.update(&ro, &adv, &ret).map_err(err)?;
-        let learn_s = t1.elapsed().as_secs_f64();
-        rollout_total += rollout_s;
+        let collected = match pending.take() {
+            Some(c) => c,
+            None => collector.collect(&acting),
+        };
+        let overlap = cfg.ppo.overlap && state.iteration + 1 < total;
+        let (stats, learn_s) = if overlap {
+            let (learned, next) = std::thread::scope(|s| {
+                let learner = s.spawn(|| learn(&mut ppo, &collected, envs, &cfg.ppo));
+                let next = collector.collect(&acting);
+                (learner.join(), next)
+            });
+            pending = Some(next);
+            learned.map_err(|_| err("the learner thread panicked"))?
+        } else {
+            learn(&mut ppo, &collected, envs, &cfg.ppo)
+        };
+        acting = ppo.model.clone();
+        let ro = &collected.ro;
+        let iteration_s = last_iteration_end.elapsed().as_secs_f64();
+        last_iteration_end = Instant::now();
+        rollout_total += collected.rollout_s;
         learn_total += learn_s;
         state.iteration += 1;
         state.env_steps += ro.len() as u64;
@@ -344,28 +459,30 @@ fn run<const F: usize, const LEN: usize>(
         state.learning_rate = ppo.learning_rate;
         state.adam_t = ppo.optimizer.t;
         state.adaptation_adam_t = ppo.adaptation_optimizer.t;
-        state.curricula = venv.curricula.to_vec();
+        state.curricula = collector.venv.curricula.to_vec();
 
+        let episodes = &collector.episodes;
         let n_ep = episodes.len().max(1) as f64;
         let episode_s = episodes.iter().map(|e| e.steps as f64 * 0.02).sum::<f64>() / n_ep;
         let timeout_fraction = episodes.iter().filter(|e| e.timed_out).count() as f64 / n_ep;
         let terms: Vec<f64> = (0..TERM_NAMES.len())
             .map(|k| episodes.iter().map(|e| e.terms_per_s[k]).sum::<f64>() / n_ep)
             .collect();
-        let std = ppo.model.std().map_err(err)?;
+        let std = ppo.model.std();
         let action_std = std.iter().map(|&s| s as f64).sum::<f64>() / NUM_JOINTS as f64;
         let samples = (ro.len() * cfg.ppo.epochs) as f64;
-        let steps_per_s = ro.len() as f64 / (rollout_s + learn_s);
+        let steps_per_s = ro.len() as f64 / iteration_s.max(1e-9);
+        let reward_per_step = collected.reward_sum / ro.len() as f64;
         let mut row = vec![
             state.iteration as f64,
             state.env_steps as f64,
             state.wall_s,
             steps_per_s,
             samples / learn_s,
-            rollout_s,
-            inference_s,
+            collected.rollout_s,
+            collected.inference_s,
             learn_s,
-            reward_sum / ro.len() as f64,
+            reward_per_step,
             episode_s,
             timeout_fraction,
             stats.surrogate,
@@ -379,22 +496,34 @@ fn run<const F: usize, const LEN: usize>(
             action_std,
         ];
         row.extend(&terms);
-        for c in &venv.curricula {
+        for c in &collector.venv.curricula {
             row.push(c.coverage());
             row.push(c.reach_vx());
         }
+        row.extend([
+            iteration_s,
+            collected.physics_cpu_s,
+            collected.env_cpu_s - collected.physics_cpu_s,
+            if overlap { 1.0 } else { 0.0 },
+        ]);
         let line: Vec<String> = row.iter().map(|v| format!("{v:.6}")).collect();
         writeln!(log, "{}", line.join(",")).map_err(err)?;
 
-        let coverage: Vec<String> = venv
+        let coverage: Vec<String> = collector
+            .venv
             .coverage()
             .iter()
             .map(|(g, c, vx)| format!("{g} {:.0}%/vx {vx:.1}", c * 100.0))
             .collect();
         let msg = format!(
-            "{:.0} steps/s | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2} | {}",
+            "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2} | {}",
             steps_per_s,
-            reward_sum / ro.len() as f64,
+            collected.physics_cpu_s,
+            collected.env_cpu_s - collected.physics_cpu_s,
+            collected.inference_s,
+            learn_s,
+            if overlap { ", overlapped" } else { "" },
+            reward_per_step,
             episode_s,
             terms[0],
             terms[1],
@@ -428,6 +557,9 @@ fn run<const F: usize, const LEN: usize>(
             mean_episode_s: episode_s,
             timeout_fraction,
         };
+        if out_of_time(0.0) {
+            break;
+        }
     }
     if let Some(b) = bar {
         b.finish_and_clear();

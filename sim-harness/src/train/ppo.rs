@@ -1,164 +1,92 @@
-//! PPO (Schulman et al. 2017) as the WTW learner runs it (`ppo_cse`, `training.md` § 8–9), on
-//! candle's CPU autodiff: clipped surrogate, clipped value loss, GAE, entropy bonus, adaptive-KL
-//! learning rate, gradient-norm clipping; an asymmetric critic on [history ‖ privileged]; the
-//! adaptation module feeding the actor (not detached, so PPO gradients reach it) and trained
-//! concurrently by regression onto the privileged values. Every hyperparameter comes from
-//! [`PpoConfig`] / [`NetworkConfig`]; none is written here.
+//! PPO (Schulman et al. 2017) as the WTW learner runs it (`ppo_cse`, `training.md` § 8–9):
+//! clipped surrogate, clipped value loss, GAE, entropy bonus, adaptive-KL learning rate,
+//! gradient-norm clipping; an asymmetric critic on [history ‖ privileged]; the adaptation module
+//! feeding the actor (not detached, so PPO gradients reach it) and trained concurrently by
+//! regression onto the privileged values. Every hyperparameter comes from [`PpoConfig`] /
+//! [`NetworkConfig`]; none is written here.
+//!
+//! The networks and their gradients are [`super::nn`]'s hand-written passes; the loss gradients
+//! below are derived by hand, and `learner_matches_candle_autodiff` checks them against candle's
+//! autodiff of the same loss written the autodiff way.
 
 use super::config::{NetworkConfig, PpoConfig};
 use super::env::PRIVILEGED_LEN;
+pub use super::nn::Slot;
+use super::nn::{Adam, Mlp, Tape};
 use crate::rng::SplitMix64;
-use candle_core::{backprop::GradStore, Device, Tensor, Var};
 use wtw_core::types::NUM_JOINTS;
 use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
 use wtw_core::weights::Shape;
 
-type R<T> = candle_core::Result<T>;
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
-/// An ELU MLP with PyTorch's default (Kaiming-uniform) initialisation. Weights are [out, in],
-/// row-major: the core's layout, so export is a copy.
-pub struct Mlp {
-    pub layers: Vec<(Var, Var)>,
-}
-
-impl Mlp {
-    pub fn new(sizes: &[usize], rng: &mut SplitMix64, dev: &Device) -> R<Self> {
-        let mut layers = Vec::new();
-        for w in sizes.windows(2) {
-            let (i, o) = (w[0], w[1]);
-            let bound = 1.0 / (i as f64).sqrt();
-            let mut u = |n: usize| -> Vec<f32> {
-                (0..n)
-                    .map(|_| ((rng.uniform() * 2.0 - 1.0) * bound) as f32)
-                    .collect()
-            };
-            let weight = Var::from_tensor(&Tensor::from_vec(u(i * o), (o, i), dev)?)?;
-            let bias = Var::from_tensor(&Tensor::from_vec(u(o), o, dev)?)?;
-            layers.push((weight, bias));
-        }
-        Ok(Mlp { layers })
-    }
-
-    pub fn forward(&self, x: &Tensor) -> R<Tensor> {
-        let mut x = x.clone();
-        let last = self.layers.len().saturating_sub(1);
-        for (k, (w, b)) in self.layers.iter().enumerate() {
-            x = x
-                .matmul(&w.as_tensor().t()?)?
-                .broadcast_add(b.as_tensor())?;
-            if k < last {
-                x = x.elu(1.0)?;
-            }
-        }
-        Ok(x)
-    }
-
-    pub fn vars(&self) -> Vec<Var> {
-        self.layers
-            .iter()
-            .flat_map(|(w, b)| [w.clone(), b.clone()])
-            .collect()
-    }
-
-    /// The layers as named tensors `{prefix}{2k}.weight/bias` (torch `Sequential` names).
-    pub fn export(&self, prefix: &str, out: &mut Vec<OwnedTensor>) -> R<()> {
-        for (k, (w, b)) in self.layers.iter().enumerate() {
-            for (name, t) in [("weight", w), ("bias", b)] {
-                out.push(owned_tensor(
-                    format!("{prefix}{}.{name}", 2 * k),
-                    t.as_tensor(),
-                )?);
-            }
-        }
-        Ok(())
-    }
-}
-
-/// A tensor as the core's owned, named f32 tensor (for export and checkpoints).
-pub fn owned_tensor(name: String, t: &Tensor) -> R<OwnedTensor> {
-    let shape = Shape::new(t.dims())
-        .ok_or_else(|| candle_core::Error::Msg(format!("{name}: rank above 4")))?;
+/// A flat slice as the core's owned, named f32 tensor (export and checkpoints).
+pub fn owned_tensor(name: String, dims: &[usize], data: &[f32]) -> Result<OwnedTensor, String> {
+    let shape = Shape::new(dims).ok_or_else(|| format!("{name}: rank above 4"))?;
     Ok(OwnedTensor {
         name,
         shape,
-        data: t.flatten_all()?.to_vec1::<f32>()?,
+        data: data.to_vec(),
     })
 }
 
-/// Adam (Kingma & Ba) with its moments kept as tensors, so a checkpoint can carry them.
-pub struct Adam {
-    pub params: Vec<Var>,
-    pub m: Vec<Tensor>,
-    pub v: Vec<Tensor>,
-    pub t: u64,
-    beta1: f64,
-    beta2: f64,
-    eps: f64,
-}
-
-impl Adam {
-    pub fn new(params: Vec<Var>) -> R<Self> {
-        let m = params
-            .iter()
-            .map(|p| p.as_tensor().zeros_like())
-            .collect::<R<Vec<_>>>()?;
-        let v = m.clone();
-        Ok(Adam {
-            params,
-            m,
-            v,
-            t: 0,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-        })
-    }
-
-    /// One step on `grads` × `scale` (the gradient-clipping factor).
-    pub fn step(&mut self, grads: &GradStore, lr: f64, scale: f64) -> R<()> {
-        self.t += 1;
-        let c1 = 1.0 - self.beta1.powi(self.t as i32);
-        let c2 = 1.0 - self.beta2.powi(self.t as i32);
-        for i in 0..self.params.len() {
-            let Some(g) = grads.get(self.params[i].as_tensor()) else {
-                continue;
-            };
-            let g = (g * scale)?;
-            self.m[i] = ((&self.m[i] * self.beta1)? + (&g * (1.0 - self.beta1))?)?;
-            self.v[i] = ((&self.v[i] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
-            let update = ((&self.m[i] / c1)? / ((&self.v[i] / c2)?.sqrt()? + self.eps)?)?;
-            let p = self.params[i].as_tensor();
-            self.params[i].set(&(p - (update * lr)?)?)?;
-        }
-        Ok(())
-    }
-}
-
-/// √Σ‖g‖² over `params`.
-fn grad_norm(grads: &GradStore, params: &[Var]) -> R<f64> {
-    let mut sum = 0.0f64;
-    for p in params {
-        if let Some(g) = grads.get(p.as_tensor()) {
-            sum += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
-        }
-    }
-    Ok(sum.sqrt())
-}
-
-/// Actor, critic, adaptation module and the state-independent action std.
+/// Actor, critic, adaptation module and the state-independent action std, all parameters in
+/// one vector: adaptation, actor, critic layers, then σ (the checkpoint's tensor order). σ
+/// itself is the parameter, as upstream's `self.std = nn.Parameter(...)` (not log σ).
+#[derive(Clone, Debug)]
 pub struct ActorCritic {
+    pub params: Vec<f32>,
+    /// Every tensor's slot, in parameter order.
+    pub slots: Vec<Slot>,
     pub adaptation: Mlp,
     pub actor: Mlp,
     pub critic: Mlp,
-    pub log_std: Var,
+    pub std: Slot,
     pub obs_len: usize,
-    pub device: Device,
+}
+
+/// The smallest σ the loss uses (Adam could step σ through zero; upstream would then fail).
+const MIN_STD: f32 = 1e-4;
+
+/// One forward pass of the three networks over a batch, kept for the backward pass.
+#[derive(Clone, Debug, Default)]
+pub struct Forward {
+    pub adaptation: Tape,
+    pub actor_input: Vec<f32>,
+    pub actor: Tape,
+    pub critic_input: Vec<f32>,
+    pub critic: Tape,
+}
+
+impl Forward {
+    /// Action means, `rows × 12`.
+    pub fn means(&self) -> &[f32] {
+        self.actor.output()
+    }
+    pub fn values(&self) -> &[f32] {
+        self.critic.output()
+    }
+    /// Estimated latent (friction, restitution), `rows × 2`.
+    pub fn latent(&self) -> &[f32] {
+        self.adaptation.output()
+    }
+}
+
+/// Rows of `a` (width `wa`) and `b` (width `wb`) side by side.
+fn concat_columns(a: &[f32], wa: usize, b: &[f32], wb: usize, rows: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(rows * (wa + wb));
+    for r in 0..rows {
+        out.extend_from_slice(&a[r * wa..(r + 1) * wa]);
+        out.extend_from_slice(&b[r * wb..(r + 1) * wb]);
+    }
+    out
 }
 
 impl ActorCritic {
-    pub fn new(obs_len: usize, net: &NetworkConfig, seed: u64) -> R<Self> {
-        let dev = Device::Cpu;
+    pub fn new(obs_len: usize, net: &NetworkConfig, seed: u64) -> Result<Self, String> {
+        if !(net.init_std.is_finite() && net.init_std > 0.0) {
+            return Err(format!("init_std must be > 0, got {}", net.init_std));
+        }
         let mut rng = SplitMix64::new(seed ^ 0x5be0_cd19_137e_2179);
         let sizes = |input: usize, hidden: &[usize], out: usize| {
             let mut s = vec![input];
@@ -166,68 +94,97 @@ impl ActorCritic {
             s.push(out);
             s
         };
+        let (mut params, mut slots) = (Vec::new(), Vec::new());
+        let adaptation = Mlp::new(
+            &sizes(obs_len, &net.adaptation_hidden, PRIVILEGED_LEN),
+            &mut rng,
+            &mut params,
+            &mut slots,
+        );
+        let actor = Mlp::new(
+            &sizes(obs_len + PRIVILEGED_LEN, &net.actor_hidden, NUM_JOINTS),
+            &mut rng,
+            &mut params,
+            &mut slots,
+        );
+        let critic = Mlp::new(
+            &sizes(obs_len + PRIVILEGED_LEN, &net.critic_hidden, 1),
+            &mut rng,
+            &mut params,
+            &mut slots,
+        );
+        let std = Slot {
+            offset: params.len(),
+            dims: vec![NUM_JOINTS],
+        };
+        params.extend(std::iter::repeat_n(net.init_std as f32, NUM_JOINTS));
+        slots.push(std.clone());
         Ok(ActorCritic {
-            adaptation: Mlp::new(
-                &sizes(obs_len, &net.adaptation_hidden, PRIVILEGED_LEN),
-                &mut rng,
-                &dev,
-            )?,
-            actor: Mlp::new(
-                &sizes(obs_len + PRIVILEGED_LEN, &net.actor_hidden, NUM_JOINTS),
-                &mut rng,
-                &dev,
-            )?,
-            critic: Mlp::new(
-                &sizes(obs_len + PRIVILEGED_LEN, &net.critic_hidden, 1),
-                &mut rng,
-                &dev,
-            )?,
-            log_std: Var::from_tensor(&Tensor::full(net.init_std.ln() as f32, NUM_JOINTS, &dev)?)?,
+            params,
+            slots,
+            adaptation,
+            actor,
+            critic,
+            std,
             obs_len,
-            device: dev,
         })
     }
 
-    pub fn all_vars(&self) -> Vec<Var> {
-        let mut v = self.adaptation.vars();
-        v.extend(self.actor.vars());
-        v.extend(self.critic.vars());
-        v.push(self.log_std.clone());
-        v
+    /// Parameters `[0, adaptation_len)` are the adaptation module's (its own optimiser's range).
+    pub fn adaptation_len(&self) -> usize {
+        self.adaptation
+            .layers
+            .last()
+            .map(|(_, b)| b.offset + b.len())
+            .unwrap_or(0)
     }
 
-    /// (action mean, value) for a batch of histories and privileged rows.
-    pub fn forward(&self, obs: &Tensor, privileged: &Tensor) -> R<(Tensor, Tensor)> {
-        let (mean, value, _) = self.forward_with_latent(obs, privileged)?;
-        Ok((mean, value))
+    /// σ as the loss and the sampling use it (at least [`MIN_STD`]).
+    pub fn std(&self) -> Vec<f32> {
+        self.params[self.std.range()]
+            .iter()
+            .map(|s| s.max(MIN_STD))
+            .collect()
     }
 
-    /// (action mean, value, estimated latent): the actor reads the *estimated* latent, not
-    /// detached, as the reference (`actor_critic.py:113-116`).
-    pub fn forward_with_latent(
-        &self,
-        obs: &Tensor,
-        privileged: &Tensor,
-    ) -> R<(Tensor, Tensor, Tensor)> {
-        let latent = self.adaptation.forward(obs)?;
-        let mean = self.actor.forward(&Tensor::cat(&[obs, &latent], 1)?)?;
-        let value = self
-            .critic
-            .forward(&Tensor::cat(&[obs, privileged], 1)?)?
-            .squeeze(1)?;
-        Ok((mean, value, latent))
+    pub fn log_std(&self) -> Vec<f32> {
+        self.std().iter().map(|s| s.ln()).collect()
     }
 
-    pub fn std(&self) -> R<Vec<f32>> {
-        self.log_std.as_tensor().exp()?.to_vec1::<f32>()
+    /// The three networks on `rows` histories and privileged rows: the actor reads the
+    /// *estimated* latent, as the reference (`actor_critic.py:113-116`).
+    pub fn forward(&self, obs: &[f32], privileged: &[f32], rows: usize) -> Forward {
+        let p = &self.params;
+        let mut f = Forward::default();
+        self.adaptation.forward(p, obs, rows, &mut f.adaptation);
+        f.actor_input = concat_columns(
+            obs,
+            self.obs_len,
+            f.adaptation.output(),
+            PRIVILEGED_LEN,
+            rows,
+        );
+        self.actor.forward(p, &f.actor_input, rows, &mut f.actor);
+        f.critic_input = concat_columns(obs, self.obs_len, privileged, PRIVILEGED_LEN, rows);
+        self.critic.forward(p, &f.critic_input, rows, &mut f.critic);
+        f
     }
 
     /// The deployable policy: `adaptation.*` then `body.*` (the actor), as the core loads it.
-    pub fn export_policy(&self) -> R<OwnedTensors> {
-        let mut t = Vec::new();
-        self.adaptation.export("adaptation.", &mut t)?;
-        self.actor.export("body.", &mut t)?;
-        Ok(OwnedTensors { tensors: t })
+    pub fn export_policy(&self) -> Result<OwnedTensors, String> {
+        let mut tensors = Vec::new();
+        for (prefix, mlp) in [("adaptation.", &self.adaptation), ("body.", &self.actor)] {
+            for (k, (w, b)) in mlp.layers.iter().enumerate() {
+                for (name, slot) in [("weight", w), ("bias", b)] {
+                    tensors.push(owned_tensor(
+                        format!("{prefix}{}.{name}", 2 * k),
+                        &slot.dims,
+                        &self.params[slot.range()],
+                    )?);
+                }
+            }
+        }
+        Ok(OwnedTensors { tensors })
     }
 }
 
@@ -288,35 +245,30 @@ pub fn act(
     privileged: &[f32],
     envs: usize,
     rngs: &mut [SplitMix64],
-) -> R<Acted> {
-    let dev = &model.device;
-    let o = Tensor::from_slice(obs, (envs, model.obs_len), dev)?;
-    let p = Tensor::from_slice(privileged, (envs, PRIVILEGED_LEN), dev)?;
-    let (mean, value) = model.forward(&o, &p)?;
-    let mean = mean.detach().flatten_all()?.to_vec1::<f32>()?;
-    let value = value.detach().to_vec1::<f32>()?;
-    let log_std = model.log_std.as_tensor().to_vec1::<f32>()?;
+) -> Acted {
+    let f = model.forward(obs, privileged, envs);
+    let mean = f.means().to_vec();
+    let value = f.values().to_vec();
+    let std = model.std();
+    let log_std = model.log_std();
     let mut actions = vec![0.0f32; envs * NUM_JOINTS];
     let mut log_probs = vec![0.0f32; envs];
-    for e in 0..envs {
+    for (e, rng) in rngs.iter_mut().enumerate().take(envs) {
         let mut lp = 0.0f64;
         for j in 0..NUM_JOINTS {
-            let eps = rngs[e].gaussian();
+            let eps = rng.gaussian();
             let k = e * NUM_JOINTS + j;
-            actions[k] = mean[k] + (log_std[j] as f64).exp() as f32 * eps as f32;
+            actions[k] = mean[k] + std[j] * eps as f32;
             lp += -0.5 * eps * eps - log_std[j] as f64 - 0.5 * LN_2PI;
         }
         log_probs[e] = lp as f32;
     }
-    Ok((actions, log_probs, mean, value))
+    (actions, log_probs, mean, value)
 }
 
 /// Values only (for the bootstrap after the last step).
-pub fn values(model: &ActorCritic, obs: &[f32], privileged: &[f32], envs: usize) -> R<Vec<f32>> {
-    let dev = &model.device;
-    let o = Tensor::from_slice(obs, (envs, model.obs_len), dev)?;
-    let p = Tensor::from_slice(privileged, (envs, PRIVILEGED_LEN), dev)?;
-    model.forward(&o, &p)?.1.detach().to_vec1::<f32>()
+pub fn values(model: &ActorCritic, obs: &[f32], privileged: &[f32], envs: usize) -> Vec<f32> {
+    model.forward(obs, privileged, envs).values().to_vec()
 }
 
 /// GAE(γ, λ) advantages and returns, with time-outs bootstrapped (r += γ·V(s)) as the reference.
@@ -366,14 +318,18 @@ pub struct UpdateStats {
     pub grad_norm: f64,
 }
 
-/// The learner: model, both optimisers, the adaptive learning rate.
-pub struct Ppo {
-    pub model: ActorCritic,
-    pub optimizer: Adam,
-    pub adaptation_optimizer: Adam,
-    pub learning_rate: f64,
-    pub cfg: PpoConfig,
-    rng: SplitMix64,
+/// One minibatch, gathered from the rollout (row-major, `rows` transitions).
+#[derive(Clone, Debug, Default)]
+pub struct Minibatch {
+    pub rows: usize,
+    pub obs: Vec<f32>,
+    pub privileged: Vec<f32>,
+    pub actions: Vec<f32>,
+    pub old_means: Vec<f32>,
+    pub old_log_probs: Vec<f32>,
+    pub old_values: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
 }
 
 fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
@@ -384,26 +340,212 @@ fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
     out
 }
 
+impl Minibatch {
+    pub fn gather(ro: &Rollout, obs_len: usize, adv: &[f32], ret: &[f32], idx: &[usize]) -> Self {
+        Minibatch {
+            rows: idx.len(),
+            obs: gather(&ro.obs, obs_len, idx),
+            privileged: gather(&ro.privileged, PRIVILEGED_LEN, idx),
+            actions: gather(&ro.actions, NUM_JOINTS, idx),
+            old_means: gather(&ro.means, NUM_JOINTS, idx),
+            old_log_probs: gather(&ro.log_probs, 1, idx),
+            old_values: gather(&ro.values, 1, idx),
+            advantages: gather(adv, 1, idx),
+            returns: gather(ret, 1, idx),
+        }
+    }
+}
+
+/// The loss's values and gradients on one minibatch, before any parameter moves.
+#[derive(Clone, Debug, Default)]
+pub struct Gradients {
+    /// d(surrogate + c_v·value − c_e·entropy)/dθ, every parameter.
+    pub ppo: Vec<f32>,
+    /// d(adaptation regression on the train split)/dθ, adaptation parameters only.
+    pub adaptation: Vec<f32>,
+    pub surrogate: f64,
+    pub value: f64,
+    pub entropy: f64,
+    pub kl: f64,
+    pub adaptation_train: f64,
+    pub adaptation_test: f64,
+}
+
+/// KL(old ‖ new) of the two diagonal Gaussians, averaged over the rows.
+fn kl_divergence(old_means: &[f32], means: &[f32], old_ls: &[f32], new_ls: &[f32]) -> f64 {
+    let rows = means.len() / NUM_JOINTS;
+    let mut sum = 0.0f64;
+    for (old, new) in old_means.chunks(NUM_JOINTS).zip(means.chunks(NUM_JOINTS)) {
+        for j in 0..NUM_JOINTS {
+            let (lo, ln) = (old_ls[j] as f64, new_ls[j] as f64);
+            let (vo, vn) = ((2.0 * lo).exp(), (2.0 * ln).exp());
+            let d = (old[j] - new[j]) as f64;
+            sum += ln - lo + (vo + d * d) / (2.0 * vn) - 0.5;
+        }
+    }
+    sum / rows.max(1) as f64
+}
+
+/// The loss on `mb` and its gradients (`old_log_std`: the rollout policy's log σ).
+pub fn gradients(
+    model: &ActorCritic,
+    mb: &Minibatch,
+    old_log_std: &[f32],
+    c: &PpoConfig,
+) -> Gradients {
+    let m = mb.rows;
+    let f = model.forward(&mb.obs, &mb.privileged, m);
+    let (mu, value, latent) = (f.means(), f.values(), f.latent());
+    let std = model.std();
+    let log_std = model.log_std();
+    let kl = kl_divergence(&mb.old_means, mu, old_log_std, &log_std);
+    let inv_m = 1.0 / m as f64;
+
+    // Surrogate: −mean(min(ρ·A, clip(ρ, 1 ± ε)·A)), ρ = exp(log π(a) − log π_old(a)).
+    let mut dmu = vec![0.0f32; m * NUM_JOINTS];
+    let mut dstd = [0.0f64; NUM_JOINTS];
+    let mut surrogate = 0.0f64;
+    for r in 0..m {
+        let mut lp = 0.0f64;
+        let mut z = [0.0f64; NUM_JOINTS];
+        for j in 0..NUM_JOINTS {
+            let k = r * NUM_JOINTS + j;
+            z[j] = (mb.actions[k] - mu[k]) as f64 / std[j] as f64;
+            lp += -0.5 * z[j] * z[j] - log_std[j] as f64 - 0.5 * LN_2PI;
+        }
+        let ratio = (lp - mb.old_log_probs[r] as f64).exp();
+        let a = mb.advantages[r] as f64;
+        let clipped = ratio.clamp(1.0 - c.clip, 1.0 + c.clip);
+        let (s1, s2) = (ratio * a, clipped * a);
+        surrogate -= s1.min(s2) * inv_m;
+        // The gradient reaches ρ through the unclipped term, or through the clipped one while ρ
+        // is inside the clip range (where both terms are equal).
+        let passes = s1 <= s2 || (ratio > 1.0 - c.clip && ratio < 1.0 + c.clip);
+        if passes {
+            let dlp = -a * ratio * inv_m;
+            for j in 0..NUM_JOINTS {
+                let sigma = std[j] as f64;
+                // ∂lp/∂μ = z/σ, ∂lp/∂σ = (z² − 1)/σ.
+                dmu[r * NUM_JOINTS + j] = (dlp * z[j] / sigma) as f32;
+                dstd[j] += dlp * (z[j] * z[j] - 1.0) / sigma;
+            }
+        }
+    }
+
+    // Value: mean(max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)) × c_v.
+    let mut dvalue = vec![0.0f32; m];
+    let mut value_loss = 0.0f64;
+    for r in 0..m {
+        let (v, vo, ret) = (
+            value[r] as f64,
+            mb.old_values[r] as f64,
+            mb.returns[r] as f64,
+        );
+        let dv = v - vo;
+        let vc = vo + dv.clamp(-c.clip, c.clip);
+        let (l1, l2) = ((v - ret).powi(2), (vc - ret).powi(2));
+        value_loss += l1.max(l2) * inv_m;
+        let g = if l1 >= l2 {
+            2.0 * (v - ret)
+        } else if dv > -c.clip && dv < c.clip {
+            2.0 * (vc - ret)
+        } else {
+            0.0
+        };
+        dvalue[r] = (g * c.value_coef * inv_m) as f32;
+    }
+
+    let entropy =
+        log_std.iter().map(|&l| l as f64).sum::<f64>() + NUM_JOINTS as f64 * 0.5 * (1.0 + LN_2PI);
+
+    let p = &model.params;
+    let mut grads = vec![0.0f32; p.len()];
+    model
+        .critic
+        .backward(p, &f.critic_input, &f.critic, dvalue, &mut grads, None);
+    let mut dlatent = vec![0.0f32; m * PRIVILEGED_LEN];
+    model.actor.backward(
+        p,
+        &f.actor_input,
+        &f.actor,
+        dmu,
+        &mut grads,
+        Some((&mut dlatent, model.obs_len)),
+    );
+    model
+        .adaptation
+        .backward(p, &mb.obs, &f.adaptation, dlatent, &mut grads, None);
+    // Entropy Σ ln σ + const: ∂/∂σ = 1/σ (zero where σ sits at its floor).
+    let raw = &p[model.std.range()];
+    for (j, g) in grads[model.std.range()].iter_mut().enumerate() {
+        *g = if raw[j] >= MIN_STD {
+            (dstd[j] - c.entropy_coef / std[j] as f64) as f32
+        } else {
+            0.0
+        };
+    }
+
+    // The adaptation regression on this forward pass's latent: the first `split` rows train,
+    // the rest test (the reference runs a second forward after the PPO step).
+    let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
+    let mut dlat = vec![0.0f32; m * PRIVILEGED_LEN];
+    let (mut train, mut test) = (0.0f64, 0.0f64);
+    for r in 0..m {
+        for k in 0..PRIVILEGED_LEN {
+            let i = r * PRIVILEGED_LEN + k;
+            let e = (latent[i] - mb.privileged[i]) as f64;
+            if r < split {
+                train += e * e;
+                dlat[i] = (2.0 * e / (split * PRIVILEGED_LEN) as f64) as f32;
+            } else {
+                test += e * e;
+            }
+        }
+    }
+    let mut adaptation = vec![0.0f32; model.adaptation_len()];
+    model
+        .adaptation
+        .backward(p, &mb.obs, &f.adaptation, dlat, &mut adaptation, None);
+    Gradients {
+        ppo: grads,
+        adaptation,
+        surrogate,
+        value: value_loss,
+        entropy,
+        kl,
+        adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
+        adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
+    }
+}
+
+/// The learner: model, both optimisers, the adaptive learning rate.
+pub struct Ppo {
+    pub model: ActorCritic,
+    pub optimizer: Adam,
+    pub adaptation_optimizer: Adam,
+    pub learning_rate: f64,
+    pub cfg: PpoConfig,
+    rng: SplitMix64,
+}
+
 impl Ppo {
-    pub fn new(model: ActorCritic, cfg: &PpoConfig, seed: u64) -> R<Self> {
-        let optimizer = Adam::new(model.all_vars())?;
-        let adaptation_optimizer = Adam::new(model.adaptation.vars())?;
-        Ok(Ppo {
+    pub fn new(model: ActorCritic, cfg: &PpoConfig, seed: u64) -> Self {
+        let optimizer = Adam::new(model.params.len());
+        let adaptation_optimizer = Adam::new(model.adaptation_len());
+        Ppo {
             model,
             optimizer,
             adaptation_optimizer,
             learning_rate: cfg.learning_rate,
             cfg: cfg.clone(),
             rng: SplitMix64::new(seed ^ 0x1f83_d9ab_fb41_bd6b),
-        })
+        }
     }
 
     /// `epochs × minibatches` PPO steps on the rollout, each followed by one adaptation step.
-    pub fn update(&mut self, ro: &Rollout, adv: &[f32], ret: &[f32]) -> R<UpdateStats> {
+    pub fn update(&mut self, ro: &Rollout, adv: &[f32], ret: &[f32]) -> UpdateStats {
         let c = self.cfg.clone();
         let n = ro.len();
-        let obs_len = self.model.obs_len;
-        let dev = self.model.device.clone();
         // Advantages normalised over the whole batch.
         let mean = adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
         let var = adv.iter().map(|&a| (a as f64 - mean).powi(2)).sum::<f64>() / n as f64;
@@ -421,82 +563,42 @@ impl Ppo {
                 perm.swap(i, j);
             }
             for chunk in perm.chunks(mb).take(c.minibatches) {
-                let m = chunk.len();
-                let t = |v: Vec<f32>, w: usize| Tensor::from_vec(v, (m, w), &dev);
-                let obs = t(gather(&ro.obs, obs_len, chunk), obs_len)?;
-                let privileged = t(
-                    gather(&ro.privileged, PRIVILEGED_LEN, chunk),
-                    PRIVILEGED_LEN,
-                )?;
-                let actions = t(gather(&ro.actions, NUM_JOINTS, chunk), NUM_JOINTS)?;
-                let old_mean = t(gather(&ro.means, NUM_JOINTS, chunk), NUM_JOINTS)?;
-                let old_lp = Tensor::from_vec(gather(&ro.log_probs, 1, chunk), m, &dev)?;
-                let old_v = Tensor::from_vec(gather(&ro.values, 1, chunk), m, &dev)?;
-                let a = Tensor::from_vec(gather(&adv, 1, chunk), m, &dev)?;
-                let r = Tensor::from_vec(gather(ret, 1, chunk), m, &dev)?;
-
-                let (mu, value, latent) = self.model.forward_with_latent(&obs, &privileged)?;
-                let log_std = self.model.log_std.as_tensor();
-                let std = log_std.exp()?;
-                // KL(old ‖ new) of the two Gaussians, averaged over the minibatch.
-                let kl = {
-                    let new_ls = log_std.to_vec1::<f32>()?;
-                    let d = (old_mean.clone() - mu.detach())?.sqr()?.to_vec2::<f32>()?;
-                    let mut sum = 0.0f64;
-                    for row in &d {
-                        for j in 0..NUM_JOINTS {
-                            let (lo, ln) = (ro.log_std[j] as f64, new_ls[j] as f64);
-                            let (vo, vn) = ((2.0 * lo).exp(), (2.0 * ln).exp());
-                            sum += ln - lo + (vo + row[j] as f64) / (2.0 * vn) - 0.5;
-                        }
-                    }
-                    sum / m as f64
-                };
+                let batch = Minibatch::gather(ro, self.model.obs_len, &adv, ret, chunk);
+                let g = gradients(&self.model, &batch, &ro.log_std, &c);
                 if c.schedule == "adaptive" {
-                    if kl > 2.0 * c.desired_kl {
+                    if g.kl > 2.0 * c.desired_kl {
                         self.learning_rate = (self.learning_rate / 1.5).max(c.lr_bounds[0]);
-                    } else if kl < 0.5 * c.desired_kl && kl > 0.0 {
+                    } else if g.kl < 0.5 * c.desired_kl && g.kl > 0.0 {
                         self.learning_rate = (self.learning_rate * 1.5).min(c.lr_bounds[1]);
                     }
                 }
-                let z = actions.sub(&mu)?.broadcast_div(&std)?;
-                let lp = ((z.sqr()? * -0.5)?.broadcast_sub(log_std)? - 0.5 * LN_2PI)?.sum(1)?;
-                let ratio = (lp - &old_lp)?.exp()?;
-                let s1 = (&ratio * &a)?;
-                let s2 = (ratio.clamp(1.0 - c.clip, 1.0 + c.clip)? * &a)?;
-                let surrogate = (s1.minimum(&s2)?.mean_all()? * -1.0)?;
-                let v_clipped = (&old_v + (&value - &old_v)?.clamp(-c.clip, c.clip)?)?;
-                let vl = (&value - &r)?.sqr()?.maximum(&(v_clipped - &r)?.sqr()?)?;
-                let value_loss = vl.mean_all()?;
-                let entropy = (log_std.sum_all()? + NUM_JOINTS as f64 * 0.5 * (1.0 + LN_2PI))?;
-                let loss =
-                    ((&surrogate + (&value_loss * c.value_coef)?)? - (&entropy * c.entropy_coef)?)?;
-                // The adaptation module's regression loss on this forward pass's latent (the
-                // reference runs a second forward after the PPO step). Both gradients are taken
-                // before either optimiser moves a parameter.
-                let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
-                let err = (latent - &privileged)?.sqr()?;
-                let train = err.narrow(0, 0, split)?.mean_all()?;
-                let test = err.narrow(0, split, m - split)?.mean_all()?;
-                let grads = loss.backward()?;
-                let adaptation_grads = train.backward()?;
-                let norm = grad_norm(&grads, &self.optimizer.params)?;
+                let norm = g
+                    .ppo
+                    .iter()
+                    .map(|&x| x as f64 * x as f64)
+                    .sum::<f64>()
+                    .sqrt();
                 let scale = if norm > c.max_grad_norm {
                     c.max_grad_norm / (norm + 1e-6)
                 } else {
                     1.0
                 };
-                self.optimizer.step(&grads, self.learning_rate, scale)?;
-                // Its own optimiser and rate.
-                self.adaptation_optimizer
-                    .step(&adaptation_grads, c.adaptation_lr, 1.0)?;
-
-                stats.surrogate += surrogate.to_scalar::<f32>()? as f64;
-                stats.value += value_loss.to_scalar::<f32>()? as f64;
-                stats.entropy += entropy.to_scalar::<f32>()? as f64;
-                stats.kl += kl;
-                stats.adaptation_train += train.to_scalar::<f32>()? as f64;
-                stats.adaptation_test += test.to_scalar::<f32>()? as f64;
+                self.optimizer
+                    .step(&mut self.model.params, &g.ppo, self.learning_rate, scale);
+                // Its own optimiser and rate, on the gradient taken before either step.
+                let a = self.model.adaptation_len();
+                self.adaptation_optimizer.step(
+                    &mut self.model.params[..a],
+                    &g.adaptation,
+                    c.adaptation_lr,
+                    1.0,
+                );
+                stats.surrogate += g.surrogate;
+                stats.value += g.value;
+                stats.entropy += g.entropy;
+                stats.kl += g.kl;
+                stats.adaptation_train += g.adaptation_train;
+                stats.adaptation_test += g.adaptation_test;
                 stats.grad_norm += norm;
                 count += 1.0;
             }
@@ -513,9 +615,13 @@ impl Ppo {
             *v /= count;
         }
         stats.learning_rate = self.learning_rate;
-        Ok(stats)
+        stats
     }
 }
+
+#[cfg(test)]
+#[path = "ppo_reference.rs"]
+mod reference;
 
 #[cfg(test)]
 mod tests {
@@ -562,13 +668,12 @@ mod tests {
             schedule: "fixed".into(),
             ..PpoConfig::default()
         };
-        let mut ppo = Ppo::new(model, &cfg, 1).unwrap();
+        let mut ppo = Ppo::new(model, &cfg, 1);
         let n = 64;
         let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
         let obs: Vec<f32> = (0..n * 4).map(|i| ((i % 7) as f32) * 0.1).collect();
         let privileged = vec![0.0f32; n * 2];
-        let (actions, lp, means, values) =
-            act(&ppo.model, &obs, &privileged, n, &mut rngs).unwrap();
+        let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         // Reward joint 0 being above the mean: the update must move the mean up there.
         let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
         let ro = Rollout {
@@ -584,9 +689,9 @@ mod tests {
             log_std: vec![0.0; 12],
         };
         let ret = values;
-        let stats = ppo.update(&ro, &adv, &ret).unwrap();
+        let stats = ppo.update(&ro, &adv, &ret);
         assert!(stats.surrogate.is_finite() && stats.value.is_finite());
-        let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs).unwrap();
+        let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         let shift: f32 = (0..n).map(|e| after[e * 12] - means[e * 12]).sum::<f32>() / n as f32;
         assert!(shift > 0.05, "mean of joint 0 moved by {shift}");
     }

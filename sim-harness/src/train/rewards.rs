@@ -3,7 +3,7 @@
 //! Feet here are in policy order (FL, FR, RL, RR), like the gait clock.
 
 use super::config::RewardConfig;
-use crate::sim::{rotate_inverse, rpy_from_quat, TrainState};
+use crate::sim::{quat_mul, rotate_inverse, rpy_from_quat, TrainState};
 use wtw_core::gait::{swing_shape, GaitTiming};
 use wtw_core::types::{Command, NUM_FEET, NUM_JOINTS};
 use wtw_core::RobotConfig;
@@ -59,17 +59,6 @@ pub struct StepInputs<'a> {
     pub last_qd: &'a [f64; NUM_JOINTS],
     /// Whether each foot (policy order) was in contact at the previous step.
     pub last_contact: [bool; NUM_FEET],
-}
-
-fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [aw, ax, ay, az] = a;
-    let [bw, bx, by, bz] = b;
-    [
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ]
 }
 
 /// Computes every term. Returns the terms and the contact flags (policy order) for next step.
@@ -181,7 +170,7 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
     let q_roll = [(-0.5 * roll).cos(), (-0.5 * roll).sin(), 0.0, 0.0];
     let q_pitch = [(-0.5 * pitch).cos(), 0.0, (-0.5 * pitch).sin(), 0.0];
     let g_des = rotate_inverse(quat_mul(q_roll, q_pitch), [0.0, 0.0, -1.0]);
-    let g = rotate_inverse(s.quat, [0.0, 0.0, -1.0]);
+    let g = s.gravity_body;
     t[18] = (g[0] - g_des[0]).powi(2) + (g[1] - g_des[1]).powi(2);
     (Terms { values: t }, contact)
 }
@@ -264,6 +253,7 @@ mod tests {
             ],
             foot_force: [30.0; 4],
             foot_force_normal: [30.0; 4],
+            gravity_body: [0.0, 0.0, -1.0],
             ..TrainState::default()
         }
     }

@@ -1,0 +1,180 @@
+//! Test reference for the learner: the same PPO + adaptation loss written the autodiff way, on
+//! candle (the trainer's learner until the hand-written passes replaced it), and a check that
+//! the hand-derived gradients equal candle's on one minibatch.
+
+use super::*;
+use candle_core::{Device, Tensor, Var};
+
+type R<T> = candle_core::Result<T>;
+
+/// The model's parameters as candle variables, in slot order.
+fn vars(model: &ActorCritic, dev: &Device) -> R<Vec<Var>> {
+    model
+        .slots
+        .iter()
+        .map(|s| {
+            Var::from_tensor(&Tensor::from_slice(
+                &model.params[s.range()],
+                s.dims.clone(),
+                dev,
+            )?)
+        })
+        .collect()
+}
+
+fn mlp_forward(vars: &[Var], first: usize, layers: usize, x: &Tensor) -> R<Tensor> {
+    let mut x = x.clone();
+    for k in 0..layers {
+        let (w, b) = (&vars[first + 2 * k], &vars[first + 2 * k + 1]);
+        x = x
+            .matmul(&w.as_tensor().t()?)?
+            .broadcast_add(b.as_tensor())?;
+        if k + 1 < layers {
+            x = x.elu(1.0)?;
+        }
+    }
+    Ok(x)
+}
+
+/// Candle's gradients of the same two losses (PPO, adaptation) as flat vectors.
+fn candle_gradients(
+    model: &ActorCritic,
+    mb: &Minibatch,
+    old_ls: &[f32],
+    c: &PpoConfig,
+) -> R<(Vec<f32>, Vec<f32>, f64, f64)> {
+    let dev = Device::Cpu;
+    let v = vars(model, &dev)?;
+    let m = mb.rows;
+    let t = |x: &[f32], w: usize| Tensor::from_slice(x, (m, w), &dev);
+    let obs = t(&mb.obs, model.obs_len)?;
+    let privileged = t(&mb.privileged, PRIVILEGED_LEN)?;
+    let actions = t(&mb.actions, NUM_JOINTS)?;
+    let old_lp = Tensor::from_slice(&mb.old_log_probs, m, &dev)?;
+    let old_v = Tensor::from_slice(&mb.old_values, m, &dev)?;
+    let a = Tensor::from_slice(&mb.advantages, m, &dev)?;
+    let r = Tensor::from_slice(&mb.returns, m, &dev)?;
+    let na = model.adaptation.layers.len();
+    let nb = model.actor.layers.len();
+    let nc = model.critic.layers.len();
+    let latent = mlp_forward(&v, 0, na, &obs)?;
+    let mu = mlp_forward(&v, 2 * na, nb, &Tensor::cat(&[&obs, &latent], 1)?)?;
+    let value = mlp_forward(
+        &v,
+        2 * (na + nb),
+        nc,
+        &Tensor::cat(&[&obs, &privileged], 1)?,
+    )?
+    .squeeze(1)?;
+    let std = v[2 * (na + nb + nc)].as_tensor();
+    let _ = old_ls;
+    let log_std = &std.log()?;
+    let z = actions.sub(&mu)?.broadcast_div(&std)?;
+    let lp = ((z.sqr()? * -0.5)?.broadcast_sub(log_std)? - 0.5 * LN_2PI)?.sum(1)?;
+    let ratio = (lp - &old_lp)?.exp()?;
+    let s1 = (&ratio * &a)?;
+    let s2 = (ratio.clamp(1.0 - c.clip, 1.0 + c.clip)? * &a)?;
+    let surrogate = (s1.minimum(&s2)?.mean_all()? * -1.0)?;
+    let v_clipped = (&old_v + (&value - &old_v)?.clamp(-c.clip, c.clip)?)?;
+    let vl = (&value - &r)?.sqr()?.maximum(&(v_clipped - &r)?.sqr()?)?;
+    let value_loss = vl.mean_all()?;
+    let entropy = (log_std.sum_all()? + NUM_JOINTS as f64 * 0.5 * (1.0 + LN_2PI))?;
+    let loss = ((&surrogate + (&value_loss * c.value_coef)?)? - (&entropy * c.entropy_coef)?)?;
+    let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
+    let err = (latent - &privileged)?.sqr()?;
+    let train = err.narrow(0, 0, split)?.mean_all()?;
+    let grads = loss.backward()?;
+    let adaptation_grads = train.backward()?;
+    let flat = |g: &candle_core::backprop::GradStore, upto: usize| -> R<Vec<f32>> {
+        let mut out = Vec::new();
+        for var in &v[..upto] {
+            match g.get(var.as_tensor()) {
+                Some(t) => out.extend(t.flatten_all()?.to_vec1::<f32>()?),
+                None => out.extend(std::iter::repeat_n(0.0, var.as_tensor().elem_count())),
+            }
+        }
+        Ok(out)
+    };
+    Ok((
+        flat(&grads, v.len())?,
+        flat(&adaptation_grads, 2 * na)?,
+        surrogate.to_scalar::<f32>()? as f64,
+        value_loss.to_scalar::<f32>()? as f64,
+    ))
+}
+
+#[test]
+fn learner_matches_candle_autodiff() {
+    let net = NetworkConfig {
+        history_frames: 1,
+        actor_hidden: vec![32, 16],
+        critic_hidden: vec![24],
+        adaptation_hidden: vec![16, 8],
+        init_std: 0.8,
+    };
+    let obs_len = 20;
+    let model = ActorCritic::new(obs_len, &net, 11).unwrap();
+    let cfg = PpoConfig {
+        clip: 0.2,
+        ..PpoConfig::default()
+    };
+    let rows = 96;
+    let mut rng = SplitMix64::new(5);
+    let mut u =
+        |n: usize, s: f64| -> Vec<f32> { (0..n).map(|_| (rng.gaussian() * s) as f32).collect() };
+    let obs = u(rows * obs_len, 1.0);
+    let privileged = u(rows * PRIVILEGED_LEN, 0.5);
+    let f = model.forward(&obs, &privileged, rows);
+    // Behaviour statistics that put rows on both sides of both clip ranges.
+    let actions: Vec<f32> = f
+        .means()
+        .iter()
+        .zip(u(rows * NUM_JOINTS, 0.8))
+        .map(|(m, e)| m + e)
+        .collect();
+    let mb = Minibatch {
+        rows,
+        obs,
+        privileged,
+        actions,
+        old_means: f.means().iter().map(|m| m + 0.05).collect(),
+        old_log_probs: u(rows, 2.0)
+            .iter()
+            .map(|x| x - 12.0 * (0.8f32.ln() + 0.919))
+            .collect(),
+        old_values: f
+            .values()
+            .iter()
+            .zip(u(rows, 0.4))
+            .map(|(v, e)| v + e)
+            .collect(),
+        advantages: u(rows, 1.0),
+        returns: u(rows, 1.0),
+    };
+    let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
+    let ours = gradients(&model, &mb, &old_ls, &cfg);
+    let (ppo, adaptation, surrogate, value) = candle_gradients(&model, &mb, &old_ls, &cfg).unwrap();
+    assert!((ours.surrogate - surrogate).abs() < 1e-5 * (1.0 + surrogate.abs()));
+    assert!((ours.value - value).abs() < 1e-5 * (1.0 + value.abs()));
+    let compare = |name: &str, a: &[f32], b: &[f32]| {
+        assert_eq!(a.len(), b.len(), "{name}: lengths");
+        let scale = b.iter().map(|x| x.abs()).fold(0.0f32, f32::max).max(1e-6);
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= 2e-4 * scale,
+                "{name}[{i}]: hand-written {x}, candle {y} (largest |g| {scale})"
+            );
+        }
+    };
+    for s in &model.slots {
+        compare(
+            &format!("ppo gradient at offset {}", s.offset),
+            &ours.ppo[s.range()],
+            &ppo[s.range()],
+        );
+    }
+    compare("adaptation gradient", &ours.adaptation, &adaptation);
+    // The case split above must not be vacuous: some rows clipped, some not.
+    let nonzero = ours.ppo.iter().filter(|g| **g != 0.0).count();
+    assert!(nonzero > ours.ppo.len() / 2, "{nonzero} non-zero gradients");
+}

@@ -1,0 +1,89 @@
+//! The training physics model (`PhysicsModel::Training`): what it changes, that the same
+//! policy scores alike on it and on the full model, and the physics-only ceiling measurement.
+
+use wtw_sim::model::{PhysicsModel, Terrain};
+use wtw_sim::physics_ceiling;
+use wtw_sim::policy::PolicySpec;
+use wtw_sim::runner::{run, RunConfig};
+use wtw_sim::scenario::{CommandPatch, Scenario};
+use wtw_sim::sim::{Go1Sim, SimOptions};
+
+fn sim(physics: PhysicsModel) -> Go1Sim {
+    Go1Sim::new(
+        &Terrain::default(),
+        SimOptions {
+            physics,
+            ..SimOptions::default()
+        },
+    )
+    .unwrap()
+}
+
+/// The training model keeps every geom and drops only robot–robot contact pairs (contype 2 /
+/// conaffinity 1 on the robot, 1/1 on the terrain), with the pyramidal cone; the full model is
+/// the derived MJCF unchanged.
+#[test]
+fn training_model_filters_self_collisions_and_changes_the_cone() {
+    let (full, training) = (sim(PhysicsModel::Full), sim(PhysicsModel::Training));
+    let (mf, mt) = (full.model(), training.model());
+    assert_eq!(mf.geom_contype().len(), mt.geom_contype().len());
+    let bodies = mt.geom_bodyid();
+    let trunk = training.trunk_body();
+    for g in 0..mt.geom_contype().len() {
+        let robot = bodies[g] as usize >= trunk;
+        let (ct, ca) = (mt.geom_contype()[g], mt.geom_conaffinity()[g]);
+        assert_eq!((ct, ca), if robot { (2, 1) } else { (1, 1) }, "geom {g}");
+        assert_eq!((mf.geom_contype()[g], mf.geom_conaffinity()[g]), (1, 1));
+        // Robot–terrain passes MuJoCo's filter, robot–robot does not.
+        if robot {
+            assert!(ct & 1 != 0 || 1 & ca != 0);
+            assert!(ct & ca == 0);
+        }
+    }
+    assert_ne!(mf.opt().cone, mt.opt().cone);
+    assert_eq!(mt.opt().tolerance, 1e-6);
+    assert_eq!(mf.opt().tolerance, 1e-8);
+}
+
+/// The default policy (trained on the full model), 8 s of trot at vx 0.5 with its 20 ms
+/// training delay, on both models: survival and the tracking metrics within a few hundredths
+/// (measured: r_vx 0.975 / 0.976, r_wz 0.957 / 0.947, mean vx 0.531 / 0.529 over 20 s).
+#[test]
+fn the_same_policy_scores_alike_on_both_models() {
+    let spec = PolicySpec::parse("default", None).unwrap();
+    let metrics = |physics: PhysicsModel| {
+        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
+        cfg.seconds = Some(8.0);
+        cfg.action_delay_s = Some(0.02);
+        cfg.overrides = CommandPatch {
+            vx: Some(0.5),
+            ..CommandPatch::default()
+        };
+        cfg.physics = physics;
+        run(spec.policy().unwrap(), &cfg).unwrap().metrics
+    };
+    let (f, t) = (metrics(PhysicsModel::Full), metrics(PhysicsModel::Training));
+    eprintln!(
+        "full: vx {:.3} r_vx {:.3} r_wz {:.3} r_cf {:.3} | training: vx {:.3} r_vx {:.3} r_wz {:.3} r_cf {:.3}",
+        f.mean_vx, f.r_vx, f.r_wz, f.r_cf, t.mean_vx, t.r_vx, t.r_wz, t.r_cf
+    );
+    assert_eq!((f.survival, t.survival), (1.0, 1.0));
+    assert!((f.mean_vx - t.mean_vx).abs() < 0.05);
+    assert!((f.r_vx - t.r_vx).abs() < 0.05);
+    assert!((f.r_wz - t.r_wz).abs() < 0.05);
+    assert!((f.r_cf - t.r_cf).abs() < 0.05);
+}
+
+#[test]
+fn physics_ceiling_counts_its_steps_and_keeps_the_robot_up() {
+    let r = physics_ceiling::measure(&PhysicsModel::Training, 2, 0.2).unwrap();
+    assert_eq!(r.physics_steps, 2 * 10 * 4);
+    assert!(r.physics_steps_per_s > 0.0 && r.mean_contacts > 0.5);
+    assert!(r.final_height > 0.1, "{r:?}");
+    assert!(physics_ceiling::measure(&PhysicsModel::Full, 0, 1.0).is_err());
+    assert!(physics_ceiling::measure(&PhysicsModel::Full, 1, f64::NAN).is_err());
+    let bad = PhysicsModel::Custom {
+        option: "/><worldbody".into(),
+    };
+    assert!(physics_ceiling::measure(&bad, 1, 0.1).is_err());
+}
