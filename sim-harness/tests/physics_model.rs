@@ -87,3 +87,23 @@ fn physics_ceiling_counts_its_steps_and_keeps_the_robot_up() {
     };
     assert!(physics_ceiling::measure(&bad, 1, 0.1).is_err());
 }
+
+/// The pyramidal cone without impratio 100 lets a standing robot's feet creep outward (the
+/// reason the full model keeps the elliptic cone, docs/sim-harness.md); the training model keeps
+/// impratio 100, and the zero-action stand holds as still as on the full model.
+#[test]
+fn the_training_model_stands_without_creep() {
+    use wtw_sim::policy::Go1Policy;
+    let mut cfg = RunConfig::new(Scenario::load("stand").unwrap());
+    cfg.seconds = Some(20.0);
+    cfg.record_trace = true;
+    cfg.physics = PhysicsModel::Training;
+    let r = run(Go1Policy::Zero, &cfg).unwrap();
+    assert_eq!(r.metrics.survival, 1.0);
+    let settled: Vec<&_> = r.trace.iter().filter(|t| t.t >= 2.0).collect();
+    let (lo, hi) = settled.iter().fold((f64::MAX, f64::MIN), |(a, b), t| {
+        (a.min(t.base_pos[2]), b.max(t.base_pos[2]))
+    });
+    eprintln!("training model stand: height after 2 s in [{lo:.4}, {hi:.4}] m");
+    assert!(hi - lo < 0.005, "height varies {lo}..{hi}");
+}

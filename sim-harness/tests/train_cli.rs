@@ -190,3 +190,47 @@ fn the_embedded_default_policy_loads_and_runs() {
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("policy default"), "{stdout}");
 }
+
+/// `ppo.overlap` (the next rollout during the update, one update old): runs, logs its iterations
+/// as overlapped (all but the last), is deterministic across runs, and learns something else
+/// than the sequential run (the rollouts act with other parameters).
+#[test]
+fn overlapped_training_is_deterministic_and_differs_from_sequential() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-overlap-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let sequential = tiny_config(&dir, 3);
+    let text = std::fs::read_to_string(&sequential).unwrap().replace(
+        r#""minibatches": 2 }"#,
+        r#""minibatches": 2, "overlap": true }"#,
+    );
+    assert!(text.contains("overlap"));
+    let overlapped = dir.join("overlap.json");
+    std::fs::write(&overlapped, text).unwrap();
+    let train = |config: &str, name: &str| {
+        let out = dir.join(name);
+        let (ok, _, stderr) = wtw_sim(&[
+            "train",
+            "--config",
+            config,
+            "--out",
+            out.to_str().unwrap(),
+            "--no-eval",
+        ]);
+        assert!(ok, "{stderr}");
+        out
+    };
+    let a = train(overlapped.to_str().unwrap(), "a");
+    let b = train(overlapped.to_str().unwrap(), "b");
+    let s = train(&sequential, "s");
+    let weights = |d: &Path| std::fs::read(d.join("policy.wtwb")).unwrap();
+    assert_eq!(weights(&a), weights(&b), "overlapped runs differ");
+    assert_ne!(weights(&a), weights(&s), "overlap changed nothing");
+    let header = std::fs::read_to_string(a.join("log.csv")).unwrap();
+    let columns: Vec<&str> = header.lines().next().unwrap().split(',').collect();
+    let col = columns.iter().position(|c| *c == "overlapped").unwrap();
+    let flags: Vec<f64> = log_rows(&a).iter().map(|r| r[col]).collect();
+    assert_eq!(flags, vec![1.0, 1.0, 0.0]);
+    let seq_flags: Vec<f64> = log_rows(&s).iter().map(|r| r[col]).collect();
+    assert_eq!(seq_flags, vec![0.0; 3]);
+}

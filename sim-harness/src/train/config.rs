@@ -312,7 +312,8 @@ pub struct PpoConfig {
     pub adaptation_train_fraction: f64,
     /// Run the next rollout while the learner updates on the last one (the two use the two
     /// cores together). The next rollout then acts with the policy from before the update, one
-    /// update old; docs/training.md measures what that costs learning. The reference: off.
+    /// update old. Off by default, as the reference: docs/training.md measured +8 % env-steps/s
+    /// but an adaptive learning rate that collapsed or ran away with it.
     pub overlap: bool,
 }
 
@@ -335,7 +336,7 @@ impl Default for PpoConfig {
             normalize_rewards: false,
             adaptation_lr: 1e-3,
             adaptation_train_fraction: 0.8,
-            overlap: true,
+            overlap: false,
         }
     }
 }

@@ -272,11 +272,15 @@ struct Collected {
     /// does (physics, sensors, controller, rewards, resets) [s].
     physics_cpu_s: f64,
     env_cpu_s: f64,
+    /// Learner updates the acting policy had had (compared with the learner's own count: a
+    /// rollout from before the last update is stale).
+    policy_updates: u64,
 }
 
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
-    /// `steps_per_env` steps of every environment with the policy `acting`.
-    fn collect(&mut self, acting: &ActorCritic) -> Collected {
+    /// `steps_per_env` steps of every environment with the policy `acting` (which has had
+    /// `policy_updates` learner updates).
+    fn collect(&mut self, acting: &ActorCritic, policy_updates: u64) -> Collected {
         let started = Instant::now();
         let envs = self.venv.num_envs();
         let mut ro = Rollout::new();
@@ -330,20 +334,23 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             inference_s,
             physics_cpu_s,
             env_cpu_s,
+            policy_updates,
         }
     }
 }
 
-/// The learner's step on one rollout: advantages, then the PPO update; returns its wall time.
+/// The learner's step on one rollout: advantages, then the PPO update (`updates`: the updates
+/// the learner's policy has had); returns its wall time.
 fn learn(
     ppo: &mut Ppo,
     c: &Collected,
+    updates: u64,
     envs: usize,
     cfg: &config::PpoConfig,
 ) -> (ppo::UpdateStats, f64) {
     let t = Instant::now();
     let (adv, ret) = ppo::advantages(&c.ro, &c.last_values, envs, cfg);
-    let stats = ppo.update(&c.ro, &adv, &ret);
+    let stats = ppo.update(&c.ro, &adv, &ret, c.policy_updates != updates);
     (stats, t.elapsed().as_secs_f64())
 }
 
@@ -431,21 +438,22 @@ fn run<const F: usize, const LEN: usize>(
         if out_of_time(0.0) {
             break;
         }
+        let updates = state.iteration;
         let collected = match pending.take() {
             Some(c) => c,
-            None => collector.collect(&acting),
+            None => collector.collect(&acting, updates),
         };
         let overlap = cfg.ppo.overlap && state.iteration + 1 < total;
         let (stats, learn_s) = if overlap {
             let (learned, next) = std::thread::scope(|s| {
-                let learner = s.spawn(|| learn(&mut ppo, &collected, envs, &cfg.ppo));
-                let next = collector.collect(&acting);
+                let learner = s.spawn(|| learn(&mut ppo, &collected, updates, envs, &cfg.ppo));
+                let next = collector.collect(&acting, updates);
                 (learner.join(), next)
             });
             pending = Some(next);
             learned.map_err(|_| err("the learner thread panicked"))?
         } else {
-            learn(&mut ppo, &collected, envs, &cfg.ppo)
+            learn(&mut ppo, &collected, updates, envs, &cfg.ppo)
         };
         acting = ppo.model.clone();
         let ro = &collected.ro;

@@ -325,6 +325,8 @@ pub struct Minibatch {
     pub obs: Vec<f32>,
     pub privileged: Vec<f32>,
     pub actions: Vec<f32>,
+    /// Means the KL (and so the adaptive learning rate) is measured from: the policy the update
+    /// started at.
     pub old_means: Vec<f32>,
     pub old_log_probs: Vec<f32>,
     pub old_values: Vec<f32>,
@@ -341,13 +343,20 @@ fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
 }
 
 impl Minibatch {
-    pub fn gather(ro: &Rollout, obs_len: usize, adv: &[f32], ret: &[f32], idx: &[usize]) -> Self {
+    /// Rows `idx` of the rollout; `kl_means`: the start policy's means for every rollout row.
+    pub fn gather(
+        ro: &Rollout,
+        obs_len: usize,
+        (adv, ret): (&[f32], &[f32]),
+        kl_means: &[f32],
+        idx: &[usize],
+    ) -> Self {
         Minibatch {
             rows: idx.len(),
             obs: gather(&ro.obs, obs_len, idx),
             privileged: gather(&ro.privileged, PRIVILEGED_LEN, idx),
             actions: gather(&ro.actions, NUM_JOINTS, idx),
-            old_means: gather(&ro.means, NUM_JOINTS, idx),
+            old_means: gather(kl_means, NUM_JOINTS, idx),
             old_log_probs: gather(&ro.log_probs, 1, idx),
             old_values: gather(&ro.values, 1, idx),
             advantages: gather(adv, 1, idx),
@@ -386,11 +395,12 @@ fn kl_divergence(old_means: &[f32], means: &[f32], old_ls: &[f32], new_ls: &[f32
     sum / rows.max(1) as f64
 }
 
-/// The loss on `mb` and its gradients (`old_log_std`: the rollout policy's log σ).
+/// The loss on `mb` and its gradients (`kl_log_std`: log σ of the policy the update started at,
+/// the KL's reference).
 pub fn gradients(
     model: &ActorCritic,
     mb: &Minibatch,
-    old_log_std: &[f32],
+    kl_log_std: &[f32],
     c: &PpoConfig,
 ) -> Gradients {
     let m = mb.rows;
@@ -398,7 +408,7 @@ pub fn gradients(
     let (mu, value, latent) = (f.means(), f.values(), f.latent());
     let std = model.std();
     let log_std = model.log_std();
-    let kl = kl_divergence(&mb.old_means, mu, old_log_std, &log_std);
+    let kl = kl_divergence(&mb.old_means, mu, kl_log_std, &log_std);
     let inv_m = 1.0 / m as f64;
 
     // Surrogate: −mean(min(ρ·A, clip(ρ, 1 ± ε)·A)), ρ = exp(log π(a) − log π_old(a)).
@@ -543,9 +553,20 @@ impl Ppo {
     }
 
     /// `epochs × minibatches` PPO steps on the rollout, each followed by one adaptation step.
-    pub fn update(&mut self, ro: &Rollout, adv: &[f32], ret: &[f32]) -> UpdateStats {
+    /// `stale`: the rollout was collected by an earlier policy than the current one (the
+    /// overlapped rollout, one update old). The surrogate's ratio is always against the policy
+    /// that acted; the KL that sets the learning rate is then measured from the policy this
+    /// update starts at, so the schedule controls this update's step as it does without overlap
+    /// (against the acting policy it would also count the previous update's step).
+    pub fn update(&mut self, ro: &Rollout, adv: &[f32], ret: &[f32], stale: bool) -> UpdateStats {
         let c = self.cfg.clone();
         let n = ro.len();
+        let (kl_means, kl_log_std) = if stale {
+            let start = self.model.forward(&ro.obs, &ro.privileged, n);
+            (start.means().to_vec(), self.model.log_std())
+        } else {
+            (ro.means.clone(), ro.log_std.clone())
+        };
         // Advantages normalised over the whole batch.
         let mean = adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
         let var = adv.iter().map(|&a| (a as f64 - mean).powi(2)).sum::<f64>() / n as f64;
@@ -563,8 +584,9 @@ impl Ppo {
                 perm.swap(i, j);
             }
             for chunk in perm.chunks(mb).take(c.minibatches) {
-                let batch = Minibatch::gather(ro, self.model.obs_len, &adv, ret, chunk);
-                let g = gradients(&self.model, &batch, &ro.log_std, &c);
+                let batch =
+                    Minibatch::gather(ro, self.model.obs_len, (&adv, ret), &kl_means, chunk);
+                let g = gradients(&self.model, &batch, &kl_log_std, &c);
                 if c.schedule == "adaptive" {
                     if g.kl > 2.0 * c.desired_kl {
                         self.learning_rate = (self.learning_rate / 1.5).max(c.lr_bounds[0]);
@@ -689,7 +711,7 @@ mod tests {
             log_std: vec![0.0; 12],
         };
         let ret = values;
-        let stats = ppo.update(&ro, &adv, &ret);
+        let stats = ppo.update(&ro, &adv, &ret, false);
         assert!(stats.surrogate.is_finite() && stats.value.is_finite());
         let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         let shift: f32 = (0..n).map(|e| after[e * 12] - means[e * 12]).sum::<f32>() / n as f32;
