@@ -69,7 +69,7 @@ fn candle_gradients(
     let std = v[2 * (na + nb + nc)].as_tensor();
     let _ = old_ls;
     let log_std = &std.log()?;
-    let z = actions.sub(&mu)?.broadcast_div(&std)?;
+    let z = actions.sub(&mu)?.broadcast_div(std)?;
     let lp = ((z.sqr()? * -0.5)?.broadcast_sub(log_std)? - 0.5 * LN_2PI)?.sum(1)?;
     let ratio = (lp - &old_lp)?.exp()?;
     let s1 = (&ratio * &a)?;
