@@ -531,11 +531,11 @@ impl Go1Sim {
             qd: std::array::from_fn(|j| qvel[6 + j]),
             q: std::array::from_fn(|j| qpos[7 + j]),
             torque: self.last_torque,
-            gravity_body: {
-                let g = self.data.model().opt().gravity;
-                let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt().max(1e-9);
-                rotate_inverse(quat, [g[0] / n, g[1] / n, g[2] / n])
-            },
+            // What the policy observes (the sensed attitude's projected gravity), by construction.
+            gravity_body: rotate_inverse(
+                attitude_relative_to_gravity(quat, self.data.model().opt().gravity),
+                [0.0, 0.0, -1.0],
+            ),
             ..TrainState::default()
         };
         let xpos = self.data.geom_xpos();

@@ -77,7 +77,7 @@ pub struct Env<const F: usize, const LEN: usize> {
     /// Finished command intervals waiting for the curriculum: (gait, cell, score).
     pub intervals: Vec<(usize, usize, IntervalScore)>,
     /// Time spent since the last [`VecEnv::take_timing`]: in MuJoCo, and in `step` + `observe`
-    /// altogether [s].
+    /// altogether (timed by [`VecEnv`] around each call) [s].
     physics_s: f64,
     busy_s: f64,
 }
@@ -276,17 +276,6 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
 
     /// Reads the sensors and builds this step's history into `obs` (`LEN` values).
     pub fn observe(&mut self, obs: &mut [f32], cfg: &TrainConfig, curricula: &[GridCurriculum; 4]) {
-        let started = std::time::Instant::now();
-        self.observe_untimed(obs, cfg, curricula);
-        self.busy_s += started.elapsed().as_secs_f64();
-    }
-
-    fn observe_untimed(
-        &mut self,
-        obs: &mut [f32],
-        cfg: &TrainConfig,
-        curricula: &[GridCurriculum; 4],
-    ) {
         for _ in 0..2 {
             let ok = match self.sim.read_sensors() {
                 Ok(sensors) => match self.controller.observe(&sensors, &self.command) {
@@ -310,20 +299,6 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
     /// Applies `action` (raw, policy order), runs one control period, scores it, and resets the
     /// environment if the episode ended. The next observation is taken by [`Env::observe`].
     pub fn step(
-        &mut self,
-        action: &[f32; NUM_JOINTS],
-        gravity: [f64; 3],
-        cfg: &TrainConfig,
-        curricula: &[GridCurriculum; 4],
-        weights: &[f64; NUM_TERMS],
-    ) -> StepResult {
-        let started = std::time::Instant::now();
-        let r = self.step_untimed(action, gravity, cfg, curricula, weights);
-        self.busy_s += started.elapsed().as_secs_f64();
-        r
-    }
-
-    fn step_untimed(
         &mut self,
         action: &[f32; NUM_JOINTS],
         gravity: [f64; 3],
@@ -472,7 +447,9 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             .zip(obs.par_chunks_mut(LEN))
             .zip(privileged.par_chunks_mut(PRIVILEGED_LEN))
             .for_each(|((e, o), p)| {
+                let started = std::time::Instant::now();
                 e.observe(o, cfg, curricula);
+                e.busy_s += started.elapsed().as_secs_f64();
                 p.copy_from_slice(&e.privileged());
             });
     }
@@ -503,7 +480,10 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             .zip(actions.par_chunks(NUM_JOINTS))
             .map(|(e, a)| {
                 let a: [f32; NUM_JOINTS] = std::array::from_fn(|j| a[j]);
-                e.step(&a, gravity, cfg, curricula, weights)
+                let started = std::time::Instant::now();
+                let r = e.step(&a, gravity, cfg, curricula, weights);
+                e.busy_s += started.elapsed().as_secs_f64();
+                r
             })
             .collect();
         let mut episodes = Vec::new();

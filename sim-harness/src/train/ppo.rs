@@ -318,6 +318,45 @@ pub struct UpdateStats {
     pub grad_norm: f64,
 }
 
+impl UpdateStats {
+    /// Every loss field (not the learning rate) += `o`'s.
+    fn accumulate(&mut self, o: &UpdateStats) {
+        for (acc, v) in self.losses_mut().into_iter().zip(o.losses()) {
+            *acc += v;
+        }
+    }
+
+    fn scale(&mut self, k: f64) {
+        for v in self.losses_mut() {
+            *v *= k;
+        }
+    }
+
+    fn losses(&self) -> [f64; 7] {
+        [
+            self.surrogate,
+            self.value,
+            self.entropy,
+            self.kl,
+            self.adaptation_train,
+            self.adaptation_test,
+            self.grad_norm,
+        ]
+    }
+
+    fn losses_mut(&mut self) -> [&mut f64; 7] {
+        [
+            &mut self.surrogate,
+            &mut self.value,
+            &mut self.entropy,
+            &mut self.kl,
+            &mut self.adaptation_train,
+            &mut self.adaptation_test,
+            &mut self.grad_norm,
+        ]
+    }
+}
+
 /// One minibatch, gathered from the rollout (row-major, `rows` transitions).
 #[derive(Clone, Debug, Default)]
 pub struct Minibatch {
@@ -372,12 +411,8 @@ pub struct Gradients {
     pub ppo: Vec<f32>,
     /// d(adaptation regression on the train split)/dθ, adaptation parameters only.
     pub adaptation: Vec<f32>,
-    pub surrogate: f64,
-    pub value: f64,
-    pub entropy: f64,
-    pub kl: f64,
-    pub adaptation_train: f64,
-    pub adaptation_test: f64,
+    /// The losses and the KL on this minibatch (learning rate and gradient norm left 0).
+    pub losses: UpdateStats,
 }
 
 /// KL(old ‖ new) of the two diagonal Gaussians, averaged over the rows.
@@ -519,12 +554,15 @@ pub fn gradients(
     Gradients {
         ppo: grads,
         adaptation,
-        surrogate,
-        value: value_loss,
-        entropy,
-        kl,
-        adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
-        adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
+        losses: UpdateStats {
+            surrogate,
+            value: value_loss,
+            entropy,
+            kl,
+            adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
+            adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
+            ..UpdateStats::default()
+        },
     }
 }
 
@@ -587,10 +625,11 @@ impl Ppo {
                 let batch =
                     Minibatch::gather(ro, self.model.obs_len, (&adv, ret), &kl_means, chunk);
                 let g = gradients(&self.model, &batch, &kl_log_std, &c);
+                let kl = g.losses.kl;
                 if c.schedule == "adaptive" {
-                    if g.kl > 2.0 * c.desired_kl {
+                    if kl > 2.0 * c.desired_kl {
                         self.learning_rate = (self.learning_rate / 1.5).max(c.lr_bounds[0]);
-                    } else if g.kl < 0.5 * c.desired_kl && g.kl > 0.0 {
+                    } else if kl < 0.5 * c.desired_kl && kl > 0.0 {
                         self.learning_rate = (self.learning_rate * 1.5).min(c.lr_bounds[1]);
                     }
                 }
@@ -615,27 +654,14 @@ impl Ppo {
                     c.adaptation_lr,
                     1.0,
                 );
-                stats.surrogate += g.surrogate;
-                stats.value += g.value;
-                stats.entropy += g.entropy;
-                stats.kl += g.kl;
-                stats.adaptation_train += g.adaptation_train;
-                stats.adaptation_test += g.adaptation_test;
-                stats.grad_norm += norm;
+                stats.accumulate(&UpdateStats {
+                    grad_norm: norm,
+                    ..g.losses
+                });
                 count += 1.0;
             }
         }
-        for v in [
-            &mut stats.surrogate,
-            &mut stats.value,
-            &mut stats.entropy,
-            &mut stats.kl,
-            &mut stats.adaptation_train,
-            &mut stats.adaptation_test,
-            &mut stats.grad_norm,
-        ] {
-            *v /= count;
-        }
+        stats.scale(1.0 / count);
         stats.learning_rate = self.learning_rate;
         stats
     }

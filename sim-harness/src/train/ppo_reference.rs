@@ -154,8 +154,8 @@ fn learner_matches_candle_autodiff() {
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
     let ours = gradients(&model, &mb, &old_ls, &cfg);
     let (ppo, adaptation, surrogate, value) = candle_gradients(&model, &mb, &old_ls, &cfg).unwrap();
-    assert!((ours.surrogate - surrogate).abs() < 1e-5 * (1.0 + surrogate.abs()));
-    assert!((ours.value - value).abs() < 1e-5 * (1.0 + value.abs()));
+    assert!((ours.losses.surrogate - surrogate).abs() < 1e-5 * (1.0 + surrogate.abs()));
+    assert!((ours.losses.value - value).abs() < 1e-5 * (1.0 + value.abs()));
     let compare = |name: &str, a: &[f32], b: &[f32]| {
         assert_eq!(a.len(), b.len(), "{name}: lengths");
         let scale = b.iter().map(|x| x.abs()).fold(0.0f32, f32::max).max(1e-6);
