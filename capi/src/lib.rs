@@ -4,7 +4,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use wtw_core::controller::{ClockOrder, ControllerOptions, Fault, HistoryFill};
-use wtw_core::policy::WtwOrSmall;
+use wtw_core::policy::AnyShape;
 use wtw_core::weights::blob::Blob;
 use wtw_core::{Command, Controller, JointTargets, SensorFrame, GO1_WTW};
 
@@ -145,7 +145,7 @@ pub fn fault_code(f: Option<Fault>) -> i32 {
 /// history) or the reduced one the trainer exports (5 frames; the embedded default policy) —
 /// and the blob's tensor shapes decide (fixed-size types, no heap at run time).
 pub struct WtwController {
-    controller: Controller<WtwOrSmall<'static>, 30>,
+    controller: Controller<AnyShape<'static>, 30>,
     _blob: Box<[u64]>,
     poisoned: bool,
 }
@@ -163,7 +163,7 @@ impl WtwController {
         let stable: &'static [u8] =
             unsafe { std::slice::from_raw_parts(words.as_ptr() as *const u8, bytes.len()) };
         let blob = Blob::parse(stable).map_err(|_| WtwStatus::ErrBlob)?;
-        let policy = WtwOrSmall::load_modules(&blob, &blob).map_err(|_| WtwStatus::ErrWeights)?;
+        let policy = AnyShape::load_modules(&blob, &blob).map_err(|_| WtwStatus::ErrWeights)?;
         let controller =
             Controller::new(policy, GO1_WTW, options).map_err(|_| WtwStatus::ErrWeights)?;
         Ok(Box::new(WtwController {

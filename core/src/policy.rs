@@ -262,65 +262,100 @@ pub type SmallPolicy<'a, W = f32> = AdaptedPolicy<
     352,
 >;
 
-/// Either policy shape the WTW 30-frame controller runs: the published one or the project's
-/// small trained one (on the newest 5 frames). Chosen by the tensors' shapes at load time.
+/// Frames of history the multi-gait configuration trains with (`sim-harness/configs/gaits.json`):
+/// 0.3 s, enough for the policy to infer yaw rate (the observation has no gyro) from more than
+/// a step of a 3 Hz gait. The issue-12 audit found 5 frames too short for that.
+pub const SMALL15_FRAMES: usize = 15;
+/// The multi-gait trained configuration: 15 × 70 history; adaptation 1050 → 64 → 32 → 2, body
+/// 1052 → 128 → 128 → 64 → 12, ELU (the small shape's layers on a longer history).
+pub type Small15Policy<'a, W = f32> = AdaptedPolicy<
+    crate::mlp::Mlp3<'a, 1050, 64, 32, 2, W>,
+    crate::mlp::Mlp4<'a, 1052, 128, 128, 64, 12, W>,
+    1050,
+    2,
+    1052,
+>;
+
+/// Every policy shape the WTW 30-frame controller runs: the published one, or one the project's
+/// trainer exports (on the newest 5 or 15 frames). Chosen by the tensors' shapes at load time,
+/// so a blob says its own shape and each variant is a fixed-size type (no heap).
 #[derive(Clone, Copy, Debug)]
 #[allow(clippy::large_enum_variant)] // copied once per run, never per tick
-pub enum WtwOrSmall<'a> {
+pub enum AnyShape<'a> {
     Wtw(WtwPolicy<'a>),
     Small(RecentFrames<SmallPolicy<'a>, 2100>),
+    Small15(RecentFrames<Small15Policy<'a>, 2100>),
 }
 
-/// Neither shape fits: why not, for each.
+/// No shape fits: why not, for each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoShapeFits {
     pub wtw: WeightError,
     pub small: WeightError,
+    pub small15: WeightError,
 }
 
 impl core::fmt::Display for NoShapeFits {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(
             f,
-            "not the WTW shape ({}) nor the small trained shape ({})",
-            self.wtw, self.small
+            "not the WTW shape ({}), the small 5-frame shape ({}) nor the 15-frame shape ({})",
+            self.wtw, self.small, self.small15
         )
     }
 }
 
-impl<'a> WtwOrSmall<'a> {
-    /// The published shape if the tensors fit it, else the small shape (module prefixes as in
-    /// [`AdaptedPolicy::load_modules`]).
-    // Load time only, once: both shapes' reasons are worth reporting whole.
+impl<'a> AnyShape<'a> {
+    /// The shape the tensors fit (module prefixes as in [`AdaptedPolicy::load_modules`]).
+    // Load time only, once: every shape's reason is worth reporting whole.
     #[allow(clippy::result_large_err)]
     pub fn load_modules(
         adaptation: &dyn TensorSource<'a>,
         body: &dyn TensorSource<'a>,
     ) -> Result<Self, NoShapeFits> {
         let wtw = match WtwPolicy::load_modules(adaptation, body) {
-            Ok(p) => return Ok(WtwOrSmall::Wtw(p)),
+            Ok(p) => return Ok(AnyShape::Wtw(p)),
             Err(e) => e,
         };
-        SmallPolicy::<f32>::load_modules(adaptation, body)
-            .map(|p| WtwOrSmall::Small(RecentFrames(p)))
-            .map_err(|small| NoShapeFits { wtw, small })
+        let small = match SmallPolicy::<f32>::load_modules(adaptation, body) {
+            Ok(p) => return Ok(AnyShape::Small(RecentFrames(p))),
+            Err(e) => e,
+        };
+        Small15Policy::<f32>::load_modules(adaptation, body)
+            .map(|p| AnyShape::Small15(RecentFrames(p)))
+            .map_err(|small15| NoShapeFits {
+                wtw,
+                small,
+                small15,
+            })
+    }
+
+    /// Frames of history the networks read (the newest ones of the controller's 30).
+    pub fn frames(&self) -> usize {
+        match self {
+            AnyShape::Wtw(_) => 30,
+            AnyShape::Small(_) => SMALL_FRAMES,
+            AnyShape::Small15(_) => SMALL15_FRAMES,
+        }
     }
 }
 
-impl Policy for WtwOrSmall<'_> {
+impl Policy for AnyShape<'_> {
     const HISTORY_LEN: usize = 2100;
 
     fn infer(&self, history: &[f32], out: &mut PolicyOutput) -> Result<(), MlpError> {
         match self {
-            WtwOrSmall::Wtw(p) => p.infer(history, out),
-            WtwOrSmall::Small(p) => p.infer(history, out),
+            AnyShape::Wtw(p) => p.infer(history, out),
+            AnyShape::Small(p) => p.infer(history, out),
+            AnyShape::Small15(p) => p.infer(history, out),
         }
     }
 
     fn warm(&self) {
         match self {
-            WtwOrSmall::Wtw(p) => p.warm(),
-            WtwOrSmall::Small(p) => p.warm(),
+            AnyShape::Wtw(p) => p.warm(),
+            AnyShape::Small(p) => p.warm(),
+            AnyShape::Small15(p) => p.warm(),
         }
     }
 }

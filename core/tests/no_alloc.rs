@@ -4,7 +4,7 @@
 //! `wtw_step` in `capi/tests/no_alloc.rs`.)
 
 mod common;
-use wtw_core::policy::{WtwOrSmall, WtwPolicyF16, WtwPolicyI8};
+use wtw_core::policy::{AnyShape, WtwPolicyF16, WtwPolicyI8};
 use wtw_core::weights::owned::OwnedTensors;
 use wtw_core::WtwPolicy;
 
@@ -23,8 +23,8 @@ fn control_ticks_allocate_nothing_for_every_policy_type() {
     // The reduced trained shape (the embedded default policy's file).
     let path = common::data("../../policies/go1-trot-small/policy.wtwb");
     let t = OwnedTensors::from_file(&path).unwrap();
-    match WtwOrSmall::load_modules(&t.source(), &t.source()).unwrap() {
-        WtwOrSmall::Small(p) => ticks_allocate_nothing(p),
-        WtwOrSmall::Wtw(_) => panic!("the default policy is the reduced shape"),
+    match AnyShape::load_modules(&t.source(), &t.source()).unwrap() {
+        AnyShape::Small(p) => ticks_allocate_nothing(p),
+        _ => panic!("the default policy is the reduced 5-frame shape"),
     }
 }

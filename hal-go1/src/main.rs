@@ -305,7 +305,7 @@ fn list_sequences() -> Res {
 
 fn run(a: &ArgMatches) -> Res {
     use wtw_core::controller::{ClockOrder, ControllerOptions, HistoryFill};
-    use wtw_core::policy::WtwOrSmall;
+    use wtw_core::policy::AnyShape;
     use wtw_core::weights::owned::OwnedTensors;
 
     // `default`: the project's trained policy embedded in the core (the same bytes `wtw-sim`
@@ -327,9 +327,9 @@ fn run(a: &ArgMatches) -> Res {
         Some(p) => load(p)?,
         None => body.clone(),
     };
-    // The published shape (30 × 70) or the project's reduced trained shape (5 × 70, read from the
-    // newest frames of the same 30-frame controller).
-    let policy = WtwOrSmall::load_modules(&adaptation.source(), &body.source())
+    // The published shape (30 × 70) or a shape the project's trainer exports (5 or 15 × 70, read
+    // from the newest frames of the same 30-frame controller).
+    let policy = AnyShape::load_modules(&adaptation.source(), &body.source())
         .map_err(|e| format!("building the policy: {e}"))?;
     let history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,
@@ -380,12 +380,12 @@ fn run(a: &ArgMatches) -> Res {
         options.tilt_limit = *t;
     }
     let policy = match policy {
-        WtwOrSmall::Wtw(p) => p,
-        WtwOrSmall::Small(small) => {
+        AnyShape::Wtw(p) => p,
+        trained => {
             if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
                 return Err("--threads 2 splits the WTW-shape networks only".into());
             }
-            return run_controller(a, small, options);
+            return run_controller(a, trained, options);
         }
     };
     match a.get_one::<u32>("threads").copied().unwrap_or(1) {

@@ -9,7 +9,7 @@
 //! contact_estimate as the foot forces, SDK order kept).
 
 use wtw_core::controller::{Controller, ControllerOptions};
-use wtw_core::policy::WtwOrSmall;
+use wtw_core::policy::AnyShape;
 use wtw_core::weights::owned::OwnedTensors;
 use wtw_core::GO1_WTW;
 use wtw_hal_go1::lcm::eventlog::LogReader;
@@ -59,7 +59,7 @@ fn logged_bridge_state_reaches_the_controller_as_the_spec_frames() {
         .join("../tests/data/lcm/go1_sample.lcmlog");
     let reader = LogReader::new(std::io::BufReader::new(std::fs::File::open(&log).unwrap()));
     let weights = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
-    let policy = WtwOrSmall::load_modules(&weights.source(), &weights.source()).unwrap();
+    let policy = AnyShape::load_modules(&weights.source(), &weights.source()).unwrap();
     let controller =
         Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()).unwrap();
     let mut runner = Runner::new(

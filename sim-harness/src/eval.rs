@@ -23,6 +23,8 @@ pub struct EvalConfig {
     pub heat_vx: Vec<f32>,
     pub heat_yaw: Vec<f32>,
     pub actuator: ActuatorModel,
+    /// Action delay of every run but the latency sweep [s].
+    pub action_delay_s: f64,
     /// Length of the trot acceptance runs (vx 0, 0.5, 1.0) [s].
     pub acceptance_seconds: f64,
     pub footswing_heights: Vec<f32>,
@@ -48,6 +50,7 @@ impl Default for EvalConfig {
             heat_vx: vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0],
             heat_yaw: vec![-2.0, -1.0, 0.0, 1.0, 2.0],
             actuator: ActuatorModel::Pd,
+            action_delay_s: 0.0,
             acceptance_seconds: 20.0,
             footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
             videos: false,
@@ -71,7 +74,7 @@ fn one_run(
     patch: CommandPatch,
     seed: u64,
 ) -> Result<Metrics, String> {
-    one_run_with_latency(policy, cfg, terrain, patch, seed, 0.0, 0.0)
+    one_run_with_latency(policy, cfg, terrain, patch, seed, cfg.action_delay_s, 0.0)
 }
 
 /// One `behaviour.csv` row: table, command, then the eight means of [`behaviour_tables`].
@@ -254,6 +257,12 @@ fn key_videos(
         let mut rc = RunConfig::new(Scenario::load(&name)?);
         rc.seconds = Some(cfg.video_seconds);
         rc.actuator = cfg.actuator;
+        rc.action_delay_s = Some(
+            rc.scenario
+                .latency
+                .action_delay_s
+                .unwrap_or(cfg.action_delay_s),
+        );
         rc.physics = cfg.physics.clone();
         let path = out.join(format!("video_{name}.gif"));
         rc.video = Some(crate::video::VideoConfig::new(&path));
@@ -284,8 +293,8 @@ pub fn run_eval(
     let _ = writeln!(md, "# wtw-sim eval\n\n{policy_note}\n");
     let _ = writeln!(
         md,
-        "{} s per run, {} seed(s), actuator {:?}. Metrics as in docs/sim-harness.md (1 = perfect).\n",
-        cfg.seconds, cfg.seeds, cfg.actuator
+        "{} s per run, {} seed(s), actuator {:?}, action delay {:.0} ms (the latency table sweeps it). Metrics as in docs/sim-harness.md (1 = perfect).\n",
+        cfg.seconds, cfg.seeds, cfg.actuator, cfg.action_delay_s * 1e3
     );
 
     if cfg.videos {

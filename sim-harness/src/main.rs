@@ -165,9 +165,10 @@ struct PolicyArgs {
     /// Adaptation module for a body-only --policy file.
     #[arg(long)]
     adaptation: Option<PathBuf>,
-    /// Actuator model: pd (the drivers' PD law) or net (the WTW actuator network).
-    #[arg(long, default_value = "pd")]
-    actuator: String,
+    /// Actuator model: pd (the drivers' PD law) or net (the WTW actuator network). Default: the
+    /// one the policy file says it was trained with, else pd.
+    #[arg(long)]
+    actuator: Option<String>,
     /// Physics model: full (evaluation's) or training (the trainer's cheaper solver settings;
     /// for measuring the gap between the two).
     #[arg(long, default_value = "full")]
@@ -265,6 +266,10 @@ struct EvalArgs {
     /// Also render the key scenarios (one clip per gait, the platforms) to video_*.gif.
     #[arg(long)]
     video: bool,
+    /// Action delay of every run but the latency sweep [ms]. Default: the delay the policy file
+    /// says it was trained with, else 0.
+    #[arg(long)]
+    action_delay_ms: Option<f64>,
 }
 
 fn main() -> ExitCode {
@@ -437,9 +442,17 @@ fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
+/// The policy and what to simulate it under: `--actuator` if given, else the actuator the policy
+/// file says it was trained with, else PD. The file's training delay is returned for the caller
+/// to apply where neither a flag nor the scenario sets one.
+fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel, Option<f64>), String> {
     let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?;
-    Ok((spec, ActuatorModel::parse(&args.actuator)?))
+    let trained = spec.trained();
+    let actuator = match &args.actuator {
+        Some(a) => ActuatorModel::parse(a)?,
+        None => trained.map_or(ActuatorModel::Pd, |t| t.actuator),
+    };
+    Ok((spec, actuator, trained.map(|t| t.action_delay_s)))
 }
 
 fn bridge(args: &BridgeArgs) -> Result<(), String> {
@@ -537,14 +550,18 @@ fn run(args: &RunArgs) -> Result<(), String> {
     if args.robot != "go1" {
         return run_legged_gym(args);
     }
-    let (spec, actuator) = load_policy(&args.policy)?;
+    let (spec, actuator, trained_delay) = load_policy(&args.policy)?;
     let scenario = Scenario::load(&args.scenario)?;
+    // The flag, else the scenario's latency, else the policy's training delay, else none.
+    let delay = (args.action_delay_ms.map(|ms| ms / 1000.0))
+        .or(scenario.latency.action_delay_s)
+        .or(trained_delay);
     let mut cfg = RunConfig::new(scenario);
     cfg.seconds = args.seconds;
     cfg.seed = args.seed;
     cfg.actuator = actuator;
     cfg.physics = wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?;
-    cfg.action_delay_s = args.action_delay_ms.map(|ms| ms / 1000.0);
+    cfg.action_delay_s = delay;
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
@@ -623,13 +640,27 @@ fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
     let t = &r.timing;
     outln!("{}", spec.disclaimer());
     outln!(
-        "scenario {} | {:.1} s | seed {} | policy {} | actuator {:?}",
+        "scenario {} | {:.1} s | seed {} | policy {} | actuator {:?} | action delay {:.0} ms",
         r.scenario,
         r.seconds,
         r.seed,
         spec.label(),
-        actuator
+        actuator,
+        r.action_delay_s * 1e3
     );
+    if let Some(t) = spec.trained() {
+        let same = t.actuator == actuator && (t.action_delay_s - r.action_delay_s).abs() < 1e-9;
+        outln!(
+            "trained under: actuator {:?}, action delay {:.0} ms{}",
+            t.actuator,
+            t.action_delay_s * 1e3,
+            if same {
+                " (this run)"
+            } else {
+                " (not this run)"
+            }
+        );
+    }
     outln!("+----------------------+------------+");
     let row = |k: &str, v: String| outln!("| {k:<20} | {v:>10} |");
     row("survival", format!("{:.3}", m.survival));
@@ -672,6 +703,7 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
         "scenario": r.scenario,
         "policy": spec.label(),
         "actuator": format!("{actuator:?}").to_lowercase(),
+        "action_delay_s": r.action_delay_s,
         "seconds": r.seconds,
         "seed": r.seed,
         "survival": m.survival,
@@ -697,11 +729,23 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
 }
 
 fn eval(args: &EvalArgs) -> Result<(), String> {
-    let (spec, actuator) = load_policy(&args.policy)?;
+    let (spec, actuator, trained_delay) = load_policy(&args.policy)?;
+    let action_delay_s = args
+        .action_delay_ms
+        .map(|ms| ms / 1000.0)
+        .or(trained_delay)
+        .unwrap_or(0.0);
+    if !(action_delay_s.is_finite() && (0.0..=0.1).contains(&action_delay_s)) {
+        return Err(format!(
+            "--action-delay-ms {}: must be in [0, 100]",
+            action_delay_s * 1e3
+        ));
+    }
     let cfg = wtw_sim::eval::EvalConfig {
         seeds: args.seeds,
         seconds: args.seconds,
         actuator,
+        action_delay_s,
         videos: args.video,
         physics: wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?,
         ..Default::default()

@@ -3,9 +3,10 @@
 //! published WTW shape (30 × 70 history) or the reduced shape the project trains
 //! ([`SmallPolicy`], 5 × 70, run on the newest frames of the same 30-frame controller).
 
+use crate::actuator::ActuatorModel;
 use std::path::Path;
 use wtw_core::mlp::MlpError;
-use wtw_core::policy::{Policy, PolicyOutput, WtwOrSmall, WtwPolicy};
+use wtw_core::policy::{AnyShape, Policy, PolicyOutput, WtwPolicy};
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
@@ -27,7 +28,7 @@ pub enum Go1Policy<'a> {
     Zero,
     /// Adaptation module + body: the published shape (a trained policy, or the random stand-in
     /// body) or the reduced trained shape, reading the newest 5 of the 30 frames.
-    Trained(WtwOrSmall<'a>),
+    Trained(AnyShape<'a>),
 }
 
 impl Policy for Go1Policy<'_> {
@@ -57,12 +58,92 @@ impl Policy for Go1Policy<'_> {
     }
 }
 
+/// Blob tensor holding the action delay a policy was trained with [s] (one f32). The trainer
+/// writes it beside the networks; the core's loaders read only `adaptation.*`/`body.*` and
+/// ignore it.
+pub const META_ACTION_DELAY: &str = "meta.train_action_delay_s";
+/// Blob tensor holding the actuator model a policy was trained with (one f32: 0 PD, 1 net).
+pub const META_ACTUATOR: &str = "meta.train_actuator";
+
+/// The simulated conditions a policy was trained under, carried in its file, so that
+/// `wtw-sim run`/`eval` evaluate it there unless told otherwise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainingCondition {
+    pub action_delay_s: f64,
+    pub actuator: ActuatorModel,
+}
+
+impl TrainingCondition {
+    /// The two meta tensors, for a policy file.
+    pub fn to_tensors(&self) -> Result<OwnedTensors, String> {
+        let one = |name: &str, v: f32| -> Result<wtw_core::weights::owned::OwnedTensor, String> {
+            Ok(wtw_core::weights::owned::OwnedTensor {
+                name: name.to_string(),
+                shape: wtw_core::weights::Shape::new(&[1]).ok_or("shape")?,
+                data: vec![v],
+            })
+        };
+        let actuator = match self.actuator {
+            ActuatorModel::Pd => 0.0,
+            ActuatorModel::Net => 1.0,
+        };
+        Ok(OwnedTensors {
+            tensors: vec![
+                one(META_ACTION_DELAY, self.action_delay_s as f32)?,
+                one(META_ACTUATOR, actuator)?,
+            ],
+        })
+    }
+
+    /// Reads the condition from a policy file's meta tensors: `None` when it has none (a
+    /// published or older file), an error when they are present but malformed.
+    pub fn from_tensors(file: &OwnedTensors) -> Result<Option<Self>, String> {
+        let find = |name: &str| file.tensors.iter().find(|t| t.name == name);
+        let (delay, actuator) = match (find(META_ACTION_DELAY), find(META_ACTUATOR)) {
+            (None, None) => return Ok(None),
+            (Some(d), Some(a)) => (d, a),
+            _ => {
+                return Err(format!(
+                    "policy file: {META_ACTION_DELAY} and {META_ACTUATOR} come together"
+                ))
+            }
+        };
+        let value = |t: &wtw_core::weights::owned::OwnedTensor| match t.data.as_slice() {
+            [v] if v.is_finite() => Ok(*v),
+            _ => Err(format!("policy file: {} must be one finite value", t.name)),
+        };
+        let action_delay_s = f64::from(value(delay)?);
+        if !(0.0..=0.1).contains(&action_delay_s) {
+            return Err(format!(
+                "policy file: {META_ACTION_DELAY} {action_delay_s} outside [0, 0.1] s"
+            ));
+        }
+        let actuator = match value(actuator)? {
+            0.0 => ActuatorModel::Pd,
+            1.0 => ActuatorModel::Net,
+            v => {
+                return Err(format!(
+                    "policy file: {META_ACTUATOR} {v}: expected 0 (pd) or 1 (net)"
+                ))
+            }
+        };
+        // Stored as f32: round to the microsecond so 0.02 reads back as 0.02.
+        let action_delay_s = (action_delay_s * 1e6).round() / 1e6;
+        Ok(Some(TrainingCondition {
+            action_delay_s,
+            actuator,
+        }))
+    }
+}
+
 /// Weights a [`Go1Policy::Trained`] borrows from; keep it alive while the policy runs.
 pub struct PolicyWeights {
     pub adaptation: OwnedTensors,
     pub body: OwnedTensors,
     /// What the user asked for, for reports.
     pub label: String,
+    /// What the file says it was trained under (`None`: it does not say).
+    pub trained: Option<TrainingCondition>,
 }
 
 /// What `--policy` names.
@@ -85,6 +166,7 @@ impl PolicySpec {
         } else {
             OwnedTensors::from_file(Path::new(policy))?
         };
+        let trained = TrainingCondition::from_tensors(&file)?;
         let has = |p: &str| file.tensors.iter().any(|t| t.name.starts_with(p));
         let weights = if has("adaptation.") && has("body.") {
             let split = |p: &str| OwnedTensors {
@@ -99,6 +181,7 @@ impl PolicySpec {
                 adaptation: split("adaptation."),
                 body: split("body."),
                 label: policy.to_string(),
+                trained,
             }
         } else {
             let path = adaptation.unwrap_or(Path::new(DEFAULT_ADAPTATION));
@@ -106,6 +189,7 @@ impl PolicySpec {
                 adaptation: OwnedTensors::from_file(path)?,
                 body: file,
                 label: policy.to_string(),
+                trained,
             }
         };
         // Check now that the networks build, so errors surface before a run starts.
@@ -117,6 +201,15 @@ impl PolicySpec {
         match self {
             PolicySpec::Zero => Ok(Go1Policy::Zero),
             PolicySpec::Files(w) => w.policy(),
+        }
+    }
+
+    /// The condition the policy file says it was trained under (`zero` and files without it:
+    /// `None`).
+    pub fn trained(&self) -> Option<TrainingCondition> {
+        match self {
+            PolicySpec::Zero => None,
+            PolicySpec::Files(w) => w.trained,
         }
     }
 
@@ -139,8 +232,56 @@ impl PolicySpec {
 
 impl PolicyWeights {
     fn policy(&self) -> Result<Go1Policy<'_>, String> {
-        WtwOrSmall::load_modules(&self.adaptation.source(), &self.body.source())
+        AnyShape::load_modules(&self.adaptation.source(), &self.body.source())
             .map(Go1Policy::Trained)
             .map_err(|e| format!("loading the policy {}: {e}", self.label))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(tensors: &[(&str, Vec<f32>)]) -> OwnedTensors {
+        OwnedTensors {
+            tensors: tensors
+                .iter()
+                .map(|(n, d)| wtw_core::weights::owned::OwnedTensor {
+                    name: n.to_string(),
+                    shape: wtw_core::weights::Shape::new(&[d.len()]).unwrap(),
+                    data: d.clone(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn the_training_condition_round_trips_through_a_blob() {
+        for (delay, actuator) in [(0.02, ActuatorModel::Pd), (0.03, ActuatorModel::Net)] {
+            let c = TrainingCondition {
+                action_delay_s: delay,
+                actuator,
+            };
+            let bytes = c.to_tensors().unwrap().to_blob().unwrap();
+            let back = OwnedTensors::from_bytes(&bytes).unwrap();
+            assert_eq!(TrainingCondition::from_tensors(&back).unwrap(), Some(c));
+        }
+        assert_eq!(TrainingCondition::from_tensors(&with(&[])).unwrap(), None);
+    }
+
+    #[test]
+    fn a_malformed_training_condition_is_refused() {
+        let d = |v: Vec<f32>| (META_ACTION_DELAY, v);
+        let a = |v: Vec<f32>| (META_ACTUATOR, v);
+        for bad in [
+            with(&[d(vec![0.02])]),                    // one without the other
+            with(&[d(vec![0.02, 0.0]), a(vec![0.0])]), // two values
+            with(&[d(vec![f32::NAN]), a(vec![0.0])]),
+            with(&[d(vec![-0.01]), a(vec![0.0])]),
+            with(&[d(vec![0.5]), a(vec![0.0])]),
+            with(&[d(vec![0.02]), a(vec![2.0])]),
+        ] {
+            assert!(TrainingCondition::from_tensors(&bad).is_err(), "{bad:?}");
+        }
     }
 }

@@ -112,6 +112,8 @@ pub struct RunResult {
     pub fault: Option<String>,
     /// Ticks on which the controller clamped a command to its trained range.
     pub clamped_ticks: u64,
+    /// The action delay the run simulated [s].
+    pub action_delay_s: f64,
     #[serde(skip)]
     pub trace: Vec<TraceTick>,
     #[serde(skip)]
@@ -140,7 +142,8 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     }
     let delay = cfg
         .action_delay_s
-        .unwrap_or(scenario.latency.action_delay_s);
+        .or(scenario.latency.action_delay_s)
+        .unwrap_or(0.0);
     let drop_p = cfg
         .drop_probability
         .unwrap_or(scenario.latency.drop_probability);
@@ -324,6 +327,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         fell_at,
         fault: controller.fault().map(|f| format!("{f:?}")),
         clamped_ticks,
+        action_delay_s: delay,
         trace,
     })
 }

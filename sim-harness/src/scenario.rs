@@ -31,8 +31,9 @@ pub struct FrictionChange {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Latency {
-    /// Delay from target written to target applied [s] (0–0.03 typical).
-    pub action_delay_s: f64,
+    /// Delay from target written to target applied [s] (0–0.03 typical). Unset: the delay the
+    /// policy was trained with when its file says (`wtw-sim run`), else none.
+    pub action_delay_s: Option<f64>,
     /// Probability that a tick's targets never reach the robot (it keeps the last ones).
     pub drop_probability: f64,
 }

@@ -165,6 +165,37 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
         last["controller_us_p50"].as_f64().unwrap() > 0.0,
         "the network ran: {last}"
     );
+    // The export says what it trained under (the tiny config: PD, the reference's 30 ms), and
+    // a run without flags simulates exactly that; a flag still wins.
+    let file = wtw_core::weights::owned::OwnedTensors::from_file(&policy).unwrap();
+    let trained = wtw_sim::policy::TrainingCondition::from_tensors(&file).unwrap();
+    assert_eq!(
+        trained,
+        Some(wtw_sim::policy::TrainingCondition {
+            action_delay_s: 0.03,
+            actuator: wtw_sim::actuator::ActuatorModel::Pd
+        })
+    );
+    assert_eq!(last["action_delay_s"].as_f64(), Some(0.03), "{last}");
+    assert_eq!(last["actuator"].as_str(), Some("pd"), "{last}");
+    let (ok, stdout, stderr) = wtw_sim(&[
+        "run",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--scenario",
+        "stand",
+        "--seconds",
+        "0.2",
+        "--action-delay-ms",
+        "0",
+        "--actuator",
+        "net",
+        "--json",
+    ]);
+    assert!(ok, "{stdout}\n{stderr}");
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(last["action_delay_s"].as_f64(), Some(0.0), "{last}");
+    assert_eq!(last["actuator"].as_str(), Some("net"), "{last}");
 
     // A changed config is refused on resume; a bad one is refused at once.
     let changed = tiny_config(&dir, 3).replace("tiny-3", "tiny-3b");
@@ -189,6 +220,11 @@ fn the_embedded_default_policy_loads_and_runs() {
     let (ok, stdout, stderr) = wtw_sim(&["run", "--scenario", "stand", "--seconds", "1", "--json"]);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("policy default"), "{stdout}");
+    // The default policy's file carries its training condition (PD, 20 ms: its config.json),
+    // and the run took it.
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(last["action_delay_s"].as_f64(), Some(0.02), "{last}");
+    assert_eq!(last["actuator"].as_str(), Some("pd"), "{last}");
 }
 
 /// `ppo.overlap` (the next rollout during the update, one update old): runs, logs its iterations

@@ -2,14 +2,14 @@
 //! the published WTW shape (the stand-in body) and once with the project's trained default
 //! policy (the core's `default-policy` blob, the reduced shape) — prints the first joint targets
 //! of each, and exits 0 only if every target was finite, within limits and not the safe state.
-//! The blob's tensor shapes pick the policy type (`WtwOrSmall`, fixed sizes, no heap). No std,
+//! The blob's tensor shapes pick the policy type (`AnyShape`, fixed sizes, no heap). No std,
 //! no heap, no libc: the entry point, `memcpy`/`memset` and the exit are written here.
 #![no_std]
 #![no_main]
 
 use core::fmt::Write;
 use core::mem::MaybeUninit;
-use wtw_core::policy::WtwOrSmall;
+use wtw_core::policy::AnyShape;
 use wtw_core::weights::blob::{Aligned, Blob};
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, GO1_WTW};
 
@@ -21,7 +21,7 @@ static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), 
 /// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy).
 static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 2] =
     [MaybeUninit::uninit(), MaybeUninit::uninit()];
-static mut CONTROLLER: [MaybeUninit<Controller<WtwOrSmall<'static>, 30>>; 2] =
+static mut CONTROLLER: [MaybeUninit<Controller<AnyShape<'static>, 30>>; 2] =
     [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
 core::arch::global_asm!(
@@ -89,7 +89,7 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
             return 2;
         }
     };
-    let policy = match WtwOrSmall::load_modules(blob, blob) {
+    let policy = match AnyShape::load_modules(blob, blob) {
         Ok(p) => p,
         Err(e) => {
             let _ = writeln!(out, "weights rejected: {e}");

@@ -192,9 +192,16 @@ fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Res
     Ok(())
 }
 
-/// Writes the deployable policy (`policy.wtwb`).
-fn export_policy(out: &Path, ppo: &Ppo) -> Result<(), String> {
-    let policy = ppo.model.export_policy().map_err(err)?;
+/// Writes the deployable policy (`policy.wtwb`): the networks, and the action delay and
+/// actuator model it trained with (`crate::policy::TrainingCondition`), which `wtw-sim run` and
+/// `eval` then default to.
+fn export_policy(out: &Path, ppo: &Ppo, cfg: &TrainConfig) -> Result<(), String> {
+    let mut policy = ppo.model.export_policy().map_err(err)?;
+    let condition = crate::policy::TrainingCondition {
+        action_delay_s: cfg.env.action_delay_s,
+        actuator: crate::actuator::ActuatorModel::parse(&cfg.env.actuator)?,
+    };
+    policy.extend(condition.to_tensors()?);
     let blob =
         wtw_core::weights::blob::to_vec(&policy.source()).map_err(|e| err(format!("{e:?}")))?;
     write_atomic(&out.join("policy.wtwb"), &blob)
@@ -551,7 +558,7 @@ fn run<const F: usize, const LEN: usize>(
         }
         if state.iteration.is_multiple_of(cfg.run.checkpoint_every) {
             save_checkpoint(out, &ppo, &state)?;
-            export_policy(out, &ppo)?;
+            export_policy(out, &ppo, cfg)?;
             log.flush().map_err(err)?;
             let _ = crate::plot::write_training_curves(&log_path, &out.join("curves.png"));
         }
@@ -573,7 +580,7 @@ fn run<const F: usize, const LEN: usize>(
         b.finish_and_clear();
     }
     save_checkpoint(out, &ppo, &state)?;
-    export_policy(out, &ppo)?;
+    export_policy(out, &ppo, cfg)?;
     log.flush().map_err(err)?;
     crate::plot::write_training_curves(&log_path, &out.join("curves.png"))?;
     std::fs::write(
