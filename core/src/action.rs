@@ -2,7 +2,7 @@
 //! 0.25 (hips a further ×0.5), add the default pose, clamp to the joint limits, remap to SDK order.
 
 use crate::config::RobotConfig;
-use crate::types::{JointTargets, NUM_JOINTS};
+use crate::types::{clamp_total, JointTargets, NUM_JOINTS};
 
 /// Policy-order hip indices (FL, FR, RL, RR hips).
 pub const HIP_INDICES: [usize; 4] = [0, 3, 6, 9];
@@ -14,7 +14,7 @@ pub fn clip_actions(cfg: &RobotConfig, raw: &[f32; NUM_JOINTS]) -> [f32; NUM_JOI
         if a.is_nan() {
             0.0
         } else {
-            a.clamp(-cfg.action_clip, cfg.action_clip)
+            clamp_total(a, -cfg.action_clip, cfg.action_clip)
         }
     })
 }
@@ -32,7 +32,7 @@ pub fn targets_from_actions(cfg: &RobotConfig, actions: &[f32; NUM_JOINTS]) -> (
         }
         // q_default as the deploy holds it (`RobotConfig::constant`; the WTW deploy's f64, § 9).
         let q = (delta as f64 + cfg.constant(cfg.default_pose[i])) as f32;
-        let c = q.clamp(cfg.q_min[i], cfg.q_max[i]);
+        let c = clamp_total(q, cfg.q_min[i], cfg.q_max[i]);
         if c != q {
             limited_sim |= 1 << i;
         }

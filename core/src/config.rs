@@ -104,7 +104,85 @@ pub const GO1_WTW: RobotConfig = RobotConfig {
     f64_constants: true,
 };
 
+/// A [`RobotConfig`] field that cannot drive a robot (named as in the struct).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConfigError {
+    pub field: &'static str,
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "robot config: {} is not finite, out of order or out of range",
+            self.field
+        )
+    }
+}
+
 impl RobotConfig {
+    /// Checks what the controller relies on: every value finite, `q_min ≤ default_pose ≤ q_max`
+    /// per joint, `command_min ≤ command_max`, gains and damping ≥ 0, `action_clip` and `dt`
+    /// > 0, and `joint_map` a permutation of 0..12. `Controller::new` refuses a config that fails.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field| Err(ConfigError { field });
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        let mut seen = [false; NUM_JOINTS];
+        for &k in &self.joint_map {
+            match seen.get_mut(k) {
+                Some(s) if !*s => *s = true,
+                _ => return bad("joint_map"),
+            }
+        }
+        if !finite(&self.default_pose) {
+            return bad("default_pose");
+        }
+        if !finite(&self.q_min) || !finite(&self.q_max) {
+            return bad("q_min/q_max");
+        }
+        for i in 0..NUM_JOINTS {
+            if !(self.q_min[i] <= self.default_pose[i] && self.default_pose[i] <= self.q_max[i]) {
+                return bad("q_min/q_max");
+            }
+        }
+        if !(self.kp.is_finite() && self.kp >= 0.0) {
+            return bad("kp");
+        }
+        if !(self.kd.is_finite() && self.kd >= 0.0) {
+            return bad("kd");
+        }
+        if !(self.safe_kd.is_finite() && self.safe_kd >= 0.0) {
+            return bad("safe_kd");
+        }
+        if !(self.action_clip.is_finite() && self.action_clip > 0.0) {
+            return bad("action_clip");
+        }
+        if !(self.action_scale.is_finite() && self.hip_scale.is_finite()) {
+            return bad("action_scale/hip_scale");
+        }
+        if !finite(&self.command_scales) {
+            return bad("command_scales");
+        }
+        if !finite(&self.command_min) || !finite(&self.command_max) {
+            return bad("command_min/command_max");
+        }
+        if self
+            .command_min
+            .iter()
+            .zip(&self.command_max)
+            .any(|(lo, hi)| lo > hi)
+        {
+            return bad("command_min/command_max");
+        }
+        if !(self.dof_pos_scale.is_finite() && self.dof_vel_scale.is_finite()) {
+            return bad("dof_pos_scale/dof_vel_scale");
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return bad("dt");
+        }
+        Ok(())
+    }
+
     /// Policy-order values → SDK order.
     pub fn to_sdk<T: Copy>(&self, sim: &[T; NUM_JOINTS]) -> [T; NUM_JOINTS] {
         core::array::from_fn(|k| sim[self.joint_map[k] % NUM_JOINTS])
@@ -182,6 +260,29 @@ pub const GO2_LEGGED_GYM: RobotConfig = RobotConfig {
 #[cfg(test)]
 mod decimal_tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_configs_validate_and_broken_ones_name_their_field() {
+        assert_eq!(GO1_WTW.validate(), Ok(()));
+        assert_eq!(GO2_LEGGED_GYM.validate(), Ok(()));
+        let field = |f: fn(&mut RobotConfig)| {
+            let mut c = GO1_WTW;
+            f(&mut c);
+            c.validate().map_err(|e| e.field)
+        };
+        assert_eq!(field(|c| c.joint_map[0] = 4), Err("joint_map"));
+        assert_eq!(field(|c| c.joint_map[0] = 12), Err("joint_map"));
+        assert_eq!(field(|c| c.q_min[2] = 0.0), Err("q_min/q_max")); // above the default pose
+        assert_eq!(field(|c| c.q_max[0] = f32::NAN), Err("q_min/q_max"));
+        assert_eq!(field(|c| c.kp = -1.0), Err("kp"));
+        assert_eq!(field(|c| c.safe_kd = f32::INFINITY), Err("safe_kd"));
+        assert_eq!(field(|c| c.action_clip = -10.0), Err("action_clip"));
+        assert_eq!(
+            field(|c| c.command_min[4] = 5.0),
+            Err("command_min/command_max")
+        );
+        assert_eq!(field(|c| c.dt = 0.0), Err("dt"));
+    }
 
     #[test]
     fn decimal_recovers_the_python_floats_of_the_constants() {

@@ -138,6 +138,8 @@ pub type WtwController<P> = Controller<P, 30>;
 pub enum ControllerError {
     /// The policy reads a history of a different length than `F × N`.
     HistoryLength { policy: usize, controller: usize },
+    /// The robot config fails [`RobotConfig::validate`].
+    Config(crate::config::ConfigError),
 }
 
 impl<P: Policy, const F: usize> Controller<P, F> {
@@ -165,6 +167,7 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
                 controller: F * N,
             });
         }
+        config.validate().map_err(ControllerError::Config)?;
         Ok(Controller {
             policy,
             observation,

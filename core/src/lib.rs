@@ -9,7 +9,10 @@
 //! [`policy`] ([`mlp`] networks loaded from [`weights`]), [`action`] map, out; the
 //! [`gait`] clock and the [`config`] of a robot/policy pair alongside.
 // No panicking shortcuts in the controller: errors are returned or end in the safe state
-// (tests may unwrap). Checked by clippy with -D warnings in CI.
+// (tests may unwrap). Checked by clippy with -D warnings in CI. Indexing is not linted (fixed-size
+// arrays and loop indices everywhere): instead the firmware example's link is the proof that no
+// panic path survives optimisation — its panic handler calls an undefined symbol
+// (examples/nostd-link, scripts/nostd-link.sh, docs/firmware.md).
 #![cfg_attr(
     not(test),
     deny(

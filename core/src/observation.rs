@@ -2,7 +2,7 @@
 //! in f64, rounded once to f32 (`observation-and-action.md` § 2, § 9).
 
 use crate::config::RobotConfig;
-use crate::types::{Command, SensorFrame, NUM_COMMANDS, NUM_FEET, NUM_JOINTS};
+use crate::types::{clamp_total, Command, SensorFrame, NUM_COMMANDS, NUM_FEET, NUM_JOINTS};
 use nalgebra::{Rotation3, Vector3};
 
 /// Values in one frame.
@@ -52,7 +52,7 @@ pub fn clamp_command(cfg: &RobotConfig, command: &Command) -> Option<(Command, C
         if !v.is_finite() {
             return None;
         }
-        let c = v.clamp(cfg.command_min[i], cfg.command_max[i]);
+        let c = clamp_total(*v, cfg.command_min[i], cfg.command_max[i]);
         if c != *v {
             mask |= 1 << i;
         }

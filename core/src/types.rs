@@ -219,3 +219,54 @@ impl Default for Command {
 pub(crate) fn all_finite(v: &[f32]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
+
+/// `v` clamped to `[lo, hi]`, for bounds that come from a [`RobotConfig`](crate::RobotConfig)
+/// rather than constants. `f32::clamp` panics when `lo > hi` or either is NaN — a malformed
+/// config would then panic the controller. This one never panics: it returns exactly what
+/// `f32::clamp` returns whenever that would not panic (NaN `v` stays NaN); with crossed or NaN
+/// bounds it returns `lo` where `v < lo`, else `hi` where `v > hi`, else `v`.
+#[inline]
+pub fn clamp_total(v: f32, lo: f32, hi: f32) -> f32 {
+    if v < lo {
+        lo
+    } else if v > hi {
+        hi
+    } else {
+        v
+    }
+}
+
+#[cfg(test)]
+mod clamp_tests {
+    use super::clamp_total;
+
+    #[test]
+    fn clamp_total_is_f32_clamp_where_that_is_defined_and_never_panics() {
+        let values = [
+            -3.0f32,
+            -1.0,
+            -0.0,
+            0.0,
+            0.5,
+            1.0,
+            2.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for &v in &values {
+            for (lo, hi) in [(-1.0f32, 1.0f32), (0.0, 0.0), (-0.0, 0.0), (0.5, 2.0)] {
+                assert_eq!(
+                    clamp_total(v, lo, hi).to_bits(),
+                    v.clamp(lo, hi).to_bits(),
+                    "{v} in [{lo}, {hi}]"
+                );
+            }
+        }
+        assert!(clamp_total(f32::NAN, -1.0, 1.0).is_nan());
+        // Crossed or NaN bounds: a value, not a panic.
+        assert_eq!(clamp_total(0.0, 1.0, -1.0), 1.0);
+        assert_eq!(clamp_total(5.0, 1.0, -1.0), -1.0);
+        assert_eq!(clamp_total(-5.0, 1.0, -1.0), 1.0);
+        assert_eq!(clamp_total(0.25, f32::NAN, f32::NAN), 0.25);
+    }
+}

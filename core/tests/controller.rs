@@ -229,6 +229,18 @@ fn a_policy_for_another_history_length_is_refused() {
     assert!(Controller::<_, 29>::new(p, GO1_WTW, ControllerOptions::default()).is_err());
 }
 
+#[test]
+fn a_config_the_controller_cannot_run_is_refused_naming_the_field() {
+    let t = tensors();
+    let p = WtwPolicy::from_owned(&t.0, &t.1).unwrap();
+    let mut config = GO1_WTW;
+    config.action_clip = -10.0; // `f32::clamp(-(-10), -10)` would panic on every tick
+    match Controller::<_, 30>::new(p, config, ControllerOptions::default()) {
+        Err(wtw_core::controller::ControllerError::Config(e)) => assert_eq!(e.field, "action_clip"),
+        other => panic!("expected a config error, got {:?}", other.map(|_| ())),
+    }
+}
+
 /// A policy that outputs zeros, for any history length.
 struct Zero<const H: usize>;
 impl<const H: usize> wtw_core::Policy for Zero<H> {

@@ -235,9 +235,13 @@ fn portable_matvec_f16(
     n: usize,
 ) {
     let h = head.len();
+    if n == 0 {
+        return; // `Kernel::matvec_f16` has written NaN already; no zero-size chunks
+    }
     for ((yj, row), bj) in y.iter_mut().zip(rows.chunks_exact(n)).zip(bias) {
-        let (rh, rt) = row.split_at(h);
-        *yj = bj + dot_f16_portable(rh, head) + dot_f16_portable(rt, tail);
+        if let Some((rh, rt)) = row.split_at_checked(h) {
+            *yj = bj + dot_f16_portable(rh, head) + dot_f16_portable(rt, tail);
+        }
     }
 }
 
@@ -251,9 +255,13 @@ fn portable_matvec_i8(
     n: usize,
 ) {
     let h = head.len();
+    if n == 0 {
+        return;
+    }
     for (((yj, row), bj), sj) in y.iter_mut().zip(rows.chunks_exact(n)).zip(bias).zip(scales) {
-        let (rh, rt) = row.split_at(h);
-        *yj = bj + sj * (dot_i8_portable(rh, head) + dot_i8_portable(rt, tail));
+        if let Some((rh, rt)) = row.split_at_checked(h) {
+            *yj = bj + sj * (dot_i8_portable(rh, head) + dot_i8_portable(rt, tail));
+        }
     }
 }
 
@@ -297,9 +305,13 @@ fn portable_matvec(
     n: usize,
 ) {
     let h = head.len();
+    if n == 0 {
+        return;
+    }
     for ((yj, row), bj) in y.iter_mut().zip(rows.chunks_exact(n)).zip(bias) {
-        let (rh, rt) = row.split_at(h);
-        *yj = bj + dot_portable(rh, head) + dot_portable(rt, tail);
+        if let Some((rh, rt)) = row.split_at_checked(h) {
+            *yj = bj + dot_portable(rh, head) + dot_portable(rt, tail);
+        }
     }
 }
 
@@ -465,7 +477,7 @@ mod x86 {
             total = _mm256_add_ps(total, a);
         }
         let mut s = hsum(total);
-        for &x in &v[8 * lane..] {
+        for &x in v.get(8 * lane..).unwrap_or(&[]) {
             s += x;
         }
         s
@@ -529,12 +541,14 @@ mod x86 {
             tail,
             |r, x| dot8(r, x),
             |row, sum| {
-                y[row] = bias[row] + sum;
+                if let (Some(yr), Some(b)) = (y.get_mut(row), bias.get(row)) {
+                    *yr = b + sum;
+                }
             },
         );
-        while j < m {
+        while let (Some(yj), Some(b)) = (y.get_mut(j), bias.get(j)) {
             let r = base.add(j * n);
-            y[j] = bias[j] + dot1(r, head) + dot1(r.add(h), tail);
+            *yj = b + dot1(r, head) + dot1(r.add(h), tail);
             j += 1;
         }
     }
@@ -585,12 +599,15 @@ mod x86 {
             tail,
             |r, x| dot8_f16(r, x),
             |row, sum| {
-                y[row] = bias[row] + sum;
+                if let (Some(yr), Some(b)) = (y.get_mut(row), bias.get(row)) {
+                    *yr = b + sum;
+                }
             },
         );
-        if j < m {
-            let r = &rows[j * n..m * n];
-            super::portable_matvec_f16(r, head, tail, &bias[j..m], &mut y[j..m], n);
+        if let (Some(r), Some(b), Some(y)) =
+            (rows.get(j * n..m * n), bias.get(j..m), y.get_mut(j..m))
+        {
+            super::portable_matvec_f16(r, head, tail, b, y, n);
         }
     }
 
@@ -617,12 +634,20 @@ mod x86 {
             tail,
             |r, x| dot8_i8(r, x),
             |row, sum| {
-                y[row] = bias[row] + scales[row] * sum;
+                if let (Some(yr), Some(b), Some(s)) =
+                    (y.get_mut(row), bias.get(row), scales.get(row))
+                {
+                    *yr = b + s * sum;
+                }
             },
         );
-        if j < m {
-            let r = &rows[j * n..m * n];
-            super::portable_matvec_i8(r, &scales[j..m], head, tail, &bias[j..m], &mut y[j..m], n);
+        if let (Some(r), Some(s), Some(b), Some(y)) = (
+            rows.get(j * n..m * n),
+            scales.get(j..m),
+            bias.get(j..m),
+            y.get_mut(j..m),
+        ) {
+            super::portable_matvec_i8(r, s, head, tail, b, y, n);
         }
     }
 }

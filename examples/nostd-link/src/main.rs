@@ -53,10 +53,31 @@ struct Stdout {
 }
 impl Write for Stdout {
     fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        let n = s.len().min(self.buf.len() - self.len);
-        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        // Truncates when full; no index can fail (the link proof below forbids it).
+        let free = self.buf.get_mut(self.len..).unwrap_or(&mut []);
+        let n = s.len().min(free.len());
+        for (d, b) in free.iter_mut().zip(s.as_bytes()) {
+            *d = *b;
+        }
         self.len += n;
         Ok(())
+    }
+}
+
+/// A float printed with 4 decimals through integer formatting: core's float formatting
+/// (`{:.4}`) keeps bounds checks that the optimiser cannot remove, which the link proof refuses.
+struct Fixed4(f32);
+
+impl core::fmt::Display for Fixed4 {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if !self.0.is_finite() {
+            return f.write_str("non-finite");
+        }
+        // `as` saturates: no overflow whatever the value.
+        let scaled = (self.0 as f64 * 1e4 + if self.0 < 0.0 { -0.5 } else { 0.5 }) as i64;
+        let sign = if scaled < 0 { "-" } else { "" };
+        let m = scaled.unsigned_abs();
+        write!(f, "{sign}{}.{:04}", m / 10_000, m % 10_000)
     }
 }
 
@@ -66,7 +87,7 @@ extern "C" fn rust_main() -> ! {
         len: 0,
     };
     let code = run(&mut out);
-    sys_write(1, &out.buf[..out.len]);
+    sys_write(1, out.buf.get(..out.len).unwrap_or(&[]));
     sys_exit(code)
 }
 
@@ -81,6 +102,11 @@ fn run(out: &mut Stdout) -> i32 {
 /// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and
 /// controller.
 fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
+    // Every input through `black_box`: the optimiser may not use the embedded bytes, the config
+    // or the sensor values to prove a panic path unreachable — the link proof (below) must hold
+    // for any blob, config, sensors and commands.
+    use core::hint::black_box;
+    let bytes = black_box(bytes);
     // SAFETY: single-threaded; each slot is written once here, before any use of it.
     let blob: &'static Blob<'static> = match Blob::parse(bytes) {
         Ok(b) => unsafe { (*core::ptr::addr_of_mut!(BLOB_INDEX))[k].write(b) },
@@ -96,7 +122,9 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
             return 3;
         }
     };
-    let Ok(c) = Controller::<_, 30>::new(policy, GO1_WTW, ControllerOptions::default()) else {
+    let config = black_box(GO1_WTW);
+    let options = black_box(ControllerOptions::default());
+    let Ok(c) = Controller::<_, 30>::new(policy, config, options) else {
         return 4;
     };
     // SAFETY: as above; from here on the controller is only reached through this reference.
@@ -106,14 +134,19 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
     let mut ok = true;
     for tick in 1..=50 {
         sensors.timestamp_us = tick * 20_000;
-        targets = controller.step(&sensors, &Command::IDLE_TROT);
+        targets = controller.step(black_box(&sensors), black_box(&Command::IDLE_TROT));
         ok &= !targets.is_damping() && targets.q_des.iter().all(|q| q.is_finite());
     }
     let latent = controller.last_report().policy.latent;
+    let q = targets.q_des;
     let _ = writeln!(
         out,
-        "wtw-nostd-link: {label}: 50 ticks, ok={ok}, latent=({:.4}, {:.4}), q_des[FR]=({:.4}, {:.4}, {:.4})",
-        latent[0], latent[1], targets.q_des[0], targets.q_des[1], targets.q_des[2]
+        "wtw-nostd-link: {label}: 50 ticks, ok={ok}, latent=({}, {}), q_des[FR]=({}, {}, {})",
+        Fixed4(latent[0]),
+        Fixed4(latent[1]),
+        Fixed4(q[0]),
+        Fixed4(q[1]),
+        Fixed4(q[2])
     );
     if ok {
         0
@@ -122,6 +155,26 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
     }
 }
 
+/// The link-time proof that nothing here can panic. The handler calls a symbol defined nowhere,
+/// so the link succeeds only if the optimiser removed every path to it: no bounds check,
+/// `unwrap`, `clamp` assertion or overflow check left anywhere in the blob reader, the loaders,
+/// `Controller::new/reset/step` or this file, for any input (they all pass through
+/// `black_box`). A reachable panic fails the build with "undefined reference to
+/// `wtw_nostd_link_panic_is_reachable`" (scripts/nostd-link.sh, in CI). Release profile only:
+/// without optimisation the checks are not removed, so the debug build keeps a real handler, as
+/// does feature `find-panics` (build with it, then look for calls to `core::panicking` in
+/// `objdump -d` to find what the proof refused).
+#[cfg(not(any(debug_assertions, feature = "find-panics")))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    extern "C" {
+        fn wtw_nostd_link_panic_is_reachable() -> !;
+    }
+    // SAFETY: never runs — the program does not link while this call is reachable.
+    unsafe { wtw_nostd_link_panic_is_reachable() }
+}
+
+#[cfg(any(debug_assertions, feature = "find-panics"))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     sys_write(2, b"panic\n");
