@@ -9,11 +9,22 @@ mkdir -p "$out"
 cargo build --release -q -p wtw-capi
 lib=target/release/libwtw_capi.a
 # Both policy shapes: the published one (stand-in body) and the trained default policy.
+# The stand-in policy also has an outside reference for its first targets (numpy float64, case
+# "zeros" of the full-step fixture), checked by replay.c through an action map written in C.
+python3 - "$out/zero_history_actions.h" <<'PY'
+import json, sys
+case = json.load(open("tests/data/wtw-standin-body/reference_vectors_full_step.json"))["cases"][8]
+assert case["name"] == "zeros"
+vals = ", ".join(repr(v) for v in case["actions_f64"])
+open(sys.argv[1], "w").write(f"static const double zero_history_actions[12] = {{{vals}}};\n")
+PY
 for policy in standin default; do
   dir="$out/$policy"
   mkdir -p "$dir"
   cargo run --release -q -p wtw-capi --example record -- "$dir" "$policy"
-  gcc -std=c11 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$dir/policy.wtwb\"" \
+  reference=()
+  if [ "$policy" = standin ]; then reference=(-DWTW_ZERO_HISTORY_H="\"$PWD/$out/zero_history_actions.h\""); fi
+  gcc -std=c11 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$dir/policy.wtwb\"" "${reference[@]}" \
     capi/examples/c/replay.c "$lib" -lpthread -ldl -lm -o "$dir/replay_c"
   g++ -std=c++17 -O2 -Wall -Wextra -Werror -Icapi/include -DWTW_BLOB="\"$dir/policy.wtwb\"" \
     capi/examples/c/replay.cpp "$lib" -lpthread -ldl -lm -o "$dir/replay_cpp"

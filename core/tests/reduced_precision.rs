@@ -1,5 +1,8 @@
 //! f16 and int8 weight storage against f32: the 14 full-step reference cases, zero-copy blobs,
-//! and a proptest that the error bounds hold on random histories in the training ranges.
+//! and a proptest that the error bounds hold on random histories in the training ranges. Every
+//! error is also held to what an error model predicts for that input (`model_sigma`: the
+//! number formats' rounding bounds propagated through the linearised network), not to a
+//! multiple of what was once measured.
 //! Error metric throughout: max over the 12 actions of |a − a_f32| / (1 + |a_f32|).
 
 mod common;
@@ -24,10 +27,148 @@ const IN_RANGE: [&str; 4] = [
     "random_uniform_seed20240618_0_pm1",
     "random_normal_seed20240618_1_scale0.1",
 ];
-/// Regression bounds over all 14 cases (about twice the errors measured when this was written:
-/// f16 1.04e-2 and int8 1.21e-1, both at σ = 100).
-const F16_ALL: f64 = 2e-2;
-const I8_ALL: f64 = 2.5e-1;
+
+/// Unit roundoff of f32.
+const U32: f64 = 1.0 / (1u64 << 24) as f64;
+
+/// One layer for the error model: f32 weights `w` [out × in] (row-major) as f64, the
+/// quantisation error bound `dw` per weight, the f32 bias (stored f32 in every format).
+struct BoundLayer {
+    out: usize,
+    inp: usize,
+    w: Vec<f64>,
+    dw: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// Per-weight bounds from the number formats, not from measurement: f16 round-to-nearest has
+/// |Δw| ≤ 2⁻¹¹·|w| for normal values and ≤ 2⁻²⁵ (half the subnormal spacing) below 2⁻¹⁴; int8
+/// with row scale s = max|row|/127 has |Δw| ≤ s/2 plus the f32 rounding of s·q. The test also
+/// checks the quantiser's actual errors against these.
+fn bound_layers(
+    f32_tensors: &wtw_core::weights::owned::OwnedTensors,
+    q: &QuantizedTensors,
+    int8: bool,
+) -> Vec<BoundLayer> {
+    use wtw_core::weights::owned::OwnedData;
+    let w32: Vec<_> = f32_tensors.tensors.iter().collect();
+    let mut layers = Vec::new();
+    let mut qi = 0;
+    for pair in w32.chunks(2) {
+        let (w, b) = (pair[0], pair[1]);
+        let (out, inp) = (w.shape.dims[0], w.shape.dims[1]);
+        let wq = &q.tensors[qi];
+        let dw: Vec<f64> = if int8 {
+            let scales = match &q.tensors[qi + 1].data {
+                OwnedData::F32(s) => s.clone(),
+                _ => panic!("int8 scales must be f32"),
+            };
+            let OwnedData::I8(qv) = &wq.data else {
+                panic!("int8 weights")
+            };
+            let mut dw = vec![0.0; out * inp];
+            for j in 0..out {
+                let s = scales[j] as f64;
+                let max_row = (0..inp)
+                    .map(|i| (w.data[j * inp + i] as f64).abs())
+                    .fold(0.0, f64::max);
+                for i in 0..inp {
+                    let bound = s / 2.0 + U32 * s * 127.0 + (max_row / 127.0 - s).abs() * 127.0;
+                    let actual = (qv[j * inp + i] as f64 * s - w.data[j * inp + i] as f64).abs();
+                    assert!(
+                        actual <= bound,
+                        "int8 quantiser beyond its bound: {actual} > {bound}"
+                    );
+                    dw[j * inp + i] = bound;
+                }
+            }
+            qi += 3;
+            dw
+        } else {
+            let OwnedData::F16(hv) = &wq.data else {
+                panic!("f16 weights")
+            };
+            qi += 2;
+            w.data
+                .iter()
+                .zip(hv)
+                .map(|(&x, h)| {
+                    let x = x as f64;
+                    let bound = (x.abs() / 2048.0).max(1.0 / (1u64 << 25) as f64);
+                    let actual = (h.to_f32() as f64 - x).abs();
+                    assert!(
+                        actual <= bound,
+                        "f16 rounding beyond its bound: {actual} > {bound}"
+                    );
+                    bound
+                })
+                .collect()
+        };
+        layers.push(BoundLayer {
+            out,
+            inp,
+            w: w.data.iter().map(|&v| v as f64).collect(),
+            dw,
+            b: b.data.iter().map(|&v| v as f64).collect(),
+        });
+    }
+    layers
+}
+
+/// The error's standard deviation under the standard quantisation-noise model: each weight's
+/// error independent and uniform in ±δ (variance δ²/3, δ the format bound of `bound_layers`),
+/// propagated through the network linearised at the f32 activations (ELU' = 1 above 0, eʸ
+/// below), errors of different inputs treated as independent. Plus the f32 dot-product
+/// rounding of both computations under the same model (variance n·(u·|w·x|)²/3 per term).
+fn propagate_sigma(layers: &[BoundLayer], x0: &[f64], v0: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let (mut x, mut v) = (x0.to_vec(), v0.to_vec());
+    for (l, layer) in layers.iter().enumerate() {
+        let mut y = vec![0.0; layer.out];
+        let mut vy = vec![0.0; layer.out];
+        for j in 0..layer.out {
+            let (mut acc, mut var, mut round) = (layer.b[j], 0.0, 0.0);
+            for i in 0..layer.inp {
+                let (w, dw) = (layer.w[j * layer.inp + i], layer.dw[j * layer.inp + i]);
+                acc += w * x[i];
+                var += dw * dw / 3.0 * x[i] * x[i] + w * w * v[i];
+                round += (w * x[i]) * (w * x[i]);
+            }
+            y[j] = acc;
+            vy[j] = var + 2.0 * layer.inp as f64 * U32 * U32 * round / 3.0;
+        }
+        if l + 1 < layers.len() {
+            for j in 0..layer.out {
+                let slope = if y[j] > 0.0 { 1.0 } else { y[j].exp() };
+                vy[j] *= slope * slope;
+                y[j] = if y[j] > 0.0 { y[j] } else { y[j].exp_m1() };
+            }
+        }
+        x = y;
+        v = vy;
+    }
+    (x, v)
+}
+
+/// σ of the relative action error (max over actions of σ_j / (1 + |a_j|)) under that model.
+fn model_sigma(adaptation: &[BoundLayer], body: &[BoundLayer], h: &[f32], a32: &[f32; 12]) -> f64 {
+    let x: Vec<f64> = h.iter().map(|&v| v as f64).collect();
+    let (latent, v_latent) = propagate_sigma(adaptation, &x, &vec![0.0; x.len()]);
+    let mut body_in = x.clone();
+    body_in.extend(&latent);
+    let mut v_in = vec![0.0; x.len()];
+    v_in.extend(&v_latent);
+    let (_, v) = propagate_sigma(body, &body_in, &v_in);
+    v.iter()
+        .zip(a32)
+        .map(|(vj, &a)| vj.sqrt() / (1.0 + (a as f64).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// How many σ of the noise model an error may reach before the test calls it a defect. The
+/// largest of 12 roughly Gaussian errors is typically 2σ; the int8 errors, whose rows share a
+/// scale, reached 5σ on one of the 14 reference cases. A kernel or quantiser defect (a wrong
+/// rounding mode, a lost scale, a misplaced row) moves errors by orders of magnitude.
+const SIGMAS: f64 = 8.0;
 
 fn rel(got: &[f32; 12], want: &[f32; 12]) -> f64 {
     got.iter()
@@ -92,13 +233,38 @@ fn reference_cases_stay_within_the_bounds() {
         let p8 = WtwPolicyI8::load(&m.a8.source(), "", &m.b8.source(), "", kernel).unwrap();
         let (mut w16, mut w8, mut w16_ref, mut w8_ref) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut in16, mut in8) = (0.0f64, 0.0f64);
+        let (ad16, bo16) = (
+            bound_layers(&m.a32, &m.a16, false),
+            bound_layers(&m.b32, &m.b16, false),
+        );
+        let (ad8, bo8) = (
+            bound_layers(&m.a32, &m.a8, true),
+            bound_layers(&m.b32, &m.b8, true),
+        );
         for (name, h, want) in reference_histories() {
             let a32 = actions(&f32p, &h);
             let a16 = actions(&p16, &h);
             let a8 = actions(&p8, &h);
             let e16 = rel(&a16, &a32);
             let e8 = rel(&a8, &a32);
-            eprintln!("{kernel:?} {name:40} f16 {e16:.2e}  int8 {e8:.2e}");
+            // Every case, in range or not, within SIGMAS of what the noise model predicts for it.
+            let (s16, s8) = (
+                model_sigma(&ad16, &bo16, &h, &a32),
+                model_sigma(&ad8, &bo8, &h, &a32),
+            );
+            eprintln!(
+                "{kernel:?} {name:40} f16 {e16:.2e} ({:.2} σ)  int8 {e8:.2e} ({:.2} σ)",
+                e16 / s16,
+                e8 / s8
+            );
+            assert!(
+                e16 <= SIGMAS * s16,
+                "{name}: f16 error {e16:e} beyond {SIGMAS} σ = {s16:e}"
+            );
+            assert!(
+                e8 <= SIGMAS * s8,
+                "{name}: int8 error {e8:e} beyond {SIGMAS} σ = {s8:e}"
+            );
             w16 = w16.max(e16);
             w8 = w8.max(e8);
             if IN_RANGE.contains(&name.as_str()) {
@@ -116,8 +282,6 @@ fn reference_cases_stay_within_the_bounds() {
         );
         assert!(in16 <= F16_BOUND, "f16 in range {in16:e}");
         assert!(in8 <= I8_BOUND, "int8 in range {in8:e}");
-        assert!(w16 <= F16_ALL, "f16 {w16:e}");
-        assert!(w8 <= I8_ALL, "int8 {w8:e}");
     }
 }
 
@@ -302,6 +466,16 @@ proptest! {
         let a32 = actions(&f32p, &h);
         let e16 = rel(&actions(&p16, &h), &a32);
         let e8 = rel(&actions(&p8, &h), &a32);
+        static LAYERS: OnceLock<[Vec<BoundLayer>; 4]> = OnceLock::new();
+        let [ad16, bo16, ad8, bo8] = LAYERS.get_or_init(|| [
+            bound_layers(&m.a32, &m.a16, false),
+            bound_layers(&m.b32, &m.b16, false),
+            bound_layers(&m.a32, &m.a8, true),
+            bound_layers(&m.b32, &m.b8, true),
+        ]);
+        let (s16, s8) = (model_sigma(ad16, bo16, &h, &a32), model_sigma(ad8, bo8, &h, &a32));
+        prop_assert!(e16 <= SIGMAS * s16, "f16 {e16:e} beyond {SIGMAS} σ = {s16:e}");
+        prop_assert!(e8 <= SIGMAS * s8, "int8 {e8:e} beyond {SIGMAS} σ = {s8:e}");
         {
             let mut w = WORST.lock().unwrap();
             let first = w.0 == 0.0;

@@ -92,6 +92,36 @@ fn actuator_network_torchscript_loads_as_softsign_mlp() {
     assert!(pushing_back.abs() < 40.0);
 }
 
+/// The actuator network against an independent evaluation: `tests/data/go1/actuator_net_reference.py`
+/// reads the same TorchScript archive with zipfile + pickle and runs it in float64 numpy (no torch,
+/// no code shared with the Rust reader), so a wrong tensor order, transposition or activation in
+/// the core shows here.
+#[test]
+fn actuator_network_matches_an_independent_numpy_evaluation() {
+    let t = tensors("go1/wtw_actuator_net_unitree_go1.pt");
+    let doc = json("go1/actuator_net_vectors.json");
+    assert_eq!(
+        doc["activations"],
+        serde_json::json!(["softsign", "softsign", null])
+    );
+    for kernel in [Kernel::Portable, Kernel::detect()] {
+        let net: wtw_core::mlp::ActuatorNet =
+            load_network(&t.source(), "", Activation::Softsign, kernel).unwrap();
+        let cases = doc["cases"].as_array().unwrap();
+        assert!(cases.len() >= 30);
+        for (i, case) in cases.iter().enumerate() {
+            let x: [f32; 6] = core::array::from_fn(|k| floats(&case["input"])[k] as f32);
+            let mut tau = [0.0f32; 1];
+            net.forward(&x, &mut tau).unwrap();
+            assert_close(
+                &format!("{kernel:?} case {i}"),
+                &tau,
+                &[case["torque_f64"].as_f64().unwrap()],
+            );
+        }
+    }
+}
+
 /// The bytes in an 8-byte aligned buffer, as firmware's `include_bytes!` into `Aligned` gives.
 fn aligned_copy(bytes: &[u8]) -> Vec<u64> {
     let mut words = vec![0u64; bytes.len().div_ceil(8)];

@@ -32,6 +32,46 @@ static int check_layout(void) {
     return bad;
 }
 
+/* Values that differ in any bit (so -0 vs +0 and NaN payloads count): the replay must be exact. */
+static int bit_mismatches(const wtw_targets *a, const wtw_targets *b) {
+    const float *x = (const float *)a, *y = (const float *)b;
+    int n = 0;
+    for (size_t i = 0; i < sizeof(wtw_targets) / sizeof(float); i++) {
+        uint32_t bx, by;
+        memcpy(&bx, &x[i], 4);
+        memcpy(&by, &y[i], 4);
+        n += bx != by;
+    }
+    return n;
+}
+
+#ifdef WTW_ZERO_HISTORY_H
+/* An outside reference for the first targets, written here from the spec rather than taken from
+ * the Rust library: numpy's float64 actions of the stand-in policy for the all-zero history
+ * (tests/data/wtw-standin-body, case "zeros"), through the deploy's action map in C - clip +-10,
+ * x0.25 (hips x0.125), + the default pose, clamp to the joint limits, policy (FL,FR,RL,RR) to SDK
+ * (FR,FL,RR,RL) order. wtw_reset must give them to 1e-5 rad, with kp 20 and kd 0.5. */
+#include WTW_ZERO_HISTORY_H
+static int check_zero_history(const wtw_targets *t) {
+    static const double pose[12] = {0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5};
+    static const double lo[3] = {-0.802851, -0.663, -2.696534}, hi[3] = {0.802851, 2.966, -0.916298};
+    static const int to_sdk[4] = {1, 0, 3, 2}; /* policy leg -> SDK leg */
+    int bad = 0;
+    for (int i = 0; i < 12; i++) {
+        double a = zero_history_actions[i];
+        a = a > 10 ? 10 : a < -10 ? -10 : a;
+        double q = pose[i] + (i % 3 == 0 ? 0.125 : 0.25) * a;
+        q = q > hi[i % 3] ? hi[i % 3] : q < lo[i % 3] ? lo[i % 3] : q;
+        int k = 3 * to_sdk[i / 3] + i % 3;
+        if (!(fabs(t->q_des[k] - q) <= 1e-5) || t->kp[k] != 20.0f || t->kd[k] != 0.5f) {
+            fprintf(stderr, "replay: joint %d (SDK %d): q_des %.7f, reference %.7f\n", i, k, t->q_des[k], q);
+            bad = 1;
+        }
+    }
+    return bad;
+}
+#endif
+
 static float max_diff(const wtw_targets *a, const wtw_targets *b) {
     const float *x = (const float *)a, *y = (const float *)b;
     float m = 0;
@@ -62,6 +102,13 @@ int main(int argc, char **argv) {
     wtw_options opts = wtw_default_options();
     wtw_status s = wtw_create(wtw_blob_start, (size_t)(wtw_blob_end - wtw_blob_start), &opts, &c);
     if (s != WTW_OK) { fprintf(stderr, "replay: wtw_create: %s\n", wtw_status_str(s)); return 5; }
+#ifdef WTW_ZERO_HISTORY_H
+    {
+        wtw_targets first;
+        if (wtw_reset(c, &first) != WTW_OK || check_zero_history(&first)) return 6;
+        printf("replay (C): first targets match the numpy float64 reference through the spec's action map\n");
+    }
+#endif
     float worst = 0;
     int mismatches = 0, faults = 0;
     tick t;
@@ -71,12 +118,12 @@ int main(int argc, char **argv) {
         wtw_status st = t.kind == 1 ? wtw_reset(c, &out) : wtw_step(c, &t.sensors, &t.command, &out);
         float d = max_diff(&out, &t.targets);
         if (d > worst || d != d) worst = d;
-        if (d != 0.0f || (int)st != (t.kind == 1 ? 0 : t.status)) mismatches++;
+        if (bit_mismatches(&out, &t.targets) || (int)st != (t.kind == 1 ? 0 : t.status)) mismatches++;
         if (st == WTW_ERR_FAULTED) faults++;
     }
     wtw_destroy(c);
     fclose(f);
-    printf("replay (C): %u ticks, %d faulted, max |target - rust| = %g, mismatches = %d, blob %zu bytes\n",
+    printf("replay (C): %u ticks, %d faulted, max |target - rust| = %g, ticks not bit-identical = %d, blob %zu bytes\n",
            count, faults, worst, mismatches, (size_t)(wtw_blob_end - wtw_blob_start));
     return mismatches == 0 && faults > 0 ? 0 : 1;
 }

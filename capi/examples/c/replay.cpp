@@ -64,7 +64,8 @@ int main(int argc, char **argv) {
         for (size_t i = 0; i < sizeof(wtw_targets) / sizeof(float); i++) {
             float d = std::fabs(a[i] - b[i]);
             if (!(d <= worst)) worst = d;
-            if (d != 0.0f) { mismatches++; break; }
+            // Bit-identical or a mismatch: -0 against +0 and NaN payloads count.
+            if (std::memcmp(&a[i], &b[i], sizeof(float)) != 0) { mismatches++; break; }
         }
         if (int(st) != (t.kind == 1 ? 0 : t.status)) mismatches++;
         faults += st == WTW_ERR_FAULTED;
