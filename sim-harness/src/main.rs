@@ -715,6 +715,8 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
         "mean_base_height_m": m.mean_base_height_m,
         "mean_vx": m.mean_vx,
         "mean_yaw_rate": m.mean_yaw_rate,
+        "step_frequency_hz": m.step_frequency_hz,
+        "swing_apex_m": m.swing_apex_m,
         "controller_us_p50": t.controller_us.p50,
         "controller_us_p99": t.controller_us.p99,
         "controller_us_max": t.controller_us.max,

@@ -1,0 +1,100 @@
+//! Acceptance of the embedded default policy, so that a regression of it fails CI: the runs its
+//! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
+//! the mean forward speed, the measured step frequency within 5 % of the command, and an r_cf
+//! floor — at the condition the policy file says it was trained under.
+
+use serde::Deserialize;
+use std::path::PathBuf;
+use wtw_sim::policy::PolicySpec;
+use wtw_sim::runner::{run, RunConfig};
+use wtw_sim::scenario::{CommandPatch, Scenario};
+
+#[derive(Deserialize)]
+struct Acceptance {
+    seconds: f64,
+    runs: Vec<Run>,
+}
+
+#[derive(Deserialize)]
+struct Run {
+    gait: String,
+    vx: f32,
+    freq: f32,
+    mean_vx: [f64; 2],
+    r_cf_min: f64,
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+#[test]
+fn the_source_folder_holds_these_bytes() {
+    let file = std::fs::read(
+        repo()
+            .join(wtw_core::default_policy::SOURCE)
+            .join("policy.wtwb"),
+    )
+    .unwrap();
+    assert!(
+        file == wtw_core::default_policy::wtwb(),
+        "default_policy::SOURCE names another folder"
+    );
+}
+
+#[test]
+fn the_default_policy_passes_its_acceptance_runs() {
+    let path = repo()
+        .join(wtw_core::default_policy::SOURCE)
+        .join("acceptance.json");
+    let acceptance: Acceptance =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert!(!acceptance.runs.is_empty());
+    let spec = PolicySpec::parse("default", None).unwrap();
+    let trained = spec
+        .trained()
+        .expect("the default policy names its training condition");
+    let mut failures = Vec::new();
+    for r in &acceptance.runs {
+        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
+        cfg.seconds = Some(acceptance.seconds);
+        cfg.actuator = trained.actuator;
+        cfg.action_delay_s = Some(trained.action_delay_s);
+        cfg.overrides = CommandPatch {
+            gait: Some(wtw_core::gait::GaitPreset::from_name(&r.gait).unwrap()),
+            vx: Some(r.vx),
+            freq: Some(r.freq),
+            ..CommandPatch::default()
+        };
+        let m = run(spec.policy().unwrap(), &cfg).unwrap().metrics;
+        let label = format!("{} vx {} at {} Hz", r.gait, r.vx, r.freq);
+        eprintln!(
+            "{label}: survival {:.3}, mean vx {:.3}, step {:.3} Hz, r_cf {:.3}",
+            m.survival, m.mean_vx, m.step_frequency_hz, m.r_cf
+        );
+        if m.survival < 1.0 {
+            failures.push(format!("{label}: survival {}", m.survival));
+        }
+        if !(r.mean_vx[0]..=r.mean_vx[1]).contains(&m.mean_vx) {
+            failures.push(format!(
+                "{label}: mean vx {:.3} outside {:?}",
+                m.mean_vx, r.mean_vx
+            ));
+        }
+        let f = f64::from(r.freq);
+        if (m.step_frequency_hz - f).abs() > 0.05 * f {
+            failures.push(format!(
+                "{label}: step frequency {:.3} Hz",
+                m.step_frequency_hz
+            ));
+        }
+        if m.r_cf < r.r_cf_min {
+            failures.push(format!("{label}: r_cf {:.3} below {}", m.r_cf, r.r_cf_min));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "acceptance failed:\n{}",
+        failures.join("\n")
+    );
+}
