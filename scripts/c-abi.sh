@@ -8,7 +8,6 @@ out=target/capi
 mkdir -p "$out"
 cargo build --release -q -p wtw-capi
 lib=target/release/libwtw_capi.a
-# Both policy shapes: the published one (stand-in body) and the trained default policy.
 # The stand-in policy also has an outside reference for its first targets (numpy float64, case
 # "zeros" of the full-step fixture), checked by replay.c through an action map written in C.
 python3 - "$out/zero_history_actions.h" <<'PY'
@@ -18,7 +17,9 @@ assert case["name"] == "zeros"
 vals = ", ".join(repr(v) for v in case["actions_f64"])
 open(sys.argv[1], "w").write(f"static const double zero_history_actions[12] = {{{vals}}};\n")
 PY
-for policy in standin default; do
+# Every policy shape: the published one (stand-in body), the 5-frame default, the 15-frame
+# campaign export.
+for policy in standin default gaits; do
   dir="$out/$policy"
   mkdir -p "$dir"
   cargo run --release -q -p wtw-capi --example record -- "$dir" "$policy"

@@ -2,8 +2,9 @@
 //! stand-in body in one blob) and `ticks.bin`, a recorded 300-tick session (gait switches, a NaN
 //! sensor fault, a reset) with the targets and status the Rust side produced for each tick.
 //!
-//! `cargo run -p wtw-capi --example record -- OUT_DIR [standin|default]`: the published shape
-//! with the stand-in body (default), or the project's trained default policy (the reduced shape).
+//! `cargo run -p wtw-capi --example record -- OUT_DIR [standin|default|gaits]`: the published
+//! shape with the stand-in body (default), the project's trained default policy (the 5-frame
+//! shape), or the multi-gait campaign's latest export (`policies/go1-gaits`, the 15-frame shape).
 //!
 //! `ticks.bin`: "WTWT", u32 LE count, then `count` × `Tick` (repr(C), host byte order).
 
@@ -36,6 +37,7 @@ fn main() {
         Some("default") => {
             std::fs::read(data.join("../../policies/go1-trot-small/policy.wtwb")).unwrap()
         }
+        Some("gaits") => std::fs::read(data.join("../../policies/go1-gaits/policy.wtwb")).unwrap(),
         Some("standin") | None => {
             let mut all = OwnedTensors::from_file(
                 &data.join("wtw-pretrain-v0/wtw_adaptation_module.safetensors"),
@@ -49,7 +51,7 @@ fn main() {
             );
             all.to_blob().unwrap()
         }
-        Some(other) => panic!("record: {other:?}: expected standin or default"),
+        Some(other) => panic!("record: {other:?}: expected standin, default or gaits"),
     };
     std::fs::write(out.join("policy.wtwb"), &blob).unwrap();
 

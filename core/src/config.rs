@@ -121,7 +121,8 @@ impl core::fmt::Display for ConfigError {
 }
 
 impl RobotConfig {
-    /// Checks what the controller relies on: every value finite, `q_min ≤ default_pose ≤ q_max`
+    /// Checks what the controller relies on: every value finite (joint limits may be ±∞: no
+    /// clamp), `q_min ≤ default_pose ≤ q_max`
     /// per joint, `command_min ≤ command_max`, gains and damping ≥ 0, `action_clip` and `dt`
     /// > 0, and `joint_map` a permutation of 0..12. `Controller::new` refuses a config that fails.
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -137,9 +138,8 @@ impl RobotConfig {
         if !finite(&self.default_pose) {
             return bad("default_pose");
         }
-        if !finite(&self.q_min) || !finite(&self.q_max) {
-            return bad("q_min/q_max");
-        }
+        // Infinite limits are allowed (no clamp: legged_gym deploys do not clamp); NaN is not,
+        // and the comparison below rejects it.
         for i in 0..NUM_JOINTS {
             if !(self.q_min[i] <= self.default_pose[i] && self.default_pose[i] <= self.q_max[i]) {
                 return bad("q_min/q_max");
@@ -274,6 +274,7 @@ mod decimal_tests {
         assert_eq!(field(|c| c.joint_map[0] = 12), Err("joint_map"));
         assert_eq!(field(|c| c.q_min[2] = 0.0), Err("q_min/q_max")); // above the default pose
         assert_eq!(field(|c| c.q_max[0] = f32::NAN), Err("q_min/q_max"));
+        assert_eq!(field(|c| c.q_max[0] = f32::INFINITY), Ok(()));
         assert_eq!(field(|c| c.kp = -1.0), Err("kp"));
         assert_eq!(field(|c| c.safe_kd = f32::INFINITY), Err("safe_kd"));
         assert_eq!(field(|c| c.action_clip = -10.0), Err("action_clip"));

@@ -4,21 +4,24 @@
 //! run exactly as their MuJoCo deploy (`deploy_go2.py`) runs it, which is the outside check of
 //! the harness's physics, PD and observation plumbing (issue 7).
 //!
-//! The loop drives the core's `Controller` — the same tick, safety and action map as the Go1 —
-//! with the core's `LeggedGymFrame` observation and a `PlainPolicy` around the core's MLP; what
-//! differs from the Go1 is data: a `RobotConfig` built from the robot file, and the frame model.
+//! The robot runs in the harness's one simulator (`sim::RobotSim`: the same stepping, actuators
+//! and sensor path as the Go1) under the core's `Controller` (the same tick, safety and action
+//! map), each tick through `runner::controller_tick` as the Go1's; with the core's
+//! `LeggedGymFrame` observation and a `PlainPolicy` around the core's MLP. What differs from the
+//! Go1 is data: the MJCF, a `RobotLayout` (joint addresses, the held pose, the MJCF start), a
+//! `RobotConfig` built from the robot file, and the frame model.
 
+use crate::sim::{RobotLayout, RobotSim, SimOptions, Start};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 use wtw_core::config::GO2_LEGGED_GYM;
 use wtw_core::mlp::{Activation, Kernel, Mlp4, Network};
 use wtw_core::observation::{LeggedGymFrame, LinVelSource, LEGGED_GYM_FRAME_LEN};
 use wtw_core::policy::PlainPolicy;
 use wtw_core::weights::{load_network, owned::OwnedTensors};
-use wtw_core::{Command, Controller, ControllerOptions, RobotConfig, SensorFrame};
+use wtw_core::{Command, Controller, ControllerOptions, JointTargets, RobotConfig};
 
 /// The observation length of a legged_gym flat-ground policy.
 pub const OBS_LEN: usize = 48;
@@ -275,6 +278,28 @@ impl LeggedGymRobot {
         cfg
     }
 
+    /// Where the robot file's joints sit in its MJCF (SDK order, as `robot_config` maps them),
+    /// held at the default pose under the file's gains before the first policy step, starting
+    /// from the MJCF's initial state: the reference deploy's loop.
+    pub fn layout(&self) -> RobotLayout {
+        let cfg = self.robot_config();
+        let sdk = |policy: [usize; NJ]| cfg.to_sdk(&policy);
+        RobotLayout {
+            qpos_adr: sdk(self.qpos_adr),
+            dof_adr: sdk(self.dof_adr),
+            ctrl: sdk(self.ctrl_of),
+            hold: JointTargets {
+                q_des: cfg.default_pose_sdk(),
+                qd_des: [0.0; NJ],
+                kp: [self.file.kp; NJ],
+                kd: [self.file.kd; NJ],
+                tau_ff: [0.0; NJ],
+            },
+            start: Start::ModelInitial,
+            control_dt: self.file.timestep * self.file.decimation as f64,
+        }
+    }
+
     /// Raw policy output for one observation (for reference-vector checks).
     pub fn infer(&self, obs: &[f32; OBS_LEN]) -> Result<[f32; NJ], String> {
         let mut y = [0.0; NJ];
@@ -323,40 +348,29 @@ impl LeggedGymRobot {
             },
         )
         .map_err(|e| format!("{e:?}"))?;
-        let mut data = self.model.make_data();
-        // Before the first policy step the reference holds the default pose at kp/kd.
-        let mut target: [f32; NJ] = cfg.default_pose;
-        let (mut kp, mut kd) = ([f.kp; NJ], [f.kd; NJ]);
-        let steps = (seconds / f.timestep).round() as u64;
+        let mut sim = RobotSim::from_model(
+            self.model.clone(),
+            "base",
+            self.layout(),
+            SimOptions {
+                // The reference's PD on every physics step with no clip of its own (the MJCF's
+                // actuatorfrcrange limits the joints).
+                torque_limit: 1e6,
+                physics_dt: f.timestep,
+                ..SimOptions::default()
+            },
+        )?;
+        let ticks = (seconds / self.layout().control_dt).round() as u64;
         let (mut n, mut sum_vx, mut sum_vy, mut sum_wz, mut sum_z) = (0u64, 0.0, 0.0, 0.0, 0.0);
         let (mut min_before, mut min_in) = (f64::MAX, f64::MAX);
         let mut walks = true;
         let mut unstable_at = None;
         let mut fell_at = None;
         let mut times = Vec::new();
-        for counter in 1..=steps {
-            {
-                let (qpos, qvel) = (data.qpos(), data.qvel());
-                let tau: [f64; NJ] = std::array::from_fn(|i| {
-                    (target[i] as f64 - qpos[self.qpos_adr[i]]) * kp[i] as f64
-                        + (0.0 - qvel[self.dof_adr[i]]) * kd[i] as f64
-                });
-                let ctrl = data.ctrl_mut();
-                for i in 0..NJ {
-                    ctrl[self.ctrl_of[i]] = tau[i];
-                }
-            }
-            data.step();
-            if counter % f.decimation as u64 != 0 {
-                continue;
-            }
-            let t = data.time();
-            let cmd = if t >= command_from_s - 1e-9 {
-                command
-            } else {
-                [0.0; 3]
-            };
-            let (qpos, qvel) = (data.qpos(), data.qvel());
+        for _ in 0..ticks {
+            sim.control_period();
+            let t = sim.time();
+            let (qpos, qvel) = (sim.qpos(), sim.qvel());
             if qpos.iter().chain(qvel.iter()).any(|v| !v.is_finite()) {
                 // The simulation blew up (after a fall): it does not walk; stop here.
                 unstable_at = Some(t);
@@ -365,21 +379,12 @@ impl LeggedGymRobot {
             }
             let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
             let [_, x, y, _] = quat;
-            let v_world = [qvel[0], qvel[1], qvel[2]];
-            let v_body = crate::sim::rotate_inverse(quat, v_world);
-            // The sensors as a bridge gives them: SDK joint order, f32.
-            let q_policy: [f32; NJ] = std::array::from_fn(|i| qpos[self.qpos_adr[i]] as f32);
-            let qd_policy: [f32; NJ] = std::array::from_fn(|i| qvel[self.dof_adr[i]] as f32);
-            let sensors = SensorFrame {
-                rpy: crate::sim::rpy_from_quat(quat).map(|v| v as f32),
-                quat: quat.map(|v| v as f32),
-                gyro: [qvel[3] as f32, qvel[4] as f32, qvel[5] as f32],
-                v_body: v_body.map(|v| v as f32),
-                v_world: v_world.map(|v| v as f32),
-                q: cfg.to_sdk(&q_policy),
-                qd: cfg.to_sdk(&qd_policy),
-                timestamp_us: (t * 1e6).round() as i64,
-                ..SensorFrame::at_rest([0.0; NJ])
+            let v_body = crate::sim::rotate_inverse(quat, [qvel[0], qvel[1], qvel[2]]);
+            let (base_z, wz) = (qpos[2], qvel[5]);
+            let cmd = if t >= command_from_s - 1e-9 {
+                command
+            } else {
+                [0.0; 3]
             };
             let command = Command {
                 vx: cmd[0],
@@ -387,16 +392,11 @@ impl LeggedGymRobot {
                 yaw_rate: cmd[2],
                 ..Command::IDLE_TROT
             };
-            let t0 = Instant::now();
-            let targets = controller.step(&sensors, &command);
-            times.push(t0.elapsed().as_secs_f64() * 1e6);
-            // The drivers' law with the targets' own gains: kp 0 in the core's safe state.
-            target = cfg.to_sim(&targets.q_des);
-            kp = cfg.to_sim(&targets.kp);
-            kd = cfg.to_sim(&targets.kd);
+            let (_, tick) =
+                crate::runner::controller_tick(&mut sim, &mut controller, &command, true)?;
+            times.push(tick.step_us);
 
             // Statistics at this policy step.
-            let base_z = qpos[2];
             let tilt_cos = 1.0 - 2.0 * (x * x + y * y);
             if t < window_start_s - 1e-9 {
                 min_before = min_before.min(base_z);
@@ -410,7 +410,7 @@ impl LeggedGymRobot {
             n += 1;
             sum_vx += v_body[0];
             sum_vy += v_body[1];
-            sum_wz += qvel[5];
+            sum_wz += wz;
             sum_z += base_z;
         }
         let nn = n.max(1) as f64;
@@ -427,7 +427,7 @@ impl LeggedGymRobot {
             mean_base_height_m: sum_z / nn,
             min_z_before_window: min_before,
             min_z_in_window: min_in,
-            distance_x: data.qpos()[0],
+            distance_x: sim.qpos()[0],
             unstable_at,
             fell_at,
             policy_us_p50: p.p50,

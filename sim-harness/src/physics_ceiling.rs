@@ -7,7 +7,7 @@
 //! calves at 2 Hz about the default pose), so feet make and break contact as they do walking.
 
 use crate::model::{PhysicsModel, Terrain, DECIMATION};
-use crate::sim::{Go1Sim, SimOptions, TargetSink};
+use crate::sim::{RobotSim, SimOptions, TargetSink};
 use rayon::prelude::*;
 use std::time::Instant;
 use wtw_core::types::{JointTargets, NUM_JOINTS};
@@ -60,7 +60,7 @@ pub fn measure(physics: &PhysicsModel, envs: usize, seconds: f64) -> Result<Ceil
     let mut sims = (0..envs)
         .into_par_iter()
         .map(|i| {
-            Go1Sim::new(
+            RobotSim::new(
                 &Terrain::default(),
                 SimOptions {
                     seed: i as u64,

@@ -6,7 +6,7 @@ use crate::metrics::{Metrics, MetricsAccumulator, Percentiles, TickSample};
 use crate::model::{DECIMATION, PHYSICS_DT};
 use crate::rng::SplitMix64;
 use crate::scenario::{CommandPatch, Scenario};
-use crate::sim::{rpy_from_quat, Go1Sim, SensorSource, SimOptions, TargetSink};
+use crate::sim::{rpy_from_quat, RobotSim, SensorSource, SimOptions, TargetSink};
 use serde::Serialize;
 use std::time::Instant;
 use wtw_core::observation::clamp_command;
@@ -133,6 +133,39 @@ fn sdk_feet(policy_order: [f64; 4]) -> [f64; 4] {
     ]
 }
 
+/// How long the controller's side of one tick took [µs]: the step alone, and sensors to targets.
+#[derive(Clone, Copy, Debug)]
+pub struct TickTimes {
+    pub step_us: f64,
+    pub whole_us: f64,
+}
+
+/// The controller's side of one tick, the same for every robot and policy: the sensors as the
+/// bridge gives them, the core controller's step, the targets to the drives — unless the link
+/// drops them (`deliver` false: the drives keep the last ones). The physics side is
+/// [`RobotSim::control_period`]; a tick is the one, then the other.
+pub fn controller_tick<P, const F: usize, O, const N: usize>(
+    sim: &mut RobotSim,
+    controller: &mut Controller<P, F, O, N>,
+    command: &Command,
+    deliver: bool,
+) -> Result<(wtw_core::JointTargets, TickTimes), String>
+where
+    P: Policy,
+    O: wtw_core::observation::ObservationModel<N>,
+{
+    let t1 = Instant::now();
+    let sensors = sim.read_sensors()?;
+    let t2 = Instant::now();
+    let targets = controller.step(&sensors, command);
+    let step_us = t2.elapsed().as_secs_f64() * 1e6;
+    if deliver {
+        sim.write_targets(&targets)?;
+    }
+    let whole_us = t1.elapsed().as_secs_f64() * 1e6;
+    Ok((targets, TickTimes { step_us, whole_us }))
+}
+
 /// Runs `policy` through the scenario.
 pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let scenario = &cfg.scenario;
@@ -150,7 +183,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     if !(0.0..=1.0).contains(&drop_p) {
         return Err("drop probability must be in [0, 1]".into());
     }
-    let mut sim = Go1Sim::new(
+    let mut sim = RobotSim::new(
         &scenario.terrain,
         SimOptions {
             actuator: cfg.actuator,
@@ -277,18 +310,10 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
 
         // The controller's side of the tick.
         cmd = effective_command(scenario, &cfg.overrides, sim.time())?;
-        let t1 = Instant::now();
-        let sensors = sim.read_sensors()?;
-        let t2 = Instant::now();
-        let targets = controller.step(&sensors, &cmd);
-        let step_us = t2.elapsed().as_secs_f64() * 1e6;
         let dropped = drop_p > 0.0 && drops.uniform() < drop_p;
-        if dropped {
-            timing.dropped_ticks += 1;
-        } else {
-            sim.write_targets(&targets)?;
-        }
-        let whole_us = t1.elapsed().as_secs_f64() * 1e6;
+        timing.dropped_ticks += u64::from(dropped);
+        let (_, TickTimes { step_us, whole_us }) =
+            controller_tick(&mut sim, &mut controller, &cmd, !dropped)?;
         ctl_us.push(step_us);
         tick_us.push(whole_us);
         if whole_us > DEADLINE_US {

@@ -1,6 +1,12 @@
-//! The physics side of the simulated Go1: MuJoCo state in, bridge-shaped sensors out; joint
+//! The physics side of a simulated robot: MuJoCo state in, bridge-shaped sensors out; joint
 //! targets in (through an action-delay line), torques every physics step. Nothing here knows
 //! about observations or actions — those belong to `wtw_core::Controller`.
+//!
+//! One simulator for every robot: the Go1 (WTW) and a legged_gym robot (Unitree's Go2, the
+//! outside check) differ only in data — the MJCF, a [`RobotLayout`] (where each joint sits in
+//! qpos/qvel/ctrl, the pose before the first tick, how a reset places the robot) and which
+//! sensors the model has. The stepping, the actuators, the delay line and the sensor path are
+//! this file's, for both.
 
 use crate::actuator::{ActuatorModel, Actuators};
 use crate::model::{self, PhysicsModel, Terrain, DECIMATION, INITIAL_HEIGHT, PHYSICS_DT};
@@ -119,8 +125,57 @@ pub struct TrainState {
     pub gravity_body: [f64; 3],
 }
 
-/// The simulated Go1.
-pub struct Go1Sim {
+/// Where a robot's joints sit in the MuJoCo model and how it starts: the data that makes one
+/// robot differ from another here. Arrays are in SDK joint order (FR, FL, RR, RL legs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotLayout {
+    pub qpos_adr: [usize; NUM_JOINTS],
+    pub dof_adr: [usize; NUM_JOINTS],
+    /// The actuator (MuJoCo ctrl index) driving each joint.
+    pub ctrl: [usize; NUM_JOINTS],
+    /// The targets the drives hold before the first tick (and after a reset).
+    pub hold: JointTargets,
+    pub start: Start,
+    /// Control period [s]: `control_period` steps the physics this long.
+    pub control_dt: f64,
+}
+
+/// How a reset places the robot.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Start {
+    /// At rest, base at (0, 0, `height`) upright, joints at `q` (SDK order): the Go1 harness.
+    Pose { q: [f64; NUM_JOINTS], height: f64 },
+    /// The MJCF's initial state (`qpos0`), as legged_gym's MuJoCo deploys start (straight legs).
+    ModelInitial,
+}
+
+impl RobotLayout {
+    /// The harness's Go1 MJCF: free joint first, then the 12 joints and their motors in SDK
+    /// order; WTW default pose at 0.34 m, held under kp 20 / kd 0.5.
+    pub fn go1() -> Self {
+        let cfg = &wtw_core::GO1_WTW;
+        RobotLayout {
+            qpos_adr: std::array::from_fn(|j| 7 + j),
+            dof_adr: std::array::from_fn(|j| 6 + j),
+            ctrl: std::array::from_fn(|j| j),
+            hold: JointTargets {
+                q_des: cfg.default_pose_sdk(),
+                qd_des: [0.0; NUM_JOINTS],
+                kp: [cfg.kp; NUM_JOINTS],
+                kd: [cfg.kd; NUM_JOINTS],
+                tau_ff: [0.0; NUM_JOINTS],
+            },
+            start: Start::Pose {
+                q: cfg.default_pose_sdk().map(f64::from),
+                height: INITIAL_HEIGHT,
+            },
+            control_dt: PHYSICS_DT * DECIMATION as f64,
+        }
+    }
+}
+
+/// The simulated robot.
+pub struct RobotSim {
     data: MjData<Box<MjModel>>,
     options: SimOptions,
     actuators: Actuators,
@@ -142,6 +197,7 @@ pub struct Go1Sim {
     /// limit), and how many physics steps it cut a torque.
     joint_torque_limit: Option<[f64; NUM_JOINTS]>,
     torque_limited_steps: u64,
+    layout: RobotLayout,
 }
 
 #[derive(Clone, Debug)]
@@ -149,9 +205,10 @@ struct Ids {
     trunk_body: usize,
     trunk_geoms: Vec<usize>,
     robot_geoms_start: usize,
-    foot_geoms: [usize; NUM_FEET],
-    accel_adr: usize,
-    touch_adr: [usize; NUM_FEET],
+    /// Foot geoms and their touch sensors (the Go1 MJCF's; `None`: the model has none, and the
+    /// foot readings are zero).
+    feet: Option<([usize; NUM_FEET], [usize; NUM_FEET])>,
+    accel_adr: Option<usize>,
     /// Per geom: the thigh/calf body slot (0..8) it belongs to, if any; feet excluded.
     leg_slot: Vec<Option<u8>>,
 }
@@ -162,9 +219,34 @@ const NOISE_STREAM: u64 = 0x6e6f_6973_655f_7374;
 /// Radius of the Go1 foot sphere [m] (the MJCF's foot geom).
 pub const FOOT_RADIUS: f64 = 0.02;
 
-impl Go1Sim {
+impl RobotSim {
     /// Builds the Go1 on `terrain`, standing still in the WTW default pose at 0.34 m.
     pub fn new(terrain: &Terrain, options: SimOptions) -> Result<Self, String> {
+        let xml = model::go1_scene_on(terrain, options.seed, &options.physics)?;
+        let model =
+            MjModel::from_xml_string(&xml).map_err(|e| format!("loading the Go1 MJCF: {e}"))?;
+        let ids = Ids::find(&model)?;
+        Self::build(model, ids, RobotLayout::go1(), options)
+    }
+
+    /// Another robot from its loaded MJCF: `trunk` names the base body (its contacts are the
+    /// fall test); the model's own sensors are not read (no accelerometer or foot touch: zero).
+    pub fn from_model(
+        model: MjModel,
+        trunk: &str,
+        layout: RobotLayout,
+        options: SimOptions,
+    ) -> Result<Self, String> {
+        let ids = Ids::base_only(&model, trunk)?;
+        Self::build(model, ids, layout, options)
+    }
+
+    fn build(
+        mut model: MjModel,
+        ids: Ids,
+        layout: RobotLayout,
+        options: SimOptions,
+    ) -> Result<Self, String> {
         if !(options.action_delay_s.is_finite() && (0.0..=0.1).contains(&options.action_delay_s)) {
             return Err(format!(
                 "action delay must be in [0, 0.1] s, got {}",
@@ -183,17 +265,25 @@ impl Go1Sim {
                 options.physics_dt
             ));
         }
-        let xml = model::go1_scene_on(terrain, options.seed, &options.physics)?;
-        let mut model =
-            MjModel::from_xml_string(&xml).map_err(|e| format!("loading the Go1 MJCF: {e}"))?;
         model.opt_mut().timestep = options.physics_dt;
-        if model.ffi().nu as usize != NUM_JOINTS || model.ffi().nq != 19 {
-            return Err("the Go1 MJCF must have 12 actuators and a free joint".into());
+        let (nq, nv, nu) = (
+            model.ffi().nq as usize,
+            model.ffi().nv as usize,
+            model.ffi().nu as usize,
+        );
+        if nu != NUM_JOINTS || nq != 19 {
+            return Err("the robot MJCF must have 12 actuators and a free joint".into());
         }
-        let ids = Ids::find(&model)?;
+        let fits = |adr: &[usize; NUM_JOINTS], n: usize| adr.iter().all(|&a| a < n);
+        if !(fits(&layout.qpos_adr, nq) && fits(&layout.dof_adr, nv) && fits(&layout.ctrl, nu)) {
+            return Err("robot layout: a joint address outside the model".into());
+        }
+        if !(layout.control_dt.is_finite() && layout.control_dt >= options.physics_dt) {
+            return Err("robot layout: control period shorter than the physics step".into());
+        }
         let data = MjData::try_new(Box::new(model)).map_err(|e| format!("MjData: {e}"))?;
         let delay_steps = (options.action_delay_s / options.physics_dt).round() as u64;
-        let mut sim = Go1Sim {
+        let mut sim = RobotSim {
             data,
             actuators: Actuators::new(options.actuator, options.torque_limit)?,
             // Its own stream, distinct from anything else seeded with `seed` (the training
@@ -201,7 +291,7 @@ impl Go1Sim {
             rng: SplitMix64::new(options.seed ^ NOISE_STREAM),
             options,
             delay_line: VecDeque::new(),
-            applied: default_targets(),
+            applied: layout.hold,
             step_count: 0,
             delay_steps,
             last_torque: [0.0; NUM_JOINTS],
@@ -213,25 +303,27 @@ impl Go1Sim {
             joint_torque_limit: None,
             torque_limited_steps: 0,
             ids,
+            layout,
         };
         sim.nominal_trunk_mass = sim.data.model().body_mass()[sim.ids.trunk_body];
         sim.reset();
         Ok(sim)
     }
 
-    /// Back to the initial state: default pose, at rest, targets = default pose under PD.
+    /// Back to the initial state ([`Start`]), at rest, the drives holding the layout's pose.
     pub fn reset(&mut self) {
         self.data.reset();
-        let q0 = wtw_core::GO1_WTW.default_pose_sdk();
-        let qpos = self.data.qpos_mut();
-        qpos[..7].copy_from_slice(&[0.0, 0.0, INITIAL_HEIGHT, 1.0, 0.0, 0.0, 0.0]);
-        for (dst, &q) in qpos[7..19].iter_mut().zip(q0.iter()) {
-            *dst = q as f64;
+        if let Start::Pose { q, height } = self.layout.start {
+            let qpos = self.data.qpos_mut();
+            qpos[..7].copy_from_slice(&[0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0]);
+            for (&adr, &qj) in self.layout.qpos_adr.iter().zip(q.iter()) {
+                qpos[adr] = qj;
+            }
         }
         self.data.forward();
         self.actuators.reset();
         self.delay_line.clear();
-        self.applied = default_targets();
+        self.applied = self.layout.hold;
         self.step_count = 0;
         // The noise stream is not re-seeded: each episode of a training env draws new noise.
         self.last_torque = [0.0; NUM_JOINTS];
@@ -359,7 +451,10 @@ impl Go1Sim {
             }
             self.torque_limited_steps += u64::from(cut);
         }
-        self.data.ctrl_mut().copy_from_slice(&tau);
+        let ctrl = self.data.ctrl_mut();
+        for (&c, &t) in self.layout.ctrl.iter().zip(&tau) {
+            ctrl[c] = t;
+        }
         self.data.step();
         // Power with the velocity after the step (the torque acted over it).
         let (_, qd_after) = self.joint_state();
@@ -372,13 +467,15 @@ impl Go1Sim {
         self.step_count += 1;
     }
 
-    /// One control period (20 ms): `DECIMATION` physics steps at the training model's step, more
-    /// at a finer one.
+    /// One control period (the layout's, 20 ms for both robots): `DECIMATION` physics steps at
+    /// the training model's 5 ms step, more at a finer one (the Go2's 2 ms: 10).
     pub fn control_period(&mut self) {
-        let steps = if self.options.physics_dt == PHYSICS_DT {
+        let steps = if self.options.physics_dt == PHYSICS_DT
+            && self.layout.control_dt == PHYSICS_DT * DECIMATION as f64
+        {
             DECIMATION
         } else {
-            (PHYSICS_DT * DECIMATION as f64 / self.options.physics_dt).round() as usize
+            (self.layout.control_dt / self.options.physics_dt).round() as usize
         };
         for _ in 0..steps {
             self.physics_step();
@@ -413,12 +510,13 @@ impl Go1Sim {
         self.torque_limited_steps
     }
 
+    /// Joint angles and rates, SDK order.
     fn joint_state(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         (
-            std::array::from_fn(|j| qpos[7 + j]),
-            std::array::from_fn(|j| qvel[6 + j]),
+            std::array::from_fn(|j| qpos[self.layout.qpos_adr[j]]),
+            std::array::from_fn(|j| qvel[self.layout.dof_adr[j]]),
         )
     }
 
@@ -470,7 +568,9 @@ impl Go1Sim {
             0.0,
             (0.5 * yaw).sin(),
         ]);
-        qpos[7..19].copy_from_slice(q);
+        for (&adr, &qj) in self.layout.qpos_adr.iter().zip(q.iter()) {
+            qpos[adr] = qj;
+        }
         self.data.qvel_mut()[..6].copy_from_slice(&base_vel);
         self.data.forward();
     }
@@ -520,6 +620,7 @@ impl Go1Sim {
 
     /// Everything the training rewards and terminations read, at this instant.
     pub fn train_state(&self) -> TrainState {
+        let (q, qd) = self.joint_state();
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
@@ -528,8 +629,8 @@ impl Go1Sim {
             quat,
             lin_vel_body: rotate_inverse(quat, [qvel[0], qvel[1], qvel[2]]),
             ang_vel_body: [qvel[3], qvel[4], qvel[5]],
-            qd: std::array::from_fn(|j| qvel[6 + j]),
-            q: std::array::from_fn(|j| qpos[7 + j]),
+            qd,
+            q,
             torque: self.last_torque,
             // What the policy observes (the sensed attitude's projected gravity), by construction.
             gravity_body: rotate_inverse(
@@ -539,7 +640,11 @@ impl Go1Sim {
             ..TrainState::default()
         };
         let xpos = self.data.geom_xpos();
-        for (k, &g) in self.ids.foot_geoms.iter().enumerate() {
+        let foot_geoms: &[usize] = match &self.ids.feet {
+            Some((geoms, _)) => geoms,
+            None => &[],
+        };
+        for (k, &g) in foot_geoms.iter().enumerate() {
             s.foot_pos[k] = xpos[g];
             if let Ok(v) = self
                 .data
@@ -562,7 +667,7 @@ impl Go1Sim {
             };
             // Contact frame: f[0] along the normal (world z on flat ground).
             let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-            if let Some(k) = self.ids.foot_geoms.iter().position(|&fg| fg == robot) {
+            if let Some(k) = foot_geoms.iter().position(|&fg| fg == robot) {
                 s.foot_force[k] += norm;
                 s.foot_force_normal[k] += f[0].abs();
             } else if let Some(Some(slot)) = self.ids.leg_slot.get(robot) {
@@ -585,7 +690,7 @@ impl Go1Sim {
     }
 }
 
-impl SensorSource for Go1Sim {
+impl SensorSource for RobotSim {
     /// The bridge's view: IMU rpy/quat/gyro/accel, joints in SDK order, foot forces, a
     /// timestamp from the sim clock [µs].
     fn read_sensors(&mut self) -> Result<SensorFrame, String> {
@@ -606,12 +711,17 @@ impl SensorSource for Go1Sim {
             self.data.model().opt().gravity,
         );
         let gyro = [qvel[3], qvel[4], qvel[5]];
-        let accel = [
-            sd[ids.accel_adr],
-            sd[ids.accel_adr + 1],
-            sd[ids.accel_adr + 2],
-        ];
-        let touch: [f64; NUM_FEET] = std::array::from_fn(|k| sd[ids.touch_adr[k]]);
+        let accel = ids
+            .accel_adr
+            .map_or([0.0; 3], |a| [sd[a], sd[a + 1], sd[a + 2]]);
+        let touch: [f64; NUM_FEET] = match &ids.feet {
+            Some((_, touch_adr)) => std::array::from_fn(|k| sd[touch_adr[k]]),
+            None => [0.0; NUM_FEET],
+        };
+        // The base velocity in both frames, for observation models that read it (legged_gym's);
+        // the WTW frame does not (a real Go1 has no such sensor).
+        let v_world = [qvel[0], qvel[1], qvel[2]];
+        let v_body = rotate_inverse([qpos[3], qpos[4], qpos[5], qpos[6]], v_world);
         let (q, qd) = self.joint_state();
         let rpy = rpy_from_quat(quat);
         let noise = self.options.noise;
@@ -628,12 +738,14 @@ impl SensorSource for Go1Sim {
             frame.tau_est[j] = self.last_torque[j] as f32;
         }
         frame.foot_force = touch.map(|x| x as f32);
+        frame.v_body = v_body.map(|x| x as f32);
+        frame.v_world = v_world.map(|x| x as f32);
         frame.timestamp_us = (self.data.time() * 1e6).round() as i64;
         Ok(frame)
     }
 }
 
-impl TargetSink for Go1Sim {
+impl TargetSink for RobotSim {
     /// Queues the targets; they reach the actuators after the action delay.
     fn write_targets(&mut self, targets: &JointTargets) -> Result<(), String> {
         let due = self.step_count + self.delay_steps;
@@ -642,19 +754,28 @@ impl TargetSink for Go1Sim {
     }
 }
 
-/// The default pose under the reference gains: what the robot holds before the first tick.
-fn default_targets() -> JointTargets {
-    let cfg = &wtw_core::GO1_WTW;
-    JointTargets {
-        q_des: cfg.default_pose_sdk(),
-        qd_des: [0.0; NUM_JOINTS],
-        kp: [cfg.kp; NUM_JOINTS],
-        kd: [cfg.kd; NUM_JOINTS],
-        tau_ff: [0.0; NUM_JOINTS],
-    }
-}
-
 impl Ids {
+    /// A robot known only by its base body: contacts of that body's geoms are the fall test;
+    /// no feet, leg bodies or sensors are looked up.
+    fn base_only(model: &MjModel, trunk: &str) -> Result<Self, String> {
+        let trunk_body = model
+            .name_to_id(MjtObjBase::mjOBJ_BODY, trunk)
+            .ok_or_else(|| format!("the robot MJCF has no body named {trunk:?}"))?;
+        let geom_body = model.geom_bodyid();
+        Ok(Ids {
+            trunk_body,
+            trunk_geoms: (0..geom_body.len())
+                .filter(|&g| geom_body[g] as usize == trunk_body)
+                .collect(),
+            robot_geoms_start: (0..geom_body.len())
+                .find(|&g| geom_body[g] as usize >= trunk_body)
+                .unwrap_or(geom_body.len()),
+            feet: None,
+            accel_adr: None,
+            leg_slot: vec![None; geom_body.len()],
+        })
+    }
+
     fn find(model: &MjModel) -> Result<Self, String> {
         let id = |t: MjtObjBase, name: &str| {
             model
@@ -695,9 +816,8 @@ impl Ids {
             trunk_body,
             trunk_geoms,
             robot_geoms_start,
-            foot_geoms,
-            accel_adr: adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_accel")?] as usize,
-            touch_adr,
+            feet: Some((foot_geoms, touch_adr)),
+            accel_adr: Some(adr[id(MjtObjBase::mjOBJ_SENSOR, "imu_accel")?] as usize),
         })
     }
 }

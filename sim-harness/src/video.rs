@@ -5,7 +5,7 @@
 //! Rendering only reads the simulation: a run gives the same metrics with and without a video
 //! (tested in `tests/video.rs`).
 
-use crate::sim::Go1Sim;
+use crate::sim::RobotSim;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use plotters::prelude::*;
@@ -98,7 +98,7 @@ pub struct VideoReport {
 
 impl VideoRecorder {
     /// Sets up the offscreen context for `sim`'s model and creates the file.
-    pub fn new(sim: &Go1Sim, config: VideoConfig, control_dt: f64) -> Result<Self, String> {
+    pub fn new(sim: &RobotSim, config: VideoConfig, control_dt: f64) -> Result<Self, String> {
         config.validate()?;
         let trunk = sim.trunk_body();
         let mut camera = MjvCamera::new_tracking(trunk);
@@ -157,7 +157,7 @@ impl VideoRecorder {
     }
 
     /// Renders the current state with `caption` and appends it.
-    pub fn frame(&mut self, sim: &mut Go1Sim, caption: &Caption) -> Result<(), String> {
+    pub fn frame(&mut self, sim: &mut RobotSim, caption: &Caption) -> Result<(), String> {
         let t0 = std::time::Instant::now();
         let (w, h) = (self.config.width, self.config.height);
         // 5 bits per channel: the shaded scene loses nothing visible, and the GIF's LZW finds

@@ -2,7 +2,7 @@
 //! synced with the run each control period and paced at real time. Where there is no display
 //! it fails with one line instead of a backtrace, before the run starts.
 
-use crate::sim::Go1Sim;
+use crate::sim::RobotSim;
 
 /// Why a viewer cannot open here, if it cannot: no display named in the environment.
 pub fn no_display_reason() -> Option<String> {
@@ -34,7 +34,7 @@ mod imp {
     }
 
     impl Viewer {
-        pub fn open(sim: &Go1Sim) -> Result<Self, String> {
+        pub fn open(sim: &RobotSim) -> Result<Self, String> {
             if let Some(why) = no_display_reason() {
                 return Err(why);
             }
@@ -55,7 +55,7 @@ mod imp {
         }
 
         /// Shows the state at simulated time `t` [s], no earlier than `t` after the start.
-        pub fn show(&mut self, sim: &mut Go1Sim, t: f64) -> Result<(), String> {
+        pub fn show(&mut self, sim: &mut RobotSim, t: f64) -> Result<(), String> {
             let due = self.start + Duration::from_secs_f64(t.max(0.0));
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
@@ -78,7 +78,7 @@ pub struct Viewer;
 
 #[cfg(not(feature = "viewer"))]
 impl Viewer {
-    pub fn open(_: &Go1Sim) -> Result<Self, String> {
+    pub fn open(_: &RobotSim) -> Result<Self, String> {
         Err(no_display_reason().unwrap_or_else(|| {
             "--viewer: this wtw-sim was built without the `viewer` feature".into()
         }))
@@ -86,7 +86,7 @@ impl Viewer {
     pub fn running(&self) -> bool {
         false
     }
-    pub fn show(&mut self, _: &mut Go1Sim, _: f64) -> Result<(), String> {
+    pub fn show(&mut self, _: &mut RobotSim, _: f64) -> Result<(), String> {
         Ok(())
     }
     pub fn frames(&self) -> u64 {

@@ -6,7 +6,7 @@ use wtw_sim::model::{Terrain, DECIMATION};
 use wtw_sim::policy::Go1Policy;
 use wtw_sim::runner::{run, RunConfig};
 use wtw_sim::scenario::Scenario;
-use wtw_sim::sim::{Go1Sim, SensorSource, SimOptions, TargetSink};
+use wtw_sim::sim::{RobotSim, SensorSource, SimOptions, TargetSink};
 
 fn stand_config(seconds: f64) -> RunConfig {
     let mut cfg = RunConfig::new(Scenario::load("stand").unwrap());
@@ -82,7 +82,7 @@ fn same_seed_gives_identical_trajectory() {
 fn single_joint_target_moves_that_joint_in_sdk_order() {
     let pose = wtw_core::GO1_WTW.default_pose_sdk();
     for joint in 0..NUM_JOINTS {
-        let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+        let mut sim = RobotSim::new(&Terrain::default(), SimOptions::default()).unwrap();
         // In the air (weight carried by an upward force on the trunk), so legs do not push on
         // each other through the ground. Hold the default pose, then move one joint 0.3 rad.
         sim.place_base([0.0, 0.0, 1.0]);
@@ -195,7 +195,7 @@ fn action_delay_holds_targets_back_by_the_delay() {
         action_delay_s: 0.02,
         ..SimOptions::default()
     };
-    let mut sim = Go1Sim::new(&Terrain::default(), opts).unwrap();
+    let mut sim = RobotSim::new(&Terrain::default(), opts).unwrap();
     let before = *sim.applied_targets();
     let mut t = before;
     t.q_des[5] -= 0.2;
@@ -221,7 +221,7 @@ fn action_delay_holds_targets_back_by_the_delay() {
 /// and a clock that advances.
 #[test]
 fn sensors_at_rest_look_like_the_bridge() {
-    let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+    let mut sim = RobotSim::new(&Terrain::default(), SimOptions::default()).unwrap();
     // 10 s: the PD stance rocks gently for ~5 s after the initial drop.
     for _ in 0..500 {
         sim.control_period();

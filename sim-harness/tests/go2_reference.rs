@@ -205,3 +205,20 @@ fn go2_policy_matches_reference_vectors() {
         }
     }
 }
+
+/// The shared simulator refuses a robot layout that points outside its model, naming why.
+#[test]
+fn a_layout_outside_the_model_is_refused() {
+    let robot = LeggedGymRobot::load("go2").unwrap();
+    let mut layout = robot.layout();
+    layout.ctrl[3] = 12;
+    let model = mujoco_rs::prelude::MjModel::from_xml_string(
+        &wtw_sim::model::go1_scene_on(&Default::default(), 0, &wtw_sim::model::PhysicsModel::Full)
+            .unwrap(),
+    )
+    .unwrap();
+    let err = wtw_sim::sim::RobotSim::from_model(model, "trunk", layout, Default::default())
+        .err()
+        .expect("refused");
+    assert!(err.contains("outside the model"), "{err}");
+}

@@ -6,10 +6,10 @@ use wtw_sim::physics_ceiling;
 use wtw_sim::policy::PolicySpec;
 use wtw_sim::runner::{run, RunConfig};
 use wtw_sim::scenario::{CommandPatch, Scenario};
-use wtw_sim::sim::{Go1Sim, SimOptions};
+use wtw_sim::sim::{RobotSim, SimOptions};
 
-fn sim(physics: PhysicsModel) -> Go1Sim {
-    Go1Sim::new(
+fn sim(physics: PhysicsModel) -> RobotSim {
+    RobotSim::new(
         &Terrain::default(),
         SimOptions {
             physics,

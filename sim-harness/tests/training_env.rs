@@ -6,8 +6,8 @@ use wtw_core::types::NUM_JOINTS;
 use wtw_sim::model::Terrain;
 use wtw_sim::rng::SplitMix64;
 use wtw_sim::sim::{
-    attitude_relative_to_gravity, rotate_inverse, rpy_from_quat, Go1Sim, SensorNoise, SensorSource,
-    SimOptions,
+    attitude_relative_to_gravity, rotate_inverse, rpy_from_quat, RobotSim, SensorNoise,
+    SensorSource, SimOptions,
 };
 use wtw_sim::train::config::TrainConfig;
 use wtw_sim::train::env::VecEnv;
@@ -61,7 +61,7 @@ fn sensed_attitude_follows_the_gravity_direction() {
 /// tilted gravity in the body frame.
 #[test]
 fn the_policy_observes_the_gravity_offset() {
-    let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+    let mut sim = RobotSim::new(&Terrain::default(), SimOptions::default()).unwrap();
     let g = [1.5, -1.0, -9.81 + 0.5];
     sim.set_gravity(g);
     for _ in 0..10 {
@@ -87,7 +87,7 @@ fn the_policy_observes_the_gravity_offset() {
 #[test]
 fn sensor_noise_is_fresh_every_episode() {
     let seed = 42;
-    let mut sim = Go1Sim::new(
+    let mut sim = RobotSim::new(
         &Terrain::default(),
         SimOptions {
             noise: SensorNoise {
@@ -100,7 +100,7 @@ fn sensor_noise_is_fresh_every_episode() {
     )
     .unwrap();
     let q0 = wtw_core::GO1_WTW.default_pose_sdk();
-    let noise = |sim: &mut Go1Sim| -> Vec<f64> {
+    let noise = |sim: &mut RobotSim| -> Vec<f64> {
         let f = sim.read_sensors().unwrap();
         (0..NUM_JOINTS)
             .map(|j| f.q[j] as f64 - q0[j] as f64)
@@ -131,7 +131,7 @@ fn training_envs_have_the_trunk_com_at_the_origin() {
     for e in &venv.envs {
         assert_eq!(e.sim().trunk_com(), [0.0; 3]);
     }
-    let full = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+    let full = RobotSim::new(&Terrain::default(), SimOptions::default()).unwrap();
     let com = full.trunk_com();
     assert!((com[0] - 0.0116086).abs() < 1e-9 && (com[1] - 0.00443608).abs() < 1e-9);
     cfg.env.trunk_com_at_origin = false;
@@ -143,9 +143,9 @@ fn training_envs_have_the_trunk_com_at_the_origin() {
 /// the trunk (a readout one 5 ms step behind would trail by v·dt ≈ 1.5 cm at 3 m/s).
 #[test]
 fn feet_are_read_after_the_last_physics_step() {
-    let mut sim = Go1Sim::new(&Terrain::default(), SimOptions::default()).unwrap();
+    let mut sim = RobotSim::new(&Terrain::default(), SimOptions::default()).unwrap();
     sim.place_base([0.0, 0.0, 2.0]);
-    let offset = |s: &Go1Sim| {
+    let offset = |s: &RobotSim| {
         let t = s.train_state();
         t.foot_pos[0][2] - t.base_pos[2]
     };

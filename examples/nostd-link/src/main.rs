@@ -1,7 +1,7 @@
-//! Runs 50 controller ticks on a standing robot with weights embedded in the binary — once with
-//! the published WTW shape (the stand-in body) and once with the project's trained default
-//! policy (the core's `default-policy` blob, the reduced shape) — prints the first joint targets
-//! of each, and exits 0 only if every target was finite, within limits and not the safe state.
+//! Runs 50 controller ticks on a standing robot with weights embedded in the binary — with the
+//! published WTW shape (the stand-in body), the project's trained default policy (the core's
+//! `default-policy` blob, 5 frames) and the multi-gait campaign's export (15 frames) — prints the
+//! first joint targets of each, and exits 0 only if every target was finite, within limits and not the safe state.
 //! The blob's tensor shapes pick the policy type (`AnyShape`, fixed sizes, no heap). No std,
 //! no heap, no libc: the entry point, `memcpy`/`memset` and the exit are written here.
 #![no_std]
@@ -18,11 +18,16 @@ static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), 
 
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
-/// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy).
-static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 2] =
-    [MaybeUninit::uninit(), MaybeUninit::uninit()];
-static mut CONTROLLER: [MaybeUninit<Controller<AnyShape<'static>, 30>>; 2] =
-    [MaybeUninit::uninit(), MaybeUninit::uninit()];
+/// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy, 2: the
+/// multi-gait campaign's 15-frame export).
+static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 3] =
+    [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
+static mut CONTROLLER: [MaybeUninit<Controller<AnyShape<'static>, 30>>; 3] =
+    [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
+
+/// The 15-frame shape, as the trainer exports it (`policies/go1-gaits`).
+static GAITS: &Aligned<[u8]> =
+    &Aligned(*include_bytes!("../../../policies/go1-gaits/policy.wtwb"));
 
 core::arch::global_asm!(
     ".globl _start",
@@ -48,7 +53,7 @@ fn sys_exit(code: i32) -> ! {
 }
 
 struct Stdout {
-    buf: [u8; 512],
+    buf: [u8; 1024],
     len: usize,
 }
 impl Write for Stdout {
@@ -83,7 +88,7 @@ impl core::fmt::Display for Fixed4 {
 
 extern "C" fn rust_main() -> ! {
     let mut out = Stdout {
-        buf: [0; 512],
+        buf: [0; 1024],
         len: 0,
     };
     let code = run(&mut out);
@@ -96,7 +101,11 @@ fn run(out: &mut Stdout) -> i32 {
     if code != 0 {
         return code;
     }
-    fly(out, 1, "default policy", wtw_core::default_policy::wtwb())
+    let code = fly(out, 1, "default policy", wtw_core::default_policy::wtwb());
+    if code != 0 {
+        return code;
+    }
+    fly(out, 2, "15-frame gaits policy", &GAITS.0)
 }
 
 /// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and

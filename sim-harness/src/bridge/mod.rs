@@ -26,7 +26,7 @@ pub mod rc_script;
 use crate::metrics::{classify_gait, step_frequency, Percentiles};
 use crate::model::Terrain;
 use crate::runner::{TraceTick, CONTACT_FORCE_N, FALL_TILT};
-use crate::sim::{rpy_from_quat, Go1Sim, SensorSource, SimOptions, TargetSink};
+use crate::sim::{rpy_from_quat, RobotSim, SensorSource, SimOptions, TargetSink};
 use link::{Link, LinkFaults, LinkStats};
 use rc_script::RcScript;
 use serde::Serialize;
@@ -271,7 +271,7 @@ fn run_checked(
     substeps: u32,
     seconds: f64,
 ) -> Result<(BridgeSummary, Vec<TraceTick>), String> {
-    let mut sim = Go1Sim::new(
+    let mut sim = RobotSim::new(
         &cfg.terrain,
         SimOptions {
             physics_dt: cfg.physics_dt,

@@ -9,7 +9,7 @@ use super::rewards::{self, StepInputs, TERM_NAMES};
 use crate::actuator::ActuatorModel;
 use crate::model::Terrain;
 use crate::rng::SplitMix64;
-use crate::sim::{rpy_from_quat, Go1Sim, SensorNoise, SensorSource, SimOptions, TargetSink};
+use crate::sim::{rpy_from_quat, RobotSim, SensorNoise, SensorSource, SimOptions, TargetSink};
 use rayon::prelude::*;
 use wtw_core::mlp::MlpError;
 use wtw_core::policy::{Policy, PolicyOutput};
@@ -53,7 +53,7 @@ pub struct EpisodeRecord {
 
 /// One simulated robot and its controller.
 pub struct Env<const F: usize, const LEN: usize> {
-    sim: Go1Sim,
+    sim: RobotSim,
     controller: Controller<LearnerActions<LEN>, F>,
     rng: SplitMix64,
     pub command: Command,
@@ -104,7 +104,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         let dr = &cfg.domain_rand;
         let friction = uniform(&mut rng, dr.friction);
         let restitution = uniform(&mut rng, dr.restitution);
-        let mut sim = Go1Sim::new(
+        let mut sim = RobotSim::new(
             &Terrain::default(),
             SimOptions {
                 actuator: ActuatorModel::parse(&cfg.env.actuator)?,
@@ -177,7 +177,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
     }
 
     /// The simulated robot (tests, diagnostics).
-    pub fn sim(&self) -> &Go1Sim {
+    pub fn sim(&self) -> &RobotSim {
         &self.sim
     }
 
