@@ -60,6 +60,11 @@ enum Cmd {
         /// Skip the evaluation of the exported policy at the end (into --out/eval).
         #[arg(long)]
         no_eval: bool,
+        /// Start from the parameters of the run in this folder (its checkpoint; same network
+        /// settings), with a fresh optimiser, curricula and counters: the next stage of a
+        /// campaign whose command ranges changed.
+        #[arg(long)]
+        init_from: Option<PathBuf>,
     },
     /// Draw curves.png from a training log.csv (also while a training runs).
     Curves {
@@ -287,7 +292,8 @@ fn main() -> ExitCode {
             out,
             resume,
             no_eval,
-        } => train(&config, &out, resume, !no_eval),
+            init_from,
+        } => train(&config, &out, resume, init_from.as_deref(), !no_eval),
         Cmd::Curves { log, out } => wtw_sim::plot::write_training_curves(&log, &out)
             .map(|()| outln!("written {}", out.display())),
         Cmd::Bridge(args) => bridge(&args),
@@ -379,8 +385,14 @@ fn physics_ceiling(
     Ok(())
 }
 
-fn train(config: &Path, out: &Path, resume: bool, evaluate: bool) -> Result<(), String> {
-    let s = wtw_sim::train::train(config, out, resume, true)?;
+fn train(
+    config: &Path,
+    out: &Path,
+    resume: bool,
+    init_from: Option<&Path>,
+    evaluate: bool,
+) -> Result<(), String> {
+    let s = wtw_sim::train::train(config, out, resume, init_from, true)?;
     outln!("| iterations | env steps | wall [s] | env steps/s | optimiser samples/s | rollout share | episode [s] | time-outs |");
     outln!("|---:|---:|---:|---:|---:|---:|---:|---:|");
     outln!(

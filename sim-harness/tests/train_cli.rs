@@ -270,3 +270,100 @@ fn overlapped_training_is_deterministic_and_differs_from_sequential() {
     let seq_flags: Vec<f64> = log_rows(&s).iter().map(|r| r[col]).collect();
     assert_eq!(seq_flags, vec![0.0; 3]);
 }
+
+/// `--init-from`: a new run (here with another vy range, what a campaign stage changes) starts
+/// from another run's parameters — it learns something else than the same config from scratch,
+/// records where it started — and refuses a run with other network settings or with `--resume`.
+#[test]
+fn init_from_starts_a_new_stage_from_another_runs_parameters() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-init-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let first = dir.join("stage1");
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        &tiny_config(&dir, 2),
+        "--out",
+        first.to_str().unwrap(),
+        "--no-eval",
+    ]);
+    assert!(ok, "{stderr}");
+    // Stage 2: another command range, same network.
+    let stage2 = dir.join("stage2.json");
+    let text = std::fs::read_to_string(tiny_config(&dir, 1))
+        .unwrap()
+        .replace(
+            "\"resample_steps\": 10",
+            "\"resample_steps\": 10, \"vy\": [-0.1, 0.1]",
+        );
+    std::fs::write(&stage2, text).unwrap();
+    let (from, fresh) = (dir.join("from"), dir.join("fresh"));
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        stage2.to_str().unwrap(),
+        "--out",
+        from.to_str().unwrap(),
+        "--init-from",
+        first.to_str().unwrap(),
+        "--no-eval",
+    ]);
+    assert!(ok, "{stderr}");
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        stage2.to_str().unwrap(),
+        "--out",
+        fresh.to_str().unwrap(),
+        "--no-eval",
+    ]);
+    assert!(ok, "{stderr}");
+    let weights = |d: &Path| std::fs::read(d.join("policy.wtwb")).unwrap();
+    assert!(
+        weights(&from) != weights(&fresh),
+        "--init-from changed nothing"
+    );
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(from.join("checkpoint.json")).unwrap())
+            .unwrap();
+    let note = state["init_from"].as_str().unwrap_or_default();
+    assert!(
+        note.contains("stage1") && note.contains("iteration 2"),
+        "{state}"
+    );
+    assert_eq!(state["iteration"], 1, "counters start over");
+    // Another network is refused, and so is mixing with --resume.
+    let other = dir.join("other.json");
+    let text = std::fs::read_to_string(&stage2)
+        .unwrap()
+        .replace("\"critic_hidden\": [16]", "\"critic_hidden\": [32]");
+    std::fs::write(&other, text).unwrap();
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        other.to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+        "--init-from",
+        first.to_str().unwrap(),
+        "--no-eval",
+    ]);
+    assert!(
+        !ok && stderr.contains("network settings differ"),
+        "{stderr}"
+    );
+    let (ok, _, stderr) = wtw_sim(&[
+        "train",
+        "--config",
+        stage2.to_str().unwrap(),
+        "--out",
+        from.to_str().unwrap(),
+        "--init-from",
+        first.to_str().unwrap(),
+        "--resume",
+        "--no-eval",
+    ]);
+    assert!(!ok && stderr.contains("exclude each other"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

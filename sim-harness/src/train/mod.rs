@@ -46,6 +46,10 @@ pub struct CheckpointState {
     /// before it hold log σ, converted on restore (their σ moments restart at zero).
     #[serde(default)]
     pub std_is_sigma: bool,
+    /// The run whose parameters this one started from (`--init-from`: its folder and
+    /// iteration), if any.
+    #[serde(default)]
+    pub init_from: Option<String>,
 }
 
 /// What a finished run reports.
@@ -66,14 +70,20 @@ fn err<E: std::fmt::Display>(e: E) -> String {
     format!("train: {e}")
 }
 
-/// Trains with the settings in `config` into `out`; `resume` continues from its checkpoint.
+/// Trains with the settings in `config` into `out`; `resume` continues from its checkpoint;
+/// `init_from` starts a new run from another run's parameters (a campaign stage with other
+/// command ranges: same network, fresh optimiser, learning rate, curricula and counters).
 pub fn train(
     config: &Path,
     out: &Path,
     resume: bool,
+    init_from: Option<&Path>,
     progress: bool,
 ) -> Result<TrainSummary, String> {
     let mut cfg = TrainConfig::load(config)?;
+    if resume && init_from.is_some() {
+        return Err("train: --resume and --init-from exclude each other".into());
+    }
     if resume {
         // The run settings (limits) may change on resume; everything else must not.
         let state = load_state(out)?;
@@ -95,11 +105,11 @@ pub fn train(
     }
     std::fs::create_dir_all(out).map_err(err)?;
     match cfg.network.history_frames {
-        1 => run::<1, 70>(&cfg, out, resume, progress),
-        5 => run::<5, 350>(&cfg, out, resume, progress),
-        10 => run::<10, 700>(&cfg, out, resume, progress),
-        15 => run::<15, 1050>(&cfg, out, resume, progress),
-        30 => run::<30, 2100>(&cfg, out, resume, progress),
+        1 => run::<1, 70>(&cfg, out, resume, init_from, progress),
+        5 => run::<5, 350>(&cfg, out, resume, init_from, progress),
+        10 => run::<10, 700>(&cfg, out, resume, init_from, progress),
+        15 => run::<15, 1050>(&cfg, out, resume, init_from, progress),
+        30 => run::<30, 2100>(&cfg, out, resume, init_from, progress),
         n => Err(format!("train: unsupported history length {n}")),
     }
 }
@@ -149,35 +159,34 @@ fn save_checkpoint(out: &Path, ppo: &Ppo, state: &CheckpointState) -> Result<(),
     write_atomic(&out.join("checkpoint.json"), json.as_bytes())
 }
 
-fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<(), String> {
-    let dir = out.join("checkpoint");
-    let mut groups = Vec::new();
-    for name in CHECKPOINT_GROUPS {
-        groups.push(OwnedTensors::from_file(&dir.join(format!("{name}.wtwb")))?);
-    }
-    // Each group's tensors into `dst` at the slots' offsets, shapes checked.
-    let load = |g: usize, slots: &[ppo::Slot], dst: &mut [f32]| -> Result<(), String> {
-        for (i, s) in slots.iter().enumerate() {
-            let name = format!("{}.{i}", CHECKPOINT_GROUPS[g]);
-            let t = groups[g]
-                .tensors
-                .iter()
-                .find(|t| t.name == name)
-                .ok_or_else(|| err(format!("checkpoint has no tensor {name}")))?;
-            if t.shape.as_slice() != s.dims.as_slice() || t.data.len() != s.len() {
-                return Err(err(format!("checkpoint tensor {name} has the wrong shape")));
-            }
-            dst[s.range()].copy_from_slice(&t.data);
+/// Checkpoint group `g` of the run in `out` into `dst` at the slots' offsets, shapes checked.
+fn load_group(out: &Path, g: usize, slots: &[ppo::Slot], dst: &mut [f32]) -> Result<(), String> {
+    let group = CHECKPOINT_GROUPS[g];
+    let file = out.join("checkpoint").join(format!("{group}.wtwb"));
+    let tensors = OwnedTensors::from_file(&file)?;
+    for (i, s) in slots.iter().enumerate() {
+        let name = format!("{group}.{i}");
+        let t = tensors
+            .tensors
+            .iter()
+            .find(|t| t.name == name)
+            .ok_or_else(|| err(format!("checkpoint has no tensor {name}")))?;
+        if t.shape.as_slice() != s.dims.as_slice() || t.data.len() != s.len() {
+            return Err(err(format!("checkpoint tensor {name} has the wrong shape")));
         }
-        Ok(())
-    };
+        dst[s.range()].copy_from_slice(&t.data);
+    }
+    Ok(())
+}
+
+fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<(), String> {
     let slots = ppo.model.slots.clone();
     let adaptation_slots = slots[..2 * ppo.model.adaptation.layers.len()].to_vec();
-    load(0, &slots, &mut ppo.model.params)?;
-    load(1, &slots, &mut ppo.optimizer.m)?;
-    load(2, &slots, &mut ppo.optimizer.v)?;
-    load(3, &adaptation_slots, &mut ppo.adaptation_optimizer.m)?;
-    load(4, &adaptation_slots, &mut ppo.adaptation_optimizer.v)?;
+    load_group(out, 0, &slots, &mut ppo.model.params)?;
+    load_group(out, 1, &slots, &mut ppo.optimizer.m)?;
+    load_group(out, 2, &slots, &mut ppo.optimizer.v)?;
+    load_group(out, 3, &adaptation_slots, &mut ppo.adaptation_optimizer.m)?;
+    load_group(out, 4, &adaptation_slots, &mut ppo.adaptation_optimizer.v)?;
     if !state.std_is_sigma {
         let r = ppo.model.std.range();
         for x in &mut ppo.model.params[r.clone()] {
@@ -361,10 +370,35 @@ fn learn(
     (stats, t.elapsed().as_secs_f64())
 }
 
+/// Starts `ppo` from the parameters of the run in `from` (its checkpoint), which must have the
+/// same network settings; returns the provenance line kept in the new run's checkpoint.
+fn init_parameters(from: &Path, ppo: &mut Ppo, cfg: &TrainConfig) -> Result<String, String> {
+    let source = load_state(from)?;
+    if source.config.network != cfg.network {
+        return Err(format!(
+            "train: --init-from {}: its network settings differ from this config's",
+            from.display()
+        ));
+    }
+    let slots = ppo.model.slots.clone();
+    load_group(from, 0, &slots, &mut ppo.model.params)?;
+    if !source.std_is_sigma {
+        for x in &mut ppo.model.params[ppo.model.std.range()] {
+            *x = x.exp();
+        }
+    }
+    Ok(format!(
+        "{} at iteration {}",
+        from.display(),
+        source.iteration
+    ))
+}
+
 fn run<const F: usize, const LEN: usize>(
     cfg: &TrainConfig,
     out: &Path,
     resume: bool,
+    init_from: Option<&Path>,
     progress: bool,
 ) -> Result<TrainSummary, String> {
     let started = Instant::now();
@@ -382,7 +416,11 @@ fn run<const F: usize, const LEN: usize>(
         curricula: venv.curricula.to_vec(),
         config: cfg.clone(),
         std_is_sigma: true,
+        init_from: None,
     };
+    if let Some(from) = init_from {
+        state.init_from = Some(init_parameters(from, &mut ppo, cfg)?);
+    }
     let mut collector = Collector {
         venv,
         action_rngs: Vec::new(),
@@ -582,7 +620,10 @@ fn run<const F: usize, const LEN: usize>(
     save_checkpoint(out, &ppo, &state)?;
     export_policy(out, &ppo, cfg)?;
     log.flush().map_err(err)?;
-    crate::plot::write_training_curves(&log_path, &out.join("curves.png"))?;
+    // A run too short to draw (one iteration) is still a run.
+    if let Err(e) = crate::plot::write_training_curves(&log_path, &out.join("curves.png")) {
+        eprintln!("train: no curves.png: {e}");
+    }
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary).map_err(err)?,
