@@ -18,6 +18,36 @@ fn wtw_sim(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// `wtw-sim train --config CONFIG --out OUT --no-eval EXTRA…`.
+fn train_no_eval(config: &str, out: &Path, extra: &[&str]) -> (bool, String, String) {
+    let mut args = vec![
+        "train",
+        "--config",
+        config,
+        "--out",
+        out.to_str().unwrap(),
+        "--no-eval",
+    ];
+    args.extend_from_slice(extra);
+    wtw_sim(&args)
+}
+
+/// `wtw-sim run --policy POLICY --scenario stand --seconds S --json EXTRA…`: its JSON line.
+fn run_json(policy: &Path, seconds: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "run",
+        "--policy",
+        policy.to_str().unwrap(),
+        "--scenario",
+        "stand",
+    ];
+    args.extend_from_slice(&["--seconds", seconds, "--json"]);
+    args.extend_from_slice(extra);
+    let (ok, stdout, stderr) = wtw_sim(&args);
+    assert!(ok, "{stdout}\n{stderr}");
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
 fn tiny_config(dir: &Path, iterations: u64) -> String {
     // The small shape (so the export runs in `wtw-sim run`), few envs, short rollouts.
     let text = format!(
@@ -77,14 +107,7 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
 
     // Seeded determinism: the same config trains to the same bytes.
     let again = dir.join("again");
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
-        &tiny_config(&dir, 2),
-        "--out",
-        again.to_str().unwrap(),
-        "--no-eval",
-    ]);
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 2), &again, &[]);
     assert!(ok, "{stderr}");
     assert!(
         std::fs::read(out.join("policy.wtwb")).unwrap()
@@ -132,14 +155,7 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     )
     .unwrap();
     let other = dir.join("seed4");
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
-        seed4.to_str().unwrap(),
-        "--out",
-        other.to_str().unwrap(),
-        "--no-eval",
-    ]);
+    let (ok, _, stderr) = train_no_eval(seed4.to_str().unwrap(), &other, &[]);
     assert!(ok, "{stderr}");
     assert!(
         std::fs::read(other.join("policy.wtwb")).unwrap()
@@ -149,18 +165,7 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
 
     // The exported policy drives the Go1 through the core controller.
     let policy = out.join("policy.wtwb");
-    let (ok, stdout, stderr) = wtw_sim(&[
-        "run",
-        "--policy",
-        policy.to_str().unwrap(),
-        "--scenario",
-        "stand",
-        "--seconds",
-        "1",
-        "--json",
-    ]);
-    assert!(ok, "{stdout}\n{stderr}");
-    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    let last = run_json(&policy, "1", &[]);
     assert!(
         last["controller_us_p50"].as_f64().unwrap() > 0.0,
         "the network ran: {last}"
@@ -178,22 +183,11 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     );
     assert_eq!(last["action_delay_s"].as_f64(), Some(0.03), "{last}");
     assert_eq!(last["actuator"].as_str(), Some("pd"), "{last}");
-    let (ok, stdout, stderr) = wtw_sim(&[
-        "run",
-        "--policy",
-        policy.to_str().unwrap(),
-        "--scenario",
-        "stand",
-        "--seconds",
+    let last = run_json(
+        &policy,
         "0.2",
-        "--action-delay-ms",
-        "0",
-        "--actuator",
-        "net",
-        "--json",
-    ]);
-    assert!(ok, "{stdout}\n{stderr}");
-    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        &["--action-delay-ms", "0", "--actuator", "net"],
+    );
     assert_eq!(last["action_delay_s"].as_f64(), Some(0.0), "{last}");
     assert_eq!(last["actuator"].as_str(), Some("net"), "{last}");
 
@@ -245,14 +239,7 @@ fn overlapped_training_is_deterministic_and_differs_from_sequential() {
     std::fs::write(&overlapped, text).unwrap();
     let train = |config: &str, name: &str| {
         let out = dir.join(name);
-        let (ok, _, stderr) = wtw_sim(&[
-            "train",
-            "--config",
-            config,
-            "--out",
-            out.to_str().unwrap(),
-            "--no-eval",
-        ]);
+        let (ok, _, stderr) = train_no_eval(config, &out, &[]);
         assert!(ok, "{stderr}");
         out
     };
@@ -280,14 +267,7 @@ fn init_from_starts_a_new_stage_from_another_runs_parameters() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let first = dir.join("stage1");
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
-        &tiny_config(&dir, 2),
-        "--out",
-        first.to_str().unwrap(),
-        "--no-eval",
-    ]);
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 2), &first, &[]);
     assert!(ok, "{stderr}");
     // Stage 2: another command range, same network.
     let stage2 = dir.join("stage2.json");
@@ -299,25 +279,13 @@ fn init_from_starts_a_new_stage_from_another_runs_parameters() {
         );
     std::fs::write(&stage2, text).unwrap();
     let (from, fresh) = (dir.join("from"), dir.join("fresh"));
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
+    let (ok, _, stderr) = train_no_eval(
         stage2.to_str().unwrap(),
-        "--out",
-        from.to_str().unwrap(),
-        "--init-from",
-        first.to_str().unwrap(),
-        "--no-eval",
-    ]);
+        &from,
+        &["--init-from", first.to_str().unwrap()],
+    );
     assert!(ok, "{stderr}");
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
-        stage2.to_str().unwrap(),
-        "--out",
-        fresh.to_str().unwrap(),
-        "--no-eval",
-    ]);
+    let (ok, _, stderr) = train_no_eval(stage2.to_str().unwrap(), &fresh, &[]);
     assert!(ok, "{stderr}");
     let weights = |d: &Path| std::fs::read(d.join("policy.wtwb")).unwrap();
     assert!(
@@ -339,31 +307,20 @@ fn init_from_starts_a_new_stage_from_another_runs_parameters() {
         .unwrap()
         .replace("\"critic_hidden\": [16]", "\"critic_hidden\": [32]");
     std::fs::write(&other, text).unwrap();
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
+    let (ok, _, stderr) = train_no_eval(
         other.to_str().unwrap(),
-        "--out",
-        dir.join("x").to_str().unwrap(),
-        "--init-from",
-        first.to_str().unwrap(),
-        "--no-eval",
-    ]);
+        &dir.join("x"),
+        &["--init-from", first.to_str().unwrap()],
+    );
     assert!(
         !ok && stderr.contains("network settings differ"),
         "{stderr}"
     );
-    let (ok, _, stderr) = wtw_sim(&[
-        "train",
-        "--config",
+    let (ok, _, stderr) = train_no_eval(
         stage2.to_str().unwrap(),
-        "--out",
-        from.to_str().unwrap(),
-        "--init-from",
-        first.to_str().unwrap(),
-        "--resume",
-        "--no-eval",
-    ]);
+        &from,
+        &["--init-from", first.to_str().unwrap(), "--resume"],
+    );
     assert!(!ok && stderr.contains("exclude each other"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
