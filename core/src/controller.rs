@@ -130,6 +130,23 @@ pub struct Controller<
     report: StepReport,
 }
 
+/// Everything a controller carries from one tick to the next, apart from its policy,
+/// observation model, config and options: what a training checkpoint saves so that a resumed
+/// run continues exactly where it stopped. [`Controller::state`] / [`Controller::set_state`].
+#[derive(Clone, Debug)]
+pub struct ControllerState<const N: usize, const F: usize> {
+    pub history: History<N, F>,
+    pub clock_index: f64,
+    pub clock_values: [f32; NUM_FEET],
+    pub actions: [f32; NUM_JOINTS],
+    pub last_actions: [f32; NUM_JOINTS],
+    pub fill_pending: bool,
+    pub last_timestamp: Option<i64>,
+    pub same_timestamp_ticks: u32,
+    pub fault: Option<Fault>,
+    pub report: StepReport,
+}
+
 /// The WTW controller: 30 frames of history.
 pub type WtwController<P> = Controller<P, 30>;
 
@@ -154,6 +171,37 @@ impl<P: Policy, const F: usize> Controller<P, F> {
 }
 
 impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controller<P, F, O, N> {
+    /// The tick-to-tick state (see [`ControllerState`]).
+    pub fn state(&self) -> ControllerState<N, F> {
+        ControllerState {
+            history: self.history.clone(),
+            clock_index: self.clock.index(),
+            clock_values: self.clock_values,
+            actions: self.actions,
+            last_actions: self.last_actions,
+            fill_pending: self.fill_pending,
+            last_timestamp: self.last_timestamp,
+            same_timestamp_ticks: self.same_timestamp_ticks,
+            fault: self.fault,
+            report: self.report,
+        }
+    }
+
+    /// Continues from a state taken by [`Controller::state`] (of a controller with the same
+    /// config and options).
+    pub fn set_state(&mut self, s: &ControllerState<N, F>) {
+        self.history = s.history.clone();
+        self.clock.set_index(s.clock_index);
+        self.clock_values = s.clock_values;
+        self.actions = s.actions;
+        self.last_actions = s.last_actions;
+        self.fill_pending = s.fill_pending;
+        self.last_timestamp = s.last_timestamp;
+        self.same_timestamp_ticks = s.same_timestamp_ticks;
+        self.fault = s.fault;
+        self.report = s.report;
+    }
+
     /// A controller for another robot/policy pair: its observation model and config are data.
     pub fn with_observation(
         policy: P,

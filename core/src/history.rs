@@ -65,6 +65,20 @@ impl<const N: usize, const F: usize> History<N, F> {
         flat.get(self.oldest % F + k)
     }
 
+    /// The stored frames (one copy of the ring, slot order) and the slot of the oldest: with
+    /// [`History::from_slots`], a history saved and restored exactly (training checkpoints).
+    pub fn slots(&self) -> (&[[f32; N]; F], usize) {
+        (&self.slots[0], self.oldest)
+    }
+
+    /// The history whose ring holds `frames` with the oldest at slot `oldest` (taken mod F).
+    pub fn from_slots(frames: &[[f32; N]; F], oldest: usize) -> Self {
+        History {
+            slots: [*frames, *frames],
+            oldest: oldest % F.max(1),
+        }
+    }
+
     /// The newest frame.
     pub fn newest(&self) -> Option<&[f32; N]> {
         self.frame(F.wrapping_sub(1))

@@ -391,3 +391,36 @@ fn the_gait_clock_follows_the_reference_f64_step_for_an_hour() {
         assert!(drift > 1e-4, "the f32 step would have drifted {drift}");
     }
 }
+
+/// `state`/`set_state`: a fresh controller given another's state continues exactly as that one
+/// does (history, clock, last actions, stale-sensor counter, latched fault).
+#[test]
+fn a_restored_state_continues_exactly() {
+    let t = tensors();
+    let mut a = controller(&t, ControllerOptions::default());
+    a.reset();
+    let mut cmd = Command::IDLE_TROT;
+    cmd.vx = 0.6;
+    for k in 1..=7 {
+        a.step(&standing(k * 20_000), &cmd);
+    }
+    let mut b = controller(&t, ControllerOptions::default());
+    b.set_state(&a.state());
+    for k in 8..=20 {
+        // A repeated timestamp at k = 12 and 13 exercises the stale counter on both.
+        let ts = if k == 13 { 12 } else { k };
+        let (ta, tb) = (
+            a.step(&standing(ts * 20_000), &cmd),
+            b.step(&standing(ts * 20_000), &cmd),
+        );
+        assert_eq!(ta, tb, "tick {k}");
+        assert_eq!(a.history(), b.history(), "tick {k}");
+    }
+    // A fresh controller without the state does not continue the same way.
+    let mut c = controller(&t, ControllerOptions::default());
+    c.reset();
+    assert_ne!(
+        c.step(&standing(21 * 20_000), &cmd),
+        a.step(&standing(21 * 20_000), &cmd)
+    );
+}

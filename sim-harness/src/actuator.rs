@@ -83,6 +83,16 @@ impl Actuators {
         self.model
     }
 
+    /// The network's memory (errors and rates of the last two steps), for snapshots.
+    pub fn memory(&self) -> [[[f32; NUM_JOINTS]; 2]; 2] {
+        [self.err_hist, self.vel_hist]
+    }
+
+    /// Restores a [`Actuators::memory`].
+    pub fn set_memory(&mut self, m: [[[f32; NUM_JOINTS]; 2]; 2]) {
+        [self.err_hist, self.vel_hist] = m;
+    }
+
     /// Clears the network's memory (the sim does at reset).
     pub fn reset(&mut self) {
         self.err_hist = [[0.0; NUM_JOINTS]; 2];

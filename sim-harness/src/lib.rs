@@ -19,6 +19,7 @@ pub mod rng;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
+pub mod snapshot;
 pub mod train;
 pub mod video;
 pub mod viewer;

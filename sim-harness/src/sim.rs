@@ -681,6 +681,83 @@ impl RobotSim {
         s
     }
 
+    /// Appends everything that evolves while the robot runs: MuJoCo's integration state, the
+    /// model values randomisation changes (friction, masses, centres of mass, gravity), the delay
+    /// line, the drives and their randomisation, the noise generator and the bookkeeping.
+    pub fn write_state(&self, w: &mut crate::snapshot::Writer) {
+        w.f64s(&self.data.state(MjtState::mjSTATE_INTEGRATION as u32));
+        let m = self.data.model();
+        w.f64s(m.geom_friction().as_flattened());
+        w.f64s(m.body_mass());
+        w.f64s(m.body_ipos().as_flattened());
+        w.f64s(&m.opt().gravity);
+        w.u64(self.delay_line.len() as u64);
+        for (due, t) in &self.delay_line {
+            w.u64(*due);
+            write_targets(w, t);
+        }
+        write_targets(w, &self.applied);
+        w.u64(self.step_count);
+        w.u64(self.rng.state());
+        w.f64s(&self.last_torque);
+        w.f64(self.power_acc);
+        w.u32(self.power_steps);
+        w.f64(self.motor_strength);
+        w.f64s(&self.motor_offset);
+        w.bool(self.joint_torque_limit.is_some());
+        w.f64s(&self.joint_torque_limit.unwrap_or([0.0; NUM_JOINTS]));
+        w.u64(self.torque_limited_steps);
+        for block in self.actuators.memory() {
+            for row in block {
+                w.f32s(&row);
+            }
+        }
+    }
+
+    /// Continues from a [`RobotSim::write_state`] of a simulator built with the same options.
+    pub fn read_state(&mut self, r: &mut crate::snapshot::Reader) -> Result<(), String> {
+        let state = r.f64s()?;
+        self.data
+            .set_state(&state, MjtState::mjSTATE_INTEGRATION as u32)
+            .map_err(|e| format!("environment snapshot: MuJoCo state: {e:?}"))?;
+        // SAFETY: values change in place; no size, index or address table does.
+        let m = unsafe { self.data.model_mut() };
+        r.f64s_into(m.geom_friction_mut().as_flattened_mut())?;
+        r.f64s_into(m.body_mass_mut())?;
+        r.f64s_into(m.body_ipos_mut().as_flattened_mut())?;
+        r.f64s_into(&mut self.data.model_opt_mut().gravity)?;
+        let n = r.u64()? as usize;
+        self.delay_line.clear();
+        for _ in 0..n.min(1 << 16) {
+            let due = r.u64()?;
+            self.delay_line.push_back((due, read_targets(r)?));
+        }
+        self.applied = read_targets(r)?;
+        self.step_count = r.u64()?;
+        self.rng = SplitMix64::new(r.u64()?);
+        r.f64s_into(&mut self.last_torque)?;
+        self.power_acc = r.f64()?;
+        self.power_steps = r.u32()?;
+        self.motor_strength = r.f64()?;
+        r.f64s_into(&mut self.motor_offset)?;
+        let limited = r.bool()?;
+        let mut limit = [0.0; NUM_JOINTS];
+        r.f64s_into(&mut limit)?;
+        self.joint_torque_limit = limited.then_some(limit);
+        self.torque_limited_steps = r.u64()?;
+        let mut memory = [[[0.0f32; NUM_JOINTS]; 2]; 2];
+        for block in &mut memory {
+            for row in block.iter_mut() {
+                r.f32s_into(row)?;
+            }
+        }
+        self.actuators.set_memory(memory);
+        // Body and geom positions as `control_period` leaves them (the integration state is
+        // untouched; the next `mj_step` recomputes everything else from it).
+        self.refresh_kinematics();
+        Ok(())
+    }
+
     fn noise(&mut self, std: f64) -> f64 {
         if std > 0.0 {
             std * self.rng.gaussian()
@@ -688,6 +765,32 @@ impl RobotSim {
             0.0
         }
     }
+}
+
+fn write_targets(w: &mut crate::snapshot::Writer, t: &JointTargets) {
+    for a in [&t.q_des, &t.qd_des, &t.kp, &t.kd, &t.tau_ff] {
+        w.f32s(a);
+    }
+}
+
+fn read_targets(r: &mut crate::snapshot::Reader) -> Result<JointTargets, String> {
+    let mut t = JointTargets {
+        q_des: [0.0; NUM_JOINTS],
+        qd_des: [0.0; NUM_JOINTS],
+        kp: [0.0; NUM_JOINTS],
+        kd: [0.0; NUM_JOINTS],
+        tau_ff: [0.0; NUM_JOINTS],
+    };
+    for a in [
+        &mut t.q_des,
+        &mut t.qd_des,
+        &mut t.kp,
+        &mut t.kd,
+        &mut t.tau_ff,
+    ] {
+        r.f32s_into(a)?;
+    }
+    Ok(t)
 }
 
 impl SensorSource for RobotSim {

@@ -142,9 +142,17 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     assert_eq!(rows[2][0], 3.0);
     assert_eq!(rows[2][1], 96.0);
 
-    // Not checked: resume equivalence (2 + 1 iterations = 3 straight). The checkpoint holds
-    // the networks, optimisers, counters and curriculum, not the envs' physics, histories and
-    // episode progress, so a resumed run starts fresh episodes and its data differ.
+    // Resume equivalence: 2 + 1 iterations give the bytes of 3 straight (the checkpoint holds
+    // the environments too: physics, controllers, episodes, generators).
+    let straight = dir.join("straight3");
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 3), &straight, &[]);
+    assert!(ok, "{stderr}");
+    assert!(
+        std::fs::read(out.join("policy.wtwb")).unwrap()
+            == std::fs::read(straight.join("policy.wtwb")).unwrap(),
+        "2 + 1 resumed iterations exported other weights than 3 straight"
+    );
+    assert!(out.join("checkpoint/envs.bin").exists());
     // Another seed trains to other weights (the seed reaches the initialisation).
     let seed4 = dir.join("tiny-2-seed4.json");
     std::fs::write(

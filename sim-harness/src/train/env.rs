@@ -10,11 +10,13 @@ use crate::actuator::ActuatorModel;
 use crate::model::Terrain;
 use crate::rng::SplitMix64;
 use crate::sim::{rpy_from_quat, RobotSim, SensorNoise, SensorSource, SimOptions, TargetSink};
+use crate::snapshot::{Reader, Writer};
 use rayon::prelude::*;
+use wtw_core::controller::ControllerState;
 use wtw_core::mlp::MlpError;
 use wtw_core::policy::{Policy, PolicyOutput};
 use wtw_core::types::{Command, NUM_JOINTS};
-use wtw_core::{Controller, ControllerOptions, GO1_WTW};
+use wtw_core::{Controller, ControllerOptions, Fault, GO1_WTW};
 
 /// Values of privileged observation: normalised friction and restitution.
 pub const PRIVILEGED_LEN: usize = 2;
@@ -162,6 +164,69 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             physics_s: 0.0,
             busy_s: 0.0,
         })
+    }
+
+    /// Appends this environment's whole state (simulator, controller, episode), so that
+    /// [`Env::read_state`] on a freshly built env of the same config continues it exactly.
+    /// Taken between iterations, when no finished episode or interval is waiting.
+    pub fn write_state(&self, w: &mut Writer) {
+        self.sim.write_state(w);
+        write_controller(w, &self.controller.state());
+        w.u64(self.rng.state());
+        w.f32s(&self.command.to_array());
+        w.u64(self.gait as u64);
+        w.u64(self.cell as u64);
+        w.u32(self.episode_step);
+        w.u32(self.steps_run);
+        w.f64(self.friction);
+        w.f64(self.restitution);
+        w.f64s(&self.last_qd);
+        w.f32s(&self.last_last_actions);
+        w.f32s(self.last_targets.as_flattened());
+        self.last_contact.iter().for_each(|&c| w.bool(c));
+        let i = self.interval;
+        w.f64s(&[i.lin_vel, i.ang_vel, i.contacts_force, i.contacts_vel]);
+        w.u32(self.interval_steps);
+        w.f64s(&self.episode_terms);
+        w.f64(self.episode_reward);
+    }
+
+    /// Continues from an [`Env::write_state`].
+    pub fn read_state(&mut self, r: &mut Reader) -> Result<(), String> {
+        self.sim.read_state(r)?;
+        let mut c = self.controller.state();
+        read_controller(r, &mut c)?;
+        self.controller.set_state(&c);
+        self.rng = SplitMix64::new(r.u64()?);
+        let mut cmd = [0.0f32; 15];
+        r.f32s_into(&mut cmd)?;
+        self.command = Command::from_array(cmd);
+        self.gait = (r.u64()? as usize).min(3);
+        self.cell = r.u64()? as usize;
+        self.episode_step = r.u32()?;
+        self.steps_run = r.u32()?;
+        self.friction = r.f64()?;
+        self.restitution = r.f64()?;
+        r.f64s_into(&mut self.last_qd)?;
+        r.f32s_into(&mut self.last_last_actions)?;
+        r.f32s_into(self.last_targets.as_flattened_mut())?;
+        for c in &mut self.last_contact {
+            *c = r.bool()?;
+        }
+        let mut i = [0.0; 4];
+        r.f64s_into(&mut i)?;
+        self.interval = IntervalScore {
+            lin_vel: i[0],
+            ang_vel: i[1],
+            contacts_force: i[2],
+            contacts_vel: i[3],
+        };
+        self.interval_steps = r.u32()?;
+        r.f64s_into(&mut self.episode_terms)?;
+        self.episode_reward = r.f64()?;
+        self.finished = None;
+        self.intervals.clear();
+        Ok(())
     }
 
     /// The critic's privileged observation (`training.md` § 8): [(μ − 0.5)·2, (e − 0.5)·2].
@@ -393,6 +458,86 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
     }
 }
 
+const FAULTS: [Fault; 6] = [
+    Fault::NonFiniteSensors,
+    Fault::NonFiniteCommand,
+    Fault::NonFiniteOutput,
+    Fault::PolicyInput,
+    Fault::StaleSensors,
+    Fault::Tilt,
+];
+
+fn write_fault(w: &mut Writer, f: Option<Fault>) {
+    w.u32(
+        f.and_then(|f| FAULTS.iter().position(|&k| k == f))
+            .map_or(0, |k| k as u32 + 1),
+    );
+}
+
+fn read_fault(r: &mut Reader) -> Result<Option<Fault>, String> {
+    match r.u32()? as usize {
+        0 => Ok(None),
+        k => FAULTS
+            .get(k - 1)
+            .copied()
+            .map(Some)
+            .ok_or_else(|| format!("environment snapshot: fault code {k}")),
+    }
+}
+
+fn write_controller<const N: usize, const F: usize>(w: &mut Writer, c: &ControllerState<N, F>) {
+    let (frames, oldest) = c.history.slots();
+    w.f32s(frames.as_flattened());
+    w.u64(oldest as u64);
+    w.f64(c.clock_index);
+    w.f32s(&c.clock_values);
+    w.f32s(&c.actions);
+    w.f32s(&c.last_actions);
+    w.bool(c.fill_pending);
+    w.bool(c.last_timestamp.is_some());
+    w.u64(c.last_timestamp.unwrap_or(0) as u64);
+    w.u32(c.same_timestamp_ticks);
+    write_fault(w, c.fault);
+    let rep = &c.report;
+    w.u32(rep.clamped_commands.0 as u32);
+    w.u32(rep.limited_joints as u32);
+    write_fault(w, rep.fault);
+    w.f32s(&rep.policy.actions);
+    w.f32s(&rep.policy.latent);
+    w.u64(rep.policy.latent_len as u64);
+    w.f64(rep.gait_index);
+    w.f64s(&rep.desired_contacts);
+}
+
+fn read_controller<const N: usize, const F: usize>(
+    r: &mut Reader,
+    c: &mut ControllerState<N, F>,
+) -> Result<(), String> {
+    let mut frames = [[0.0f32; N]; F];
+    r.f32s_into(frames.as_flattened_mut())?;
+    let oldest = r.u64()? as usize;
+    c.history = wtw_core::history::History::from_slots(&frames, oldest);
+    c.clock_index = r.f64()?;
+    r.f32s_into(&mut c.clock_values)?;
+    r.f32s_into(&mut c.actions)?;
+    r.f32s_into(&mut c.last_actions)?;
+    c.fill_pending = r.bool()?;
+    let has_time = r.bool()?;
+    let t = r.u64()? as i64;
+    c.last_timestamp = has_time.then_some(t);
+    c.same_timestamp_ticks = r.u32()?;
+    c.fault = read_fault(r)?;
+    c.report.clamped_commands = wtw_core::observation::ClampMask(r.u32()? as u16);
+    c.report.limited_joints = r.u32()? as u16;
+    c.report.fault = read_fault(r)?;
+    r.f32s_into(&mut c.report.policy.actions)?;
+    r.f32s_into(&mut c.report.policy.latent)?;
+    c.report.policy.latent_len = (r.u64()? as usize).min(wtw_core::policy::MAX_LATENT);
+    c.report.gait_index = r.f64()?;
+    r.f64s_into(&mut c.report.desired_contacts)?;
+    Ok(())
+}
+
 /// All environments, their curricula and the shared gravity offset.
 pub struct VecEnv<const F: usize, const LEN: usize> {
     pub envs: Vec<Env<F, LEN>>,
@@ -432,6 +577,36 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             }
         });
         Ok(v)
+    }
+
+    /// Every environment's state and the shared gravity offset's (the curricula are saved with
+    /// the checkpoint's JSON): what `--resume` needs to continue bit for bit.
+    pub fn write_state(&self, w: &mut Writer) {
+        w.u64(self.envs.len() as u64);
+        w.u64(self.global_step);
+        w.f64s(&self.gravity);
+        w.u64(self.rng.state());
+        for e in &self.envs {
+            e.write_state(w);
+        }
+    }
+
+    /// Continues from a [`VecEnv::write_state`] of a run with the same config.
+    pub fn read_state(&mut self, r: &mut Reader) -> Result<(), String> {
+        let n = r.u64()? as usize;
+        if n != self.envs.len() {
+            return Err(format!(
+                "environment snapshot: {n} envs, this run has {}",
+                self.envs.len()
+            ));
+        }
+        self.global_step = r.u64()?;
+        r.f64s_into(&mut self.gravity)?;
+        self.rng = SplitMix64::new(r.u64()?);
+        for e in &mut self.envs {
+            e.read_state(r)?;
+        }
+        Ok(())
     }
 
     pub fn num_envs(&self) -> usize {

@@ -132,9 +132,24 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(err)
 }
 
-fn save_checkpoint(out: &Path, ppo: &Ppo, state: &CheckpointState) -> Result<(), String> {
+/// The environments' state beside the learner's (`None` while an overlapped rollout is ahead of
+/// the learner: then there is no consistent one, and a resume starts fresh environments).
+const ENVS_FILE: &str = "envs.bin";
+
+fn save_checkpoint(
+    out: &Path,
+    ppo: &Ppo,
+    state: &CheckpointState,
+    envs: Option<Vec<u8>>,
+) -> Result<(), String> {
     let dir = out.join("checkpoint");
     std::fs::create_dir_all(&dir).map_err(err)?;
+    match envs {
+        Some(bytes) => write_atomic(&dir.join(ENVS_FILE), &bytes)?,
+        None => {
+            let _ = std::fs::remove_file(dir.join(ENVS_FILE));
+        }
+    }
     let model = &ppo.model;
     let adaptation_slots = &model.slots[..2 * model.adaptation.layers.len()];
     let (o, a) = (&ppo.optimizer, &ppo.adaptation_optimizer);
@@ -273,6 +288,62 @@ struct Collector<const F: usize, const LEN: usize> {
     reward_norm: Option<ReturnNormalizer>,
     episodes: VecDeque<EpisodeRecord>,
     steps_per_env: usize,
+}
+
+impl<const F: usize, const LEN: usize> Collector<F, LEN> {
+    /// Everything the next rollout depends on besides the learner: the environments, the
+    /// observation buffers, the action-noise generators, the reward normaliser, and the
+    /// learner's minibatch shuffler (`ppo_rng`).
+    fn write_state(&self, ppo_rng: u64) -> Vec<u8> {
+        let mut w = crate::snapshot::Writer::default();
+        w.0.extend_from_slice(b"WTWE");
+        w.u32(1);
+        w.u64(ppo_rng);
+        self.venv.write_state(&mut w);
+        w.f32s(&self.obs);
+        w.f32s(&self.privileged);
+        w.u64(self.action_rngs.len() as u64);
+        self.action_rngs.iter().for_each(|r| w.u64(r.state()));
+        w.bool(self.reward_norm.is_some());
+        if let Some(n) = &self.reward_norm {
+            w.f64s(&n.returns);
+            w.f64s(&[n.count, n.mean, n.m2]);
+        }
+        w.0
+    }
+
+    /// Continues from a [`Collector::write_state`]; returns the shuffler's state.
+    fn read_state(&mut self, bytes: &[u8]) -> Result<u64, String> {
+        if bytes.get(..4) != Some(b"WTWE".as_slice()) {
+            return Err(err("envs.bin: not an environment snapshot"));
+        }
+        let mut r = crate::snapshot::Reader::new(&bytes[4..]);
+        if r.u32()? != 1 {
+            return Err(err("envs.bin: unknown version"));
+        }
+        let ppo_rng = r.u64()?;
+        self.venv.read_state(&mut r)?;
+        r.f32s_into(&mut self.obs)?;
+        r.f32s_into(&mut self.privileged)?;
+        if r.u64()? as usize != self.action_rngs.len() {
+            return Err(err("envs.bin: another number of envs"));
+        }
+        for g in &mut self.action_rngs {
+            *g = SplitMix64::new(r.u64()?);
+        }
+        match (r.bool()?, &mut self.reward_norm) {
+            (true, Some(n)) => {
+                r.f64s_into(&mut n.returns)?;
+                let mut s = [0.0; 3];
+                r.f64s_into(&mut s)?;
+                [n.count, n.mean, n.m2] = s;
+            }
+            (false, None) => {}
+            _ => return Err(err("envs.bin: reward normalisation differs")),
+        }
+        r.finish()?;
+        Ok(ppo_rng)
+    }
 }
 
 /// One collected rollout and what it cost.
@@ -460,9 +531,26 @@ fn run<const F: usize, const LEN: usize>(
     if !resume {
         writeln!(log, "{}", csv_header()).map_err(err)?;
     }
-    collector
-        .venv
-        .observe(&mut collector.obs, &mut collector.privileged);
+    // A resume with the environments' snapshot continues them exactly (2 + 1 iterations = 3
+    // straight); without one (an older checkpoint, or one taken during an overlapped rollout)
+    // the robots start from fresh resets.
+    let snapshot = out.join("checkpoint").join(ENVS_FILE);
+    let restored = if resume && snapshot.exists() {
+        let bytes = std::fs::read(&snapshot).map_err(err)?;
+        let ppo_rng = collector.read_state(&bytes)?;
+        ppo.set_rng_state(ppo_rng);
+        true
+    } else {
+        if resume {
+            eprintln!("train: the checkpoint has no {ENVS_FILE}: the environments start fresh");
+        }
+        false
+    };
+    if !restored {
+        collector
+            .venv
+            .observe(&mut collector.obs, &mut collector.privileged);
+    }
     let total = cfg.run.max_iterations;
     let bar = progress_bar(progress, total, state.iteration);
     let wall_before = state.wall_s;
@@ -595,7 +683,10 @@ fn run<const F: usize, const LEN: usize>(
             }
         }
         if state.iteration.is_multiple_of(cfg.run.checkpoint_every) {
-            save_checkpoint(out, &ppo, &state)?;
+            let envs = pending
+                .is_none()
+                .then(|| collector.write_state(ppo.rng_state()));
+            save_checkpoint(out, &ppo, &state, envs)?;
             export_policy(out, &ppo, cfg)?;
             log.flush().map_err(err)?;
             let _ = crate::plot::write_training_curves(&log_path, &out.join("curves.png"));
@@ -617,7 +708,10 @@ fn run<const F: usize, const LEN: usize>(
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    save_checkpoint(out, &ppo, &state)?;
+    let envs = pending
+        .is_none()
+        .then(|| collector.write_state(ppo.rng_state()));
+    save_checkpoint(out, &ppo, &state, envs)?;
     export_policy(out, &ppo, cfg)?;
     log.flush().map_err(err)?;
     // A run too short to draw (one iteration) is still a run.

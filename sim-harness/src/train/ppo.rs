@@ -577,6 +577,16 @@ pub struct Ppo {
 }
 
 impl Ppo {
+    /// The minibatch shuffler's state (checkpoints keep it, so a resumed run draws the same
+    /// minibatches as a straight one).
+    pub fn rng_state(&self) -> u64 {
+        self.rng.state()
+    }
+
+    pub fn set_rng_state(&mut self, state: u64) {
+        self.rng = SplitMix64::new(state);
+    }
+
     pub fn new(model: ActorCritic, cfg: &PpoConfig, seed: u64) -> Self {
         let optimizer = Adam::new(model.params.len());
         let adaptation_optimizer = Adam::new(model.adaptation_len());
