@@ -268,13 +268,25 @@ impl Default for DomainRandConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NetworkConfig {
-    /// Frames of 70-value history (policy input = frames × 70). Supported: 1, 5, 10, 15, 30.
+    /// Frames of 70-value history (policy input = frames × 70). With `actor_hidden` and
+    /// `adaptation_hidden` it must be one of [`DEPLOYABLE_SHAPES`]: the trainer exports only
+    /// what every loader (the core's `AnyShape`: wtw-sim, wtw-go1, the C ABI, firmware) loads.
     pub history_frames: usize,
     pub actor_hidden: Vec<usize>,
     pub critic_hidden: Vec<usize>,
     pub adaptation_hidden: Vec<usize>,
     pub init_std: f64,
 }
+
+/// The exportable (history frames, actor hidden sizes, adaptation hidden sizes): the core's
+/// fixed-size policy types (`wtw_core::policy::AnyShape`): `Small` (`small.json`), `Small15`
+/// (`gaits.json`) and the published WTW shape (`full.json`). The critic is not exported and is
+/// free. A new shape is a new fixed-size type in the core first.
+pub const DEPLOYABLE_SHAPES: [(usize, &[usize], &[usize]); 3] = [
+    (5, &[128, 128, 64], &[64, 32]),
+    (15, &[128, 128, 64], &[64, 32]),
+    (30, &[512, 256, 128], &[256, 128]),
+];
 
 impl Default for NetworkConfig {
     fn default() -> Self {
@@ -391,8 +403,15 @@ impl TrainConfig {
         if !matches!(self.env.actuator.as_str(), "pd" | "net") {
             return e("env.actuator must be \"pd\" or \"net\"");
         }
-        if !matches!(self.network.history_frames, 1 | 5 | 10 | 15 | 30) {
-            return e("network.history_frames must be one of 1, 5, 10, 15, 30");
+        let n = &self.network;
+        if !DEPLOYABLE_SHAPES.iter().any(|&(f, actor, adaptation)| {
+            n.history_frames == f && n.actor_hidden == actor && n.adaptation_hidden == adaptation
+        }) {
+            return e(
+                "network.history_frames, actor_hidden and adaptation_hidden must be a shape the \
+                 core loads: 5 or 15 frames with [128, 128, 64] and [64, 32], or 30 frames with \
+                 [512, 256, 128] and [256, 128]",
+            );
         }
         let nets = [
             &self.network.actor_hidden,
@@ -488,6 +507,30 @@ mod tests {
         assert_eq!(small.rewards, reference.rewards);
         assert_eq!(small.curriculum, reference.curriculum);
         assert_eq!(small.domain_rand, reference.domain_rand);
+    }
+
+    /// Each shape the trainer may export loads in the core's `AnyShape`, as the frames it says.
+    #[test]
+    fn every_deployable_shape_loads_in_the_core() {
+        for (frames, actor, adaptation) in DEPLOYABLE_SHAPES {
+            let network = NetworkConfig {
+                history_frames: frames,
+                actor_hidden: actor.to_vec(),
+                critic_hidden: vec![16],
+                adaptation_hidden: adaptation.to_vec(),
+                init_std: 1.0,
+            };
+            let model = crate::train::ppo::ActorCritic::new(frames * 70, &network, 1).unwrap();
+            let export = model.export_policy().unwrap();
+            let policy =
+                wtw_core::policy::AnyShape::load_modules(&export.source(), &export.source())
+                    .unwrap_or_else(|e| panic!("{frames} frames: {e}"));
+            assert_eq!(policy.frames(), frames);
+        }
+        // One hidden size off is refused before any training.
+        let text = r#"{"network": {"history_frames": 15, "actor_hidden": [128, 128, 32],
+                       "critic_hidden": [16], "adaptation_hidden": [64, 32]}}"#;
+        assert!(TrainConfig::from_json(text).unwrap_err().contains("shape the core loads"));
     }
 
     #[test]

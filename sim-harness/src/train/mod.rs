@@ -105,9 +105,7 @@ pub fn train(
     }
     std::fs::create_dir_all(out).map_err(err)?;
     match cfg.network.history_frames {
-        1 => run::<1, 70>(&cfg, out, resume, init_from, progress),
         5 => run::<5, 350>(&cfg, out, resume, init_from, progress),
-        10 => run::<10, 700>(&cfg, out, resume, init_from, progress),
         15 => run::<15, 1050>(&cfg, out, resume, init_from, progress),
         30 => run::<30, 2100>(&cfg, out, resume, init_from, progress),
         n => Err(format!("train: unsupported history length {n}")),
