@@ -27,4 +27,11 @@ fn control_ticks_allocate_nothing_for_every_policy_type() {
         AnyShape::Small(p) => ticks_allocate_nothing(p),
         _ => panic!("the default policy is the reduced 5-frame shape"),
     }
+    // The 15-frame shape (the multi-gait campaign's export).
+    let path = common::data("../../policies/go1-gaits/policy.wtwb");
+    let t = OwnedTensors::from_file(&path).unwrap();
+    match AnyShape::load_modules(&t.source(), &t.source()).unwrap() {
+        AnyShape::Small15(p) => ticks_allocate_nothing(p),
+        _ => panic!("the campaign export is the 15-frame shape"),
+    }
 }
