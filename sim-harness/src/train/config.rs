@@ -530,7 +530,9 @@ mod tests {
         // One hidden size off is refused before any training.
         let text = r#"{"network": {"history_frames": 15, "actor_hidden": [128, 128, 32],
                        "critic_hidden": [16], "adaptation_hidden": [64, 32]}}"#;
-        assert!(TrainConfig::from_json(text).unwrap_err().contains("shape the core loads"));
+        assert!(TrainConfig::from_json(text)
+            .unwrap_err()
+            .contains("shape the core loads"));
     }
 
     #[test]
