@@ -36,6 +36,19 @@ pub struct EvalConfig {
     pub physics: crate::model::PhysicsModel,
 }
 
+impl EvalConfig {
+    /// The defaults at the condition a policy file says it was trained under (actuator, action
+    /// delay); a file that does not say gets PD and no delay.
+    pub fn at(trained: Option<crate::policy::TrainingCondition>) -> Self {
+        let mut cfg = EvalConfig::default();
+        if let Some(t) = trained {
+            cfg.actuator = t.actuator;
+            cfg.action_delay_s = t.action_delay_s;
+        }
+        cfg
+    }
+}
+
 impl Default for EvalConfig {
     fn default() -> Self {
         EvalConfig {
@@ -257,12 +270,7 @@ fn key_videos(
         let mut rc = RunConfig::new(Scenario::load(&name)?);
         rc.seconds = Some(cfg.video_seconds);
         rc.actuator = cfg.actuator;
-        rc.action_delay_s = Some(
-            rc.scenario
-                .latency
-                .action_delay_s
-                .unwrap_or(cfg.action_delay_s),
-        );
+        rc.policy_delay_s = Some(cfg.action_delay_s);
         rc.physics = cfg.physics.clone();
         let path = out.join(format!("video_{name}.gif"));
         rc.video = Some(crate::video::VideoConfig::new(&path));

@@ -348,10 +348,12 @@ impl LeggedGymRobot {
             },
         )
         .map_err(|e| format!("{e:?}"))?;
+        let layout = self.layout();
+        let ticks = (seconds / layout.control_dt).round() as u64;
         let mut sim = RobotSim::from_model(
             self.model.clone(),
             "base",
-            self.layout(),
+            layout,
             SimOptions {
                 // The reference's PD on every physics step with no clip of its own (the MJCF's
                 // actuatorfrcrange limits the joints).
@@ -360,7 +362,6 @@ impl LeggedGymRobot {
                 ..SimOptions::default()
             },
         )?;
-        let ticks = (seconds / self.layout().control_dt).round() as u64;
         let (mut n, mut sum_vx, mut sum_vy, mut sum_wz, mut sum_z) = (0u64, 0.0, 0.0, 0.0, 0.0);
         let (mut min_before, mut min_in) = (f64::MAX, f64::MAX);
         let mut walks = true;

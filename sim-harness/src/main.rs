@@ -411,7 +411,7 @@ fn train(
         return Ok(());
     }
     // A quick look with the harness metrics (trot only, one seed; `wtw-sim eval` for the full
-    // sweep). Shapes the simulator has no policy type for are trained and exported but not run.
+    // sweep), at the condition the export says it trained under.
     let policy = out.join("policy.wtwb");
     let spec = match PolicySpec::parse(&policy.to_string_lossy(), None) {
         Ok(s) => s,
@@ -427,7 +427,7 @@ fn train(
         gaits: vec!["trot".into()],
         videos: true,
         video_seconds: 4.0,
-        ..Default::default()
+        ..wtw_sim::eval::EvalConfig::at(spec.trained())
     };
     let note = format!(
         "policy `{}` (quick evaluation at the end of training)",
@@ -454,17 +454,15 @@ fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// The policy and what to simulate it under: `--actuator` if given, else the actuator the policy
-/// file says it was trained with, else PD. The file's training delay is returned for the caller
-/// to apply where neither a flag nor the scenario sets one.
-fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel, Option<f64>), String> {
+/// The policy and the actuator to simulate it with: `--actuator` if given, else the one the
+/// policy file says it was trained with, else PD.
+fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
     let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?;
-    let trained = spec.trained();
     let actuator = match &args.actuator {
         Some(a) => ActuatorModel::parse(a)?,
-        None => trained.map_or(ActuatorModel::Pd, |t| t.actuator),
+        None => spec.trained().map_or(ActuatorModel::Pd, |t| t.actuator),
     };
-    Ok((spec, actuator, trained.map(|t| t.action_delay_s)))
+    Ok((spec, actuator))
 }
 
 fn bridge(args: &BridgeArgs) -> Result<(), String> {
@@ -562,18 +560,16 @@ fn run(args: &RunArgs) -> Result<(), String> {
     if args.robot != "go1" {
         return run_legged_gym(args);
     }
-    let (spec, actuator, trained_delay) = load_policy(&args.policy)?;
+    let (spec, actuator) = load_policy(&args.policy)?;
     let scenario = Scenario::load(&args.scenario)?;
-    // The flag, else the scenario's latency, else the policy's training delay, else none.
-    let delay = (args.action_delay_ms.map(|ms| ms / 1000.0))
-        .or(scenario.latency.action_delay_s)
-        .or(trained_delay);
     let mut cfg = RunConfig::new(scenario);
     cfg.seconds = args.seconds;
     cfg.seed = args.seed;
     cfg.actuator = actuator;
     cfg.physics = wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?;
-    cfg.action_delay_s = delay;
+    // The flag, else the scenario's latency, else the policy's training delay (the runner's order).
+    cfg.action_delay_s = args.action_delay_ms.map(|ms| ms / 1000.0);
+    cfg.policy_delay_s = spec.trained().map(|t| t.action_delay_s);
     cfg.drop_probability = args.drop_prob;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = true;
@@ -743,12 +739,11 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
 }
 
 fn eval(args: &EvalArgs) -> Result<(), String> {
-    let (spec, actuator, trained_delay) = load_policy(&args.policy)?;
+    let (spec, actuator) = load_policy(&args.policy)?;
+    let at_training = wtw_sim::eval::EvalConfig::at(spec.trained());
     let action_delay_s = args
         .action_delay_ms
-        .map(|ms| ms / 1000.0)
-        .or(trained_delay)
-        .unwrap_or(0.0);
+        .map_or(at_training.action_delay_s, |ms| ms / 1000.0);
     if !(action_delay_s.is_finite() && (0.0..=0.1).contains(&action_delay_s)) {
         return Err(format!(
             "--action-delay-ms {}: must be in [0, 100]",
@@ -762,7 +757,7 @@ fn eval(args: &EvalArgs) -> Result<(), String> {
         action_delay_s,
         videos: args.video,
         physics: wtw_sim::model::PhysicsModel::parse(&args.policy.physics)?,
-        ..Default::default()
+        ..at_training
     };
     let note = format!("policy `{}` — {}", spec.label(), spec.disclaimer());
     let md = wtw_sim::eval::run_eval(spec.policy()?, &note, &cfg, Path::new(&args.out), &|s| {

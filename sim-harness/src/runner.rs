@@ -35,6 +35,9 @@ pub struct RunConfig {
     pub actuator: ActuatorModel,
     /// Overrides the scenario's latency settings when set.
     pub action_delay_s: Option<f64>,
+    /// The delay the policy was trained with ([`crate::policy::TrainingCondition`]): applies
+    /// when neither `action_delay_s` nor the scenario's latency sets one.
+    pub policy_delay_s: Option<f64>,
     pub drop_probability: Option<f64>,
     pub record_trace: bool,
     pub progress: bool,
@@ -57,6 +60,7 @@ impl RunConfig {
             overrides: CommandPatch::default(),
             actuator: ActuatorModel::Pd,
             action_delay_s: None,
+            policy_delay_s: None,
             drop_probability: None,
             record_trace: false,
             progress: false,
@@ -176,6 +180,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let delay = cfg
         .action_delay_s
         .or(scenario.latency.action_delay_s)
+        .or(cfg.policy_delay_s)
         .unwrap_or(0.0);
     let drop_p = cfg
         .drop_probability

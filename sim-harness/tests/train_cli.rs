@@ -127,6 +127,11 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     assert!(ok, "{stdout}\n{stderr}");
     // Without --no-eval the run ends with the harness metrics of its export.
     assert!(stdout.contains("## Trot acceptance"), "{stdout}");
+    // ... at the condition the export trained under (the tiny config: PD, the reference's 30 ms).
+    assert!(
+        stdout.contains("actuator Pd, action delay 30 ms"),
+        "{stdout}"
+    );
     assert!(out.join("eval/eval.md").exists() && out.join("eval/behaviour.csv").exists());
     // ... and clips of the key scenarios to watch.
     for clip in ["video_trot.gif", "video_platforms.gif"] {

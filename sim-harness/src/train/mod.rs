@@ -192,19 +192,31 @@ fn load_group(out: &Path, g: usize, slots: &[ppo::Slot], dst: &mut [f32]) -> Res
     Ok(())
 }
 
+/// The parameters of the run in `out` into `ppo`, the action std as σ (a checkpoint written with
+/// log σ is converted). Returns whether it was converted.
+fn load_parameters(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<bool, String> {
+    let slots = ppo.model.slots.clone();
+    load_group(out, 0, &slots, &mut ppo.model.params)?;
+    if state.std_is_sigma {
+        return Ok(false);
+    }
+    for x in &mut ppo.model.params[ppo.model.std.range()] {
+        *x = x.exp();
+    }
+    Ok(true)
+}
+
 fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<(), String> {
     let slots = ppo.model.slots.clone();
     let adaptation_slots = slots[..2 * ppo.model.adaptation.layers.len()].to_vec();
-    load_group(out, 0, &slots, &mut ppo.model.params)?;
+    let converted = load_parameters(out, ppo, state)?;
     load_group(out, 1, &slots, &mut ppo.optimizer.m)?;
     load_group(out, 2, &slots, &mut ppo.optimizer.v)?;
     load_group(out, 3, &adaptation_slots, &mut ppo.adaptation_optimizer.m)?;
     load_group(out, 4, &adaptation_slots, &mut ppo.adaptation_optimizer.v)?;
-    if !state.std_is_sigma {
+    if converted {
+        // The moments were of log σ: restart them.
         let r = ppo.model.std.range();
-        for x in &mut ppo.model.params[r.clone()] {
-            *x = x.exp();
-        }
         ppo.optimizer.m[r.clone()].fill(0.0);
         ppo.optimizer.v[r].fill(0.0);
     }
@@ -449,13 +461,7 @@ fn init_parameters(from: &Path, ppo: &mut Ppo, cfg: &TrainConfig) -> Result<Stri
             from.display()
         ));
     }
-    let slots = ppo.model.slots.clone();
-    load_group(from, 0, &slots, &mut ppo.model.params)?;
-    if !source.std_is_sigma {
-        for x in &mut ppo.model.params[ppo.model.std.range()] {
-            *x = x.exp();
-        }
-    }
+    load_parameters(from, ppo, &source)?;
     Ok(format!(
         "{} at iteration {}",
         from.display(),
