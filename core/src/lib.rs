@@ -41,6 +41,7 @@ pub mod mlp;
 pub mod observation;
 pub mod policy;
 pub mod sequence;
+pub mod symmetry;
 pub mod types;
 pub mod weights;
 

@@ -3,6 +3,7 @@
 //! body height) and velocity-tracking heat maps over (vx, yaw-rate) commands. Markdown, CSV, PNG.
 
 use crate::actuator::ActuatorModel;
+use crate::gait_goals::GoalMeasurements;
 use crate::metrics::Metrics;
 use crate::model::{Platforms, Terrain};
 use crate::policy::Go1Policy;
@@ -28,6 +29,8 @@ pub struct EvalConfig {
     /// Length of the trot acceptance runs (vx 0, 0.5, 1.0) [s].
     pub acceptance_seconds: f64,
     pub footswing_heights: Vec<f32>,
+    /// Body-height commands of the goals' height sweep (trot, vx 0.5) [m].
+    pub goal_heights: Vec<f32>,
     /// Also render the key scenarios (one flat clip per gait, the platforms course) to GIFs
     /// in the output folder, `video_seconds` each.
     pub videos: bool,
@@ -57,7 +60,7 @@ impl Default for EvalConfig {
             gaits: ["trot", "pronk", "pace", "bound"]
                 .map(String::from)
                 .to_vec(),
-            speeds: vec![0.5, 1.0, 1.5, 2.0],
+            speeds: vec![0.0, 0.5, 1.0, 1.5, 2.0],
             frequencies: vec![2.0, 3.0, 4.0],
             heights: vec![-0.1, 0.0, 0.1],
             heat_vx: vec![-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0],
@@ -66,6 +69,7 @@ impl Default for EvalConfig {
             action_delay_s: 0.0,
             acceptance_seconds: 20.0,
             footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
+            goal_heights: vec![-0.15, -0.10, -0.05, 0.0, 0.05, 0.10],
             videos: false,
             video_seconds: 6.0,
             physics: crate::model::PhysicsModel::Full,
@@ -104,6 +108,7 @@ pub const PAPER_TROT_FLAT: [f64; 5] = [0.95, 0.89, 0.97, 0.98, 1.00];
 fn behaviour_tables(
     policy: Go1Policy<'_>,
     cfg: &EvalConfig,
+    goals: &mut GoalMeasurements,
     progress: &dyn Fn(&str),
 ) -> Result<(String, String), String> {
     let mut md = String::new();
@@ -193,6 +198,7 @@ fn behaviour_tables(
             "| {f} | {:.2} | {:.3} | {:.3} | {:.3} |",
             v[6], v[3], v[4], v[0]
         );
+        goals.frequencies.push((f, v[6]));
         csv_row(&mut csv, "frequency", &format!("f={f}"), &v);
     }
     let _ = writeln!(
@@ -212,10 +218,111 @@ fn behaviour_tables(
             "| {h} | {:.3} | {:.3} | {:.3} | {:.3} |",
             v[7], v[3], v[4], v[0]
         );
+        goals.footswing.push((h, v[7]));
         csv_row(&mut csv, "footswing", &format!("h={h}"), &v);
     }
     let _ = writeln!(md);
     Ok((md, csv))
+}
+
+/// The goals' own runs (issue 12 § 2): each gait on flat ground at vx 0.5 for
+/// `acceptance_seconds` and at zero command (drift), and the body-height sweep (trot, vx 0.5).
+/// Means over seeds; the rest of the goals' figures come from the other tables' runs.
+fn goal_runs(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    goals: &mut GoalMeasurements,
+    csv: &mut String,
+    progress: &dyn Fn(&str),
+) -> Result<(), String> {
+    let long = EvalConfig {
+        seconds: cfg.acceptance_seconds,
+        ..cfg.clone()
+    };
+    let mean_of = |c: &EvalConfig, patch: CommandPatch| -> Result<Metrics, String> {
+        let seeds = c.seeds.max(1);
+        let mut sum = Metrics::default();
+        for seed in 0..seeds {
+            let m = one_run(policy, c, &Terrain::default(), patch, seed)?;
+            let k = 1.0 / seeds as f64;
+            sum.survival += m.survival * k;
+            sum.r_vx += m.r_vx * k;
+            sum.r_wz += m.r_wz * k;
+            sum.r_cf += m.r_cf * k;
+            sum.r_cv += m.r_cv * k;
+            sum.mean_vx += m.mean_vx * k;
+            sum.mean_vy += m.mean_vy * k;
+            sum.mean_yaw_rate += m.mean_yaw_rate * k;
+            sum.mean_base_height_m += m.mean_base_height_m * k;
+        }
+        Ok(sum)
+    };
+    let gait_patch = |gait: &str, vx: f32, height: f32| -> Result<CommandPatch, String> {
+        Ok(CommandPatch {
+            gait: Some(
+                wtw_core::gait::GaitPreset::from_name(gait)
+                    .ok_or_else(|| format!("unknown gait {gait:?}"))?,
+            ),
+            vx: Some(vx),
+            freq: Some(3.0),
+            height: Some(height),
+            ..CommandPatch::default()
+        })
+    };
+    for gait in &cfg.gaits {
+        progress(&format!("goals: {gait}, flat and zero command"));
+        let m = mean_of(&long, gait_patch(gait, 0.5, 0.0)?)?;
+        goals
+            .flat
+            .push((gait.clone(), [m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.survival]));
+        let _ = writeln!(
+            csv,
+            "flat,{gait},0.5,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            m.survival,
+            m.r_vx,
+            m.r_wz,
+            m.r_cf,
+            m.r_cv,
+            m.mean_vx,
+            m.mean_vy,
+            m.mean_yaw_rate,
+            m.mean_base_height_m
+        );
+        let m = mean_of(&long, gait_patch(gait, 0.0, 0.0)?)?;
+        goals.drift.push((gait.clone(), m.mean_yaw_rate, m.mean_vy));
+        let _ = writeln!(
+            csv,
+            "drift,{gait},0,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            m.survival,
+            m.r_vx,
+            m.r_wz,
+            m.r_cf,
+            m.r_cv,
+            m.mean_vx,
+            m.mean_vy,
+            m.mean_yaw_rate,
+            m.mean_base_height_m
+        );
+    }
+    for &h in &cfg.goal_heights {
+        progress(&format!("goals: body height {h}"));
+        let m = mean_of(cfg, gait_patch("trot", 0.5, h)?)?;
+        goals.heights.push((h, m.mean_base_height_m));
+        let _ = writeln!(
+            csv,
+            "height,trot,0.5,{h},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+            m.survival,
+            m.r_vx,
+            m.r_wz,
+            m.r_cf,
+            m.r_cv,
+            m.mean_vx,
+            m.mean_vy,
+            m.mean_yaw_rate,
+            m.mean_base_height_m
+        );
+    }
+    Ok(())
 }
 
 fn one_run_with_latency(
@@ -308,7 +415,15 @@ pub fn run_eval(
     if cfg.videos {
         md.push_str(&key_videos(policy, cfg, out, progress)?);
     }
-    let (behaviour, csv) = behaviour_tables(policy, cfg, progress)?;
+    let mut goals = GoalMeasurements::default();
+    let mut csv = String::from(
+        "run,gait,vx,height,survival,r_vx,r_wz,r_cf,r_cv,mean_vx,mean_vy,mean_yaw_rate,height_m\n",
+    );
+    goal_runs(policy, cfg, &mut goals, &mut csv, progress)?;
+    write(out, "goals.csv", &csv)?;
+    // The goals' table goes first; it is written once every table's runs are in.
+    let goals_at = md.len();
+    let (behaviour, csv) = behaviour_tables(policy, cfg, &mut goals, progress)?;
     md.push_str(&behaviour);
     write(out, "behaviour.csv", &csv)?;
 
@@ -364,6 +479,9 @@ pub fn run_eval(
                 .enumerate()
             {
                 let (m, s) = mean_std(&per_metric[k]);
+                if *name == "survival" && terrain.platforms.is_some() {
+                    goals.platforms.push((gait.clone(), m));
+                }
                 let _ = write!(md, " {m:.3} ± {s:.3} |");
                 let _ = writeln!(csv, "{tname},{gait},{name},{m:.6},{s:.6}");
             }
@@ -403,6 +521,11 @@ pub fn run_eval(
                 ..CommandPatch::default()
             };
             let m = one_run(policy, cfg, &Terrain::default(), patch, 0)?;
+            if f == 3.0 && h == 0.0 {
+                goals
+                    .power
+                    .push((gait.clone(), vx, m.mean_power_w, m.survival));
+            }
             let _ = writeln!(
                 md,
                 "| {gait} | {vx} | {f} | {h} | {:.1} | {:.2} | {:.2} |",
@@ -522,6 +645,12 @@ pub fn run_eval(
     if plots_ok {
         let _ = writeln!(md, "![r_vx](heatmap_r_vx.png) ![r_wz](heatmap_r_wz.png)");
     }
+    let condition = format!(
+        "{:?}, {:.0} ms action delay",
+        cfg.actuator,
+        cfg.action_delay_s * 1e3
+    );
+    md.insert_str(goals_at, &crate::gait_goals::render(&goals, &condition));
     write(out, "eval.md", &md)?;
     Ok(md)
 }

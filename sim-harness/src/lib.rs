@@ -8,6 +8,7 @@
 pub mod actuator;
 pub mod bridge;
 pub mod eval;
+pub mod gait_goals;
 pub mod infer;
 pub mod legged_gym;
 pub mod metrics;

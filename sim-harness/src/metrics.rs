@@ -53,6 +53,7 @@ pub struct MetricsAccumulator {
     power: f64,
     height: f64,
     vx: f64,
+    vy: f64,
     wz: f64,
     in_contact: [bool; 4],
     swing_max: [f64; 4],
@@ -72,6 +73,8 @@ pub struct Metrics {
     pub mean_power_w: f64,
     pub mean_base_height_m: f64,
     pub mean_vx: f64,
+    /// Mean lateral velocity (body frame, like vx) [m/s].
+    pub mean_vy: f64,
     pub mean_yaw_rate: f64,
     /// Touchdowns per foot per second [Hz].
     pub step_frequency_hz: f64,
@@ -112,6 +115,7 @@ impl MetricsAccumulator {
         self.power += s.mech_power;
         self.height += s.base_height;
         self.vx += s.vx;
+        self.vy += s.vy;
         self.wz += s.wz;
     }
 
@@ -128,6 +132,7 @@ impl MetricsAccumulator {
             mean_power_w: self.power / n,
             mean_base_height_m: self.height / n,
             mean_vx: self.vx / n,
+            mean_vy: self.vy / n,
             mean_yaw_rate: self.wz / n,
             step_frequency_hz: self.touchdowns as f64 / 4.0 / (n * crate::runner::CONTROL_DT),
             swing_apex_m: if self.touchdowns > 0 {

@@ -96,6 +96,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("bound", include_str!("../scenarios/bound.json")),
     ("pace", include_str!("../scenarios/pace.json")),
     ("switch", include_str!("../scenarios/switch.json")),
+    ("figure2", include_str!("../scenarios/figure2.json")),
+    (
+        "figure2-walk",
+        include_str!("../scenarios/figure2-walk.json"),
+    ),
     ("leap", include_str!("../scenarios/leap.json")),
     ("dance", include_str!("../scenarios/dance.json")),
     ("stride", include_str!("../scenarios/stride.json")),

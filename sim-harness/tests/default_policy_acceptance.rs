@@ -1,7 +1,9 @@
 //! Acceptance of the embedded default policy, so that a regression of it fails CI: the runs its
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
-//! the mean forward speed, the measured step frequency within 5 % of the command, and an r_cf
-//! floor — at the condition the policy file says it was trained under.
+//! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
+//! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
+//! trained under. The multi-gait campaign's latest export (`policies/go1-gaits`) is held to its
+//! own `acceptance.json` the same way, so a change that breaks its gaits fails CI too.
 
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -22,6 +24,13 @@ struct Run {
     freq: f32,
     mean_vx: [f64; 2],
     r_cf_min: f64,
+    /// Allowed |measured − commanded| step frequency, as a fraction of the command.
+    #[serde(default = "five_percent")]
+    step_hz_tolerance: f64,
+}
+
+fn five_percent() -> f64 {
+    0.05
 }
 
 fn repo() -> PathBuf {
@@ -44,16 +53,28 @@ fn the_source_folder_holds_these_bytes() {
 
 #[test]
 fn the_default_policy_passes_its_acceptance_runs() {
-    let path = repo()
-        .join(wtw_core::default_policy::SOURCE)
-        .join("acceptance.json");
+    check(
+        &repo().join(wtw_core::default_policy::SOURCE),
+        &PolicySpec::parse("default", None).unwrap(),
+    );
+}
+
+#[test]
+fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
+    let folder = repo().join("policies/go1-gaits");
+    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
+    check(&folder, &spec);
+}
+
+/// Runs `folder/acceptance.json` on `spec` at its training condition; fails listing every miss.
+fn check(folder: &std::path::Path, spec: &PolicySpec) {
+    let path = folder.join("acceptance.json");
     let acceptance: Acceptance =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert!(!acceptance.runs.is_empty());
-    let spec = PolicySpec::parse("default", None).unwrap();
     let trained = spec
         .trained()
-        .expect("the default policy names its training condition");
+        .expect("the policy file names its training condition");
     let mut failures = Vec::new();
     for r in &acceptance.runs {
         let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
@@ -82,10 +103,11 @@ fn the_default_policy_passes_its_acceptance_runs() {
             ));
         }
         let f = f64::from(r.freq);
-        if (m.step_frequency_hz - f).abs() > 0.05 * f {
+        if (m.step_frequency_hz - f).abs() > r.step_hz_tolerance * f {
             failures.push(format!(
-                "{label}: step frequency {:.3} Hz",
-                m.step_frequency_hz
+                "{label}: step frequency {:.3} Hz (tolerance {} %)",
+                m.step_frequency_hz,
+                r.step_hz_tolerance * 100.0
             ));
         }
         if m.r_cf < r.r_cf_min {
@@ -94,7 +116,8 @@ fn the_default_policy_passes_its_acceptance_runs() {
     }
     assert!(
         failures.is_empty(),
-        "acceptance failed:\n{}",
+        "{}: acceptance failed:\n{}",
+        path.display(),
         failures.join("\n")
     );
 }

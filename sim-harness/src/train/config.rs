@@ -327,6 +327,11 @@ pub struct PpoConfig {
     /// update old. Off by default, as the reference: docs/training.md measured +8 % env-steps/s
     /// but an adaptive learning rate that collapsed or ran away with it.
     pub overlap: bool,
+    /// Left–right mirror augmentation: every update also trains on the rollout seen in a mirror
+    /// (`wtw_core::symmetry`; `ppo::mirror_augmented` says why the old log-probabilities carry
+    /// over). Doubles the learner's rows per minibatch. Not in the reference; docs/training.md
+    /// measures it.
+    pub mirror: bool,
 }
 
 impl Default for PpoConfig {
@@ -349,6 +354,7 @@ impl Default for PpoConfig {
             adaptation_lr: 1e-3,
             adaptation_train_fraction: 0.8,
             overlap: false,
+            mirror: false,
         }
     }
 }
@@ -430,6 +436,9 @@ impl TrainConfig {
         }
         if self.env.num_envs * p.steps_per_env < p.minibatches * 2 {
             return e("each minibatch needs at least 2 transitions");
+        }
+        if p.mirror && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
+            return e("ppo.mirror needs a robot configuration that is its own mirror image");
         }
         if !matches!(p.schedule.as_str(), "adaptive" | "fixed") {
             return e("ppo.schedule must be \"adaptive\" or \"fixed\"");

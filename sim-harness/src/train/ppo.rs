@@ -14,6 +14,7 @@ use super::env::PRIVILEGED_LEN;
 pub use super::nn::Slot;
 use super::nn::{Adam, Mlp, Tape};
 use crate::rng::SplitMix64;
+use wtw_core::symmetry::{mirror_frames_in_place, mirror_joints};
 use wtw_core::types::NUM_JOINTS;
 use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
 use wtw_core::weights::Shape;
@@ -367,6 +368,9 @@ pub struct Minibatch {
     /// Means the KL (and so the adaptive learning rate) is measured from: the policy the update
     /// started at.
     pub old_means: Vec<f32>,
+    /// log σ of that policy for each row (`rows × 12`): a mirrored row's σ is the mirror of
+    /// its original's.
+    pub old_log_std: Vec<f32>,
     pub old_log_probs: Vec<f32>,
     pub old_values: Vec<f32>,
     pub advantages: Vec<f32>,
@@ -382,12 +386,13 @@ fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
 }
 
 impl Minibatch {
-    /// Rows `idx` of the rollout; `kl_means`: the start policy's means for every rollout row.
+    /// Rows `idx` of the rollout; `(kl_means, kl_log_std)`: the start policy's means and log σ
+    /// for every rollout row.
     pub fn gather(
         ro: &Rollout,
         obs_len: usize,
         (adv, ret): (&[f32], &[f32]),
-        kl_means: &[f32],
+        (kl_means, kl_log_std): (&[f32], &[f32]),
         idx: &[usize],
     ) -> Self {
         Minibatch {
@@ -396,6 +401,7 @@ impl Minibatch {
             privileged: gather(&ro.privileged, PRIVILEGED_LEN, idx),
             actions: gather(&ro.actions, NUM_JOINTS, idx),
             old_means: gather(kl_means, NUM_JOINTS, idx),
+            old_log_std: gather(kl_log_std, NUM_JOINTS, idx),
             old_log_probs: gather(&ro.log_probs, 1, idx),
             old_values: gather(&ro.values, 1, idx),
             advantages: gather(adv, 1, idx),
@@ -415,11 +421,15 @@ pub struct Gradients {
     pub losses: UpdateStats,
 }
 
-/// KL(old ‖ new) of the two diagonal Gaussians, averaged over the rows.
+/// KL(old ‖ new) of the two diagonal Gaussians, averaged over the rows (`old_ls`: per row).
 fn kl_divergence(old_means: &[f32], means: &[f32], old_ls: &[f32], new_ls: &[f32]) -> f64 {
     let rows = means.len() / NUM_JOINTS;
     let mut sum = 0.0f64;
-    for (old, new) in old_means.chunks(NUM_JOINTS).zip(means.chunks(NUM_JOINTS)) {
+    for ((old, new), old_ls) in old_means
+        .chunks(NUM_JOINTS)
+        .zip(means.chunks(NUM_JOINTS))
+        .zip(old_ls.chunks(NUM_JOINTS))
+    {
         for j in 0..NUM_JOINTS {
             let (lo, ln) = (old_ls[j] as f64, new_ls[j] as f64);
             let (vo, vn) = ((2.0 * lo).exp(), (2.0 * ln).exp());
@@ -430,20 +440,14 @@ fn kl_divergence(old_means: &[f32], means: &[f32], old_ls: &[f32], new_ls: &[f32
     sum / rows.max(1) as f64
 }
 
-/// The loss on `mb` and its gradients (`kl_log_std`: log σ of the policy the update started at,
-/// the KL's reference).
-pub fn gradients(
-    model: &ActorCritic,
-    mb: &Minibatch,
-    kl_log_std: &[f32],
-    c: &PpoConfig,
-) -> Gradients {
+/// The loss on `mb` and its gradients (the KL is measured from `mb.old_means`/`old_log_std`).
+pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradients {
     let m = mb.rows;
     let f = model.forward(&mb.obs, &mb.privileged, m);
     let (mu, value, latent) = (f.means(), f.values(), f.latent());
     let std = model.std();
     let log_std = model.log_std();
-    let kl = kl_divergence(&mb.old_means, mu, kl_log_std, &log_std);
+    let kl = kl_divergence(&mb.old_means, mu, &mb.old_log_std, &log_std);
     let inv_m = 1.0 / m as f64;
 
     // Surrogate: −mean(min(ρ·A, clip(ρ, 1 ± ε)·A)), ρ = exp(log π(a) − log π_old(a)).
@@ -566,6 +570,45 @@ pub fn gradients(
     }
 }
 
+/// Rows `n..2n` are rows `0..n` mirrored ([`wtw_core::symmetry`]): each history frame and the
+/// action. The behaviour log-probability is the original's, on purpose: the mirrored action was
+/// drawn from the mirror of π_old(·|o), whose density at M·a is π_old(a|o) (M only permutes and
+/// negates), so ρ = π(M·a|M·o) / π_old(a|o) is the right importance weight, and PPO's clip bounds
+/// it however asymmetric the acting policy was (Mittal et al. 2024, "Symmetry considerations for
+/// learning task symmetric robot policies"). Values, advantages and returns repeat: the mirrored
+/// world has the same rewards. Privileged values (friction, restitution) are mirror-invariant.
+/// `means` of the mirrored rows are the mirrored acting means (for reference only: the KL of a
+/// mirrored row is measured from the policy the update starts at, see [`Ppo::update`]).
+pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
+    let cfg = &wtw_core::GO1_WTW;
+    let joints = |v: &[f32]| -> Vec<f32> {
+        let mut out = v.to_vec();
+        for row in out.chunks_exact_mut(NUM_JOINTS) {
+            let mut j = [0.0f32; NUM_JOINTS];
+            j.copy_from_slice(row);
+            row.copy_from_slice(&mirror_joints(&j));
+        }
+        out
+    };
+    let mut obs = ro.obs.clone();
+    for row in obs.chunks_exact_mut(obs_len) {
+        mirror_frames_in_place(cfg, row);
+    }
+    let cat = |a: &[f32], b: Vec<f32>| [a, &b[..]].concat();
+    Rollout {
+        obs: cat(&ro.obs, obs),
+        privileged: ro.privileged.repeat(2),
+        actions: cat(&ro.actions, joints(&ro.actions)),
+        log_probs: ro.log_probs.repeat(2),
+        values: ro.values.repeat(2),
+        means: cat(&ro.means, joints(&ro.means)),
+        rewards: ro.rewards.repeat(2),
+        dones: ro.dones.repeat(2),
+        timeouts: ro.timeouts.repeat(2),
+        log_std: ro.log_std.clone(),
+    }
+}
+
 /// The learner: model, both optimisers, the adaptive learning rate.
 pub struct Ppo {
     pub model: ActorCritic,
@@ -608,20 +651,44 @@ impl Ppo {
     /// (against the acting policy it would also count the previous update's step).
     pub fn update(&mut self, ro: &Rollout, adv: &[f32], ret: &[f32], stale: bool) -> UpdateStats {
         let c = self.cfg.clone();
-        let n = ro.len();
         let (kl_means, kl_log_std) = if stale {
-            let start = self.model.forward(&ro.obs, &ro.privileged, n);
+            let start = self.model.forward(&ro.obs, &ro.privileged, ro.len());
             (start.means().to_vec(), self.model.log_std())
         } else {
             (ro.means.clone(), ro.log_std.clone())
         };
-        // Advantages normalised over the whole batch.
+        // Advantages normalised over the whole batch (before any mirroring, which repeats them).
+        let n = ro.len();
         let mean = adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
         let var = adv.iter().map(|&a| (a as f64 - mean).powi(2)).sum::<f64>() / n as f64;
         let adv: Vec<f32> = adv
             .iter()
             .map(|&a| ((a as f64 - mean) / (var.sqrt() + 1e-8)) as f32)
             .collect();
+        let kl_log_std: Vec<f32> = kl_log_std.repeat(n);
+        let augmented;
+        let (ro, adv, ret, kl_means, kl_log_std) = if c.mirror {
+            augmented = mirror_augmented(ro, self.model.obs_len);
+            // The KL of a mirrored row is measured from the policy this update starts at, at the
+            // mirrored state: it then counts this update's step only. (Measured from the mirrored
+            // acting means it also counted the policy's asymmetry, and the adaptive schedule cut
+            // the learning rate to a third: docs/training.md.)
+            let start = self.model.forward(
+                &augmented.obs[n * self.model.obs_len..],
+                &augmented.privileged[n * PRIVILEGED_LEN..],
+                n,
+            );
+            (
+                &augmented,
+                adv.repeat(2),
+                ret.repeat(2),
+                [&kl_means[..], start.means()].concat(),
+                [kl_log_std, self.model.log_std().repeat(n)].concat(),
+            )
+        } else {
+            (ro, adv, ret.to_vec(), kl_means, kl_log_std)
+        };
+        let n = ro.len();
         let mb = n / c.minibatches;
         let mut stats = UpdateStats::default();
         let mut count = 0.0;
@@ -632,9 +699,14 @@ impl Ppo {
                 perm.swap(i, j);
             }
             for chunk in perm.chunks(mb).take(c.minibatches) {
-                let batch =
-                    Minibatch::gather(ro, self.model.obs_len, (&adv, ret), &kl_means, chunk);
-                let g = gradients(&self.model, &batch, &kl_log_std, &c);
+                let batch = Minibatch::gather(
+                    ro,
+                    self.model.obs_len,
+                    (&adv, &ret),
+                    (&kl_means, &kl_log_std),
+                    chunk,
+                );
+                let g = gradients(&self.model, &batch, &c);
                 let kl = g.losses.kl;
                 if c.schedule == "adaptive" {
                     if kl > 2.0 * c.desired_kl {
@@ -752,5 +824,131 @@ mod tests {
         let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         let shift: f32 = (0..n).map(|e| after[e * 12] - means[e * 12]).sum::<f32>() / n as f32;
         assert!(shift > 0.05, "mean of joint 0 moved by {shift}");
+    }
+
+    /// With `ppo.mirror`, what an update learns at a state it also learns, mirrored, at the
+    /// mirrored state; without it the mirrored state moves far less.
+    #[test]
+    fn mirror_augmentation_teaches_the_mirrored_state_the_mirrored_action() {
+        use wtw_core::observation::FRAME_LEN;
+        use wtw_core::symmetry::mirror_frames_in_place;
+        let shift_at_mirror = |mirror: bool| -> (f32, f32) {
+            let net = NetworkConfig {
+                history_frames: 1,
+                actor_hidden: vec![32],
+                critic_hidden: vec![16],
+                adaptation_hidden: vec![8],
+                init_std: 1.0,
+            };
+            let model = ActorCritic::new(FRAME_LEN, &net, 3).unwrap();
+            let cfg = PpoConfig {
+                minibatches: 1,
+                epochs: 20,
+                schedule: "fixed".into(),
+                mirror,
+                ..PpoConfig::default()
+            };
+            let mut ppo = Ppo::new(model, &cfg, 1);
+            let n = 64;
+            let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
+            let mut g = SplitMix64::new(9);
+            // Frames biased to one side (a leftward lean, a rightward command), so the state
+            // and its mirror differ.
+            let mut obs: Vec<f32> = (0..n * FRAME_LEN)
+                .map(|_| (g.uniform() * 0.5) as f32)
+                .collect();
+            for row in obs.chunks_exact_mut(FRAME_LEN) {
+                row[1] = 0.3;
+                row[4] = -0.8;
+            }
+            let mut mirrored = obs.clone();
+            mirror_frames_in_place(&wtw_core::GO1_WTW, &mut mirrored);
+            let privileged = vec![0.0f32; n * 2];
+            let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+            let (_, _, means_m, _) = act(&ppo.model, &mirrored, &privileged, n, &mut rngs);
+            // Reward the FR hip (joint 3) above its mean.
+            let adv: Vec<f32> = (0..n)
+                .map(|e| actions[e * 12 + 3] - means[e * 12 + 3])
+                .collect();
+            let ro = Rollout {
+                obs: obs.clone(),
+                privileged: privileged.clone(),
+                actions,
+                log_probs: lp,
+                values: values.clone(),
+                means: means.clone(),
+                rewards: vec![0.0; n],
+                dones: vec![false; n],
+                timeouts: vec![false; n],
+                log_std: ppo.model.log_std(),
+            };
+            ppo.update(&ro, &adv, &values, false);
+            let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+            let (_, _, after_m, _) = act(&ppo.model, &mirrored, &privileged, n, &mut rngs);
+            let mean_shift = |a: &[f32], b: &[f32], j: usize| {
+                (0..n).map(|e| a[e * 12 + j] - b[e * 12 + j]).sum::<f32>() / n as f32
+            };
+            // At the state: FR hip up. At the mirrored state the FL hip (joint 0) is its mirror
+            // partner, negated.
+            (
+                mean_shift(&after, &means, 3),
+                mean_shift(&after_m, &means_m, 0),
+            )
+        };
+        let (direct, mirrored) = shift_at_mirror(true);
+        let (direct_off, mirrored_off) = shift_at_mirror(false);
+        assert!(direct > 0.05, "FR hip moved by {direct}");
+        assert!(
+            mirrored < -0.5 * direct,
+            "mirrored FL hip moved by {mirrored} (direct {direct})"
+        );
+        assert!(
+            direct_off > 0.05,
+            "FR hip moved by {direct_off} without the mirror"
+        );
+        assert!(
+            mirrored_off.abs() < 0.5 * mirrored.abs(),
+            "without the mirror the mirrored FL hip moved by {mirrored_off}, with it {mirrored}"
+        );
+    }
+
+    #[test]
+    fn mirrored_rows_are_the_mirrors_of_the_originals() {
+        use wtw_core::observation::FRAME_LEN;
+        let n = 3;
+        let obs_len = 2 * FRAME_LEN;
+        let mut g = SplitMix64::new(4);
+        let mut v = |k: usize| -> Vec<f32> { (0..k).map(|_| g.uniform() as f32).collect() };
+        let ro = Rollout {
+            obs: v(n * obs_len),
+            privileged: v(n * 2),
+            actions: v(n * 12),
+            log_probs: v(n),
+            values: v(n),
+            means: v(n * 12),
+            rewards: v(n),
+            dones: vec![false; n],
+            timeouts: vec![false; n],
+            log_std: v(12),
+        };
+        let m = mirror_augmented(&ro, obs_len);
+        assert_eq!(m.len(), 2 * n);
+        for r in 0..n {
+            let mut frames = ro.obs[r * obs_len..(r + 1) * obs_len].to_vec();
+            wtw_core::symmetry::mirror_frames_in_place(&wtw_core::GO1_WTW, &mut frames);
+            assert_eq!(
+                &m.obs[(n + r) * obs_len..(n + r + 1) * obs_len],
+                &frames[..]
+            );
+            let a: [f32; 12] = ro.actions[r * 12..(r + 1) * 12].try_into().unwrap();
+            assert_eq!(
+                &m.actions[(n + r) * 12..(n + r + 1) * 12],
+                &mirror_joints(&a)
+            );
+            assert_eq!(m.log_probs[n + r], ro.log_probs[r]);
+            assert_eq!(m.privileged[(n + r) * 2], ro.privileged[r * 2]);
+            assert_eq!(m.means[(n + r) * 12], -ro.means[r * 12 + 3]);
+        }
+        assert_eq!(&m.obs[..n * obs_len], &ro.obs[..]);
     }
 }

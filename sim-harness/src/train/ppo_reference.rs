@@ -138,6 +138,7 @@ fn learner_matches_candle_autodiff() {
         privileged,
         actions,
         old_means: f.means().iter().map(|m| m + 0.05).collect(),
+        old_log_std: vec![0.8f32.ln() + 0.01; rows * NUM_JOINTS],
         old_log_probs: u(rows, 2.0)
             .iter()
             .map(|x| x - 12.0 * (0.8f32.ln() + 0.919))
@@ -152,7 +153,7 @@ fn learner_matches_candle_autodiff() {
         returns: u(rows, 1.0),
     };
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
-    let ours = gradients(&model, &mb, &old_ls, &cfg);
+    let ours = gradients(&model, &mb, &cfg);
     let (ppo, adaptation, surrogate, value) = candle_gradients(&model, &mb, &old_ls, &cfg).unwrap();
     assert!((ours.losses.surrogate - surrogate).abs() < 1e-5 * (1.0 + surrogate.abs()));
     assert!((ours.losses.value - value).abs() < 1e-5 * (1.0 + value.abs()));

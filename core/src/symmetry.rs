@@ -1,0 +1,312 @@
+//! The robot's left–right mirror on observation frames, joint vectors and commands.
+//!
+//! The Go1 is (to within its URDF's small mass asymmetries) symmetric about its sagittal plane,
+//! and so are the four WTW gaits: a history seen in a mirror is another history the policy
+//! should handle, with the mirrored action as its answer. The trainer uses this to double its
+//! data (`ppo.mirror`, sim-harness `docs/training.md`); the controller itself never mirrors.
+//! It lives here, beside [`crate::observation`], because it depends on nothing but the frame
+//! layout and the robot configuration, and there must be one copy of that layout.
+//!
+//! The mirror:
+//! - gravity in the body frame: y negated (roll and yaw change sign, pitch does not);
+//! - commands: vy, yaw rate and roll negated; the gait offsets θ1 and θ3 become −θ1 and −θ3
+//!   (mod 1), θ2 stays. With the per-foot indices FL = g+θ1+θ2+θ3, FR = g+θ2, RL = g+θ3,
+//!   RR = g+θ1 (`gait-clock.md` § 3), swapping left and right feet is the same schedule with
+//!   (−θ1, θ2, −θ3) at the clock g + θ1 + θ3, so every preset maps to itself;
+//! - joints (positions, velocities, both actions): FL ↔ FR and RL ↔ RR, hip abduction negated;
+//! - the clock: FL ↔ FR, RL ↔ RR.
+//!
+//! This is exact only for a configuration whose default pose and joint limits are themselves
+//! mirror images ([`is_mirror_symmetric`]); the Go1's are.
+
+use crate::config::RobotConfig;
+use crate::gait::wrap01;
+use crate::observation::{layout, FRAME_LEN};
+use crate::types::{NUM_COMMANDS, NUM_FEET, NUM_JOINTS};
+
+/// The mirror partner of each foot (policy order FL, FR, RL, RR).
+pub const MIRROR_FOOT: [usize; NUM_FEET] = [1, 0, 3, 2];
+/// Sign of each joint of a leg (hip abduction, thigh, calf) under the mirror.
+pub const MIRROR_JOINT_SIGN: [f32; 3] = [-1.0, 1.0, 1.0];
+
+/// Commands (policy order) negated by the mirror: vy, yaw rate, roll.
+const NEGATED_COMMANDS: [usize; 3] = [1, 2, 11];
+/// Gait offsets (policy order) that become −θ mod 1: θ1 ("phase") and θ3 ("bound").
+const WRAPPED_COMMANDS: [usize; 2] = [5, 7];
+
+/// A joint vector in policy (sim) order, mirrored: legs swapped left ↔ right, hips negated.
+pub fn mirror_joints(v: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
+    let mut out = [0.0f32; NUM_JOINTS];
+    for (leg, &partner) in MIRROR_FOOT.iter().enumerate() {
+        for (k, &sign) in MIRROR_JOINT_SIGN.iter().enumerate() {
+            out[3 * leg + k] = sign * v[3 * partner + k];
+        }
+    }
+    out
+}
+
+/// A command vector (policy order, unscaled), mirrored.
+pub fn mirror_command(c: &[f32; NUM_COMMANDS]) -> [f32; NUM_COMMANDS] {
+    let mut out = *c;
+    for &i in &NEGATED_COMMANDS {
+        out[i] = -c[i];
+    }
+    for &i in &WRAPPED_COMMANDS {
+        out[i] = wrap01(-(c[i] as f64)) as f32;
+    }
+    out
+}
+
+/// Per-foot values (policy order), mirrored: FL ↔ FR, RL ↔ RR.
+pub fn mirror_feet<T: Copy>(v: &[T; NUM_FEET]) -> [T; NUM_FEET] {
+    MIRROR_FOOT.map(|partner| v[partner])
+}
+
+/// True if the mirror maps the configuration onto itself: the default pose and the joint limits
+/// (policy order) are mirror images, so `q − q_default` mirrors as `q` does.
+pub fn is_mirror_symmetric(cfg: &RobotConfig) -> bool {
+    let pose = mirror_joints(&cfg.default_pose);
+    // Limits: the mirror of [lo, hi] on a negated joint is [−hi, −lo].
+    let (lo, hi) = (mirror_joints(&cfg.q_min), mirror_joints(&cfg.q_max));
+    (0..NUM_JOINTS).all(|i| {
+        let negated = MIRROR_JOINT_SIGN[i % 3] < 0.0;
+        let (want_lo, want_hi) = if negated {
+            (hi[i], lo[i])
+        } else {
+            (lo[i], hi[i])
+        };
+        pose[i] == cfg.default_pose[i] && want_lo == cfg.q_min[i] && want_hi == cfg.q_max[i]
+    })
+}
+
+/// One observation frame as the mirrored robot would observe it. Commands are unscaled with
+/// `cfg.command_scales` before the offsets wrap, so any scale works.
+pub fn mirror_frame(cfg: &RobotConfig, f: &[f32; FRAME_LEN]) -> [f32; FRAME_LEN] {
+    let mut out = *f;
+    out[layout::GRAVITY.start + 1] = -f[layout::GRAVITY.start + 1];
+    let c0 = layout::COMMANDS.start;
+    for &i in &NEGATED_COMMANDS {
+        out[c0 + i] = -f[c0 + i];
+    }
+    for &i in &WRAPPED_COMMANDS {
+        let scale = cfg.command_scales[i];
+        if scale != 0.0 && scale.is_finite() {
+            let theta = f[c0 + i] as f64 / scale as f64;
+            out[c0 + i] = (wrap01(-theta) * scale as f64) as f32;
+        }
+    }
+    for range in [
+        layout::DOF_POS,
+        layout::DOF_VEL,
+        layout::ACTIONS,
+        layout::LAST_ACTIONS,
+    ] {
+        let mut v = [0.0f32; NUM_JOINTS];
+        v.copy_from_slice(&f[range.clone()]);
+        out[range].copy_from_slice(&mirror_joints(&v));
+    }
+    let mut clock = [0.0f32; NUM_FEET];
+    clock.copy_from_slice(&f[layout::CLOCK]);
+    out[layout::CLOCK].copy_from_slice(&mirror_feet(&clock));
+    out
+}
+
+/// Mirrors every whole frame of a history in place (a trailing partial frame is left as is).
+pub fn mirror_frames_in_place(cfg: &RobotConfig, frames: &mut [f32]) {
+    for chunk in frames.chunks_exact_mut(FRAME_LEN) {
+        let mut f = [0.0f32; FRAME_LEN];
+        f.copy_from_slice(chunk);
+        chunk.copy_from_slice(&mirror_frame(cfg, &f));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::{clock_input, GaitPreset, GaitTiming};
+    use crate::observation::{build_frame, FrameInputs};
+    use crate::types::{Command, SensorFrame};
+    use crate::GO1_WTW;
+
+    fn sample_values(seed: u32) -> impl FnMut() -> f32 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (s >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        }
+    }
+
+    #[test]
+    fn go1_is_mirror_symmetric_and_an_asymmetric_pose_is_not() {
+        assert!(is_mirror_symmetric(&GO1_WTW));
+        let mut cfg = GO1_WTW;
+        cfg.default_pose[0] += 0.01;
+        assert!(!is_mirror_symmetric(&cfg));
+        let mut cfg = GO1_WTW;
+        cfg.q_max[3] += 0.01; // FR hip
+        assert!(!is_mirror_symmetric(&cfg));
+    }
+
+    #[test]
+    fn the_mirror_is_an_involution() {
+        let mut r = sample_values(7);
+        for _ in 0..100 {
+            let f: [f32; FRAME_LEN] = core::array::from_fn(|_| r());
+            let mut f = f;
+            // Gait offsets live in [0, 1).
+            for i in WRAPPED_COMMANDS {
+                f[layout::COMMANDS.start + i] = f[layout::COMMANDS.start + i].abs() * 0.999;
+            }
+            let back = mirror_frame(&GO1_WTW, &mirror_frame(&GO1_WTW, &f));
+            for i in 0..FRAME_LEN {
+                assert!(
+                    (back[i] - f[i]).abs() < 1e-6,
+                    "index {i}: {} vs {}",
+                    back[i],
+                    f[i]
+                );
+            }
+        }
+    }
+
+    /// The frame the core builds from mirrored sensors, command, actions and clock is the mirror
+    /// of the frame it builds from the originals: the mirror agrees with `build_frame`.
+    #[test]
+    fn mirroring_the_robot_mirrors_the_frame_build_frame_builds() {
+        let cfg = GO1_WTW;
+        let mut r = sample_values(11);
+        for _ in 0..50 {
+            let mut sensors = SensorFrame::at_rest(cfg.default_pose_sdk());
+            sensors.rpy = [0.4 * r(), 0.3 * r(), 3.0 * r()];
+            let q_sim: [f32; NUM_JOINTS] =
+                core::array::from_fn(|i| cfg.default_pose[i] + 0.3 * r());
+            let qd_sim: [f32; NUM_JOINTS] = core::array::from_fn(|_| 10.0 * r());
+            sensors.q = cfg.to_sdk(&q_sim);
+            sensors.qd = cfg.to_sdk(&qd_sim);
+            let mut command = Command::IDLE_TROT.to_array();
+            command[0] = r();
+            command[1] = 0.5 * r();
+            command[2] = r();
+            command[11] = 0.2 * r();
+            command[5] = 0.5 * (r() + 1.0) * 0.999;
+            command[7] = 0.5 * (r() + 1.0) * 0.999;
+            let actions: [f32; NUM_JOINTS] = core::array::from_fn(|_| 2.0 * r());
+            let last: [f32; NUM_JOINTS] = core::array::from_fn(|_| 2.0 * r());
+            let clock: [f32; NUM_FEET] = core::array::from_fn(|_| r());
+            let frame = build_frame(
+                &cfg,
+                &sensors,
+                &FrameInputs {
+                    command: &command,
+                    actions: &actions,
+                    last_actions: &last,
+                    clock: &clock,
+                },
+            );
+
+            let mut mirrored = sensors;
+            mirrored.rpy = [-sensors.rpy[0], sensors.rpy[1], -sensors.rpy[2]];
+            mirrored.q = cfg.to_sdk(&mirror_joints(&q_sim));
+            mirrored.qd = cfg.to_sdk(&mirror_joints(&qd_sim));
+            let mirrored_frame = build_frame(
+                &cfg,
+                &mirrored,
+                &FrameInputs {
+                    command: &mirror_command(&command),
+                    actions: &mirror_joints(&actions),
+                    last_actions: &mirror_joints(&last),
+                    clock: &mirror_feet(&clock),
+                },
+            );
+            let want = mirror_frame(&cfg, &frame);
+            for i in 0..FRAME_LEN {
+                assert!(
+                    (mirrored_frame[i] - want[i]).abs() <= 1e-6,
+                    "index {i}: built {} vs mirrored {}",
+                    mirrored_frame[i],
+                    want[i]
+                );
+            }
+        }
+    }
+
+    /// Swapping the feet of a gait's schedule is the schedule of the mirrored command at a shifted
+    /// clock, for every preset and for offsets between them: the command mirror is right.
+    #[test]
+    fn the_mirrored_command_schedules_the_swapped_feet() {
+        let mut timings: [GaitTiming; 8] = [GaitTiming::preset(GaitPreset::Trot); 8];
+        for (k, g) in GaitPreset::ALL.iter().enumerate() {
+            timings[k] = GaitTiming::preset(*g);
+        }
+        timings[4] = GaitTiming {
+            phase: 0.3,
+            offset: 0.1,
+            bound: 0.7,
+            duration: 0.5,
+        };
+        timings[5] = GaitTiming {
+            phase: 0.9,
+            offset: 0.45,
+            bound: 0.2,
+            duration: 0.4,
+        };
+        timings[6] = GaitTiming {
+            phase: 0.25,
+            offset: 0.75,
+            bound: 0.0,
+            duration: 0.6,
+        };
+        timings[7] = GaitTiming {
+            phase: 0.0,
+            offset: 0.2,
+            bound: 0.35,
+            duration: 0.5,
+        };
+        for t in timings {
+            let mut c = [0.0f32; NUM_COMMANDS];
+            c[5] = t.phase as f32;
+            c[6] = t.offset as f32;
+            c[7] = t.bound as f32;
+            let m = mirror_command(&c);
+            let mirrored = GaitTiming {
+                phase: m[5] as f64,
+                offset: m[6] as f64,
+                bound: m[7] as f64,
+                duration: t.duration,
+            };
+            for step in 0..50 {
+                let g = step as f64 * 0.037;
+                let shifted = g + t.phase + t.bound;
+                let want = mirror_feet(&t.warped_foot_indices(g)).map(clock_input);
+                let got = mirrored.warped_foot_indices(shifted).map(clock_input);
+                for foot in 0..NUM_FEET {
+                    assert!(
+                        (got[foot] - want[foot]).abs() < 1e-5,
+                        "{t:?} g {g} foot {foot}: {} vs {}",
+                        got[foot],
+                        want[foot]
+                    );
+                }
+            }
+        }
+        // Every preset maps onto itself.
+        for g in GaitPreset::ALL {
+            let (p, o, b) = g.offsets();
+            let mut c = [0.0f32; NUM_COMMANDS];
+            c[5] = p;
+            c[6] = o;
+            c[7] = b;
+            let m = mirror_command(&c);
+            assert_eq!((m[5], m[6], m[7]), (p, o, b), "{}", g.name());
+        }
+    }
+
+    #[test]
+    fn joints_swap_legs_and_negate_hips() {
+        let v: [f32; NUM_JOINTS] = core::array::from_fn(|i| i as f32 + 1.0);
+        assert_eq!(
+            mirror_joints(&v),
+            [-4.0, 5.0, 6.0, -1.0, 2.0, 3.0, -10.0, 11.0, 12.0, -7.0, 8.0, 9.0]
+        );
+    }
+}

@@ -1,0 +1,38 @@
+"""Writes a policy folder's acceptance.json from `scripts/acceptance-measure.sh` output (stdin):
+bands from each measured value with a margin — mean vx ± 0.12 m/s, r_cf floor 0.04 below the
+measurement, step-frequency tolerance the measured error + 3 points (at least 5 %).
+
+    bash scripts/acceptance-measure.sh P.wtwb | python3 scripts/acceptance-write.py FOLDER "ABOUT"
+"""
+import json, math, re, sys, datetime
+
+folder, about = sys.argv[1], sys.argv[2]
+runs = []
+for line in sys.stdin:
+    m = re.match(r"(\w+) vx ([\d.]+) ([\d.]+) Hz: survival ([\d.]+), vx (-?[\d.]+), ([\d.]+) Hz, r_cf ([\d.]+)", line)
+    if not m:
+        continue
+    gait, vx, f, surv, mvx, hz, rcf = m.groups()
+    vx, f, mvx, hz, rcf = float(vx), float(f), float(mvx), float(hz), float(rcf)
+    if float(surv) < 1.0:
+        sys.exit(f"{line.strip()}: the robot fell; not an acceptance run")
+    err = abs(hz - f) / f
+    runs.append({
+        "gait": gait, "vx": vx, "freq": f,
+        "mean_vx": [round(mvx - 0.12, 2), round(mvx + 0.12, 2)],
+        "r_cf_min": math.floor((rcf - 0.04) * 100) / 100,
+        "step_hz_tolerance": max(0.05, math.ceil((err + 0.03) * 100) / 100),
+        "measured": f"vx {mvx:.3f}, {hz:.2f} Hz, r_cf {rcf:.3f}",
+    })
+doc = {
+    "about": about + f" Bands set from the values measured on {datetime.date.today()} (in 'measured') "
+             "by scripts/acceptance-measure.sh | scripts/acceptance-write.py.",
+    "seconds": 10.0,
+    "runs": runs,
+}
+with open(f"{folder}/acceptance.json", "w") as out:
+    out.write("{\n")
+    out.write(f'  "about": {json.dumps(doc["about"], ensure_ascii=False)},\n')
+    out.write('  "seconds": 10.0,\n  "runs": [\n')
+    out.write(",\n".join("    " + json.dumps(r) for r in runs))
+    out.write("\n  ]\n}\n")

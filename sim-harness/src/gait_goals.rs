@@ -1,0 +1,303 @@
+//! The multi-gait goals `wtw-sim eval` reports against (issue 12 § 2): the paper's per-gait
+//! figures (flat-ground tracking, 16 cm platforms, power) and the behaviour-command bands, each
+//! with the measured value and a verdict. The measurements come from `eval`'s runs; this module
+//! only holds the targets and judges, so the judging is testable without a simulator.
+
+use std::fmt::Write as _;
+
+/// The paper's gaits in its table order.
+pub const PAPER_GAITS: [&str; 4] = ["trot", "pronk", "pace", "bound"];
+
+/// The paper's flat-ground figures per gait (r_vx, r_wz, r_cf, r_cv, survival), vx 0.5 m/s.
+pub fn paper_flat(gait: &str) -> Option<[f64; 5]> {
+    Some(match gait {
+        "trot" => [0.95, 0.89, 0.97, 0.98, 1.00],
+        "pronk" => [0.94, 0.85, 0.96, 0.98, 1.00],
+        "pace" => [0.91, 0.81, 0.96, 0.98, 1.00],
+        "bound" => [0.88, 0.86, 0.96, 0.98, 1.00],
+        _ => return None,
+    })
+}
+
+/// The paper's survival on 16 cm platforms (zero-shot) per gait.
+pub fn paper_platforms(gait: &str) -> Option<f64> {
+    Some(match gait {
+        "trot" => 0.88,
+        "pronk" => 0.82,
+        "pace" => 0.87,
+        "bound" => 0.82,
+        _ => return None,
+    })
+}
+
+/// The paper's mechanical power [W] per gait at 0, 1 and 2 m/s.
+pub fn paper_power(gait: &str, vx: f32) -> Option<f64> {
+    let row = match gait {
+        "trot" => [9.0, 24.0, 53.0],
+        "pronk" => [32.0, 43.0, 68.0],
+        "pace" => [13.0, 25.0, 55.0],
+        "bound" => [22.0, 39.0, 78.0],
+        _ => return None,
+    };
+    [0.0f32, 1.0, 2.0]
+        .iter()
+        .position(|&v| v == vx)
+        .map(|i| row[i])
+}
+
+/// Every figure must reach this fraction of the paper's.
+pub const PAPER_FRACTION: f64 = 0.9;
+/// Swing apex against footswing command: least-squares slope at least this, over 0.04–0.20 m.
+pub const FOOTSWING_SLOPE_MIN: f64 = 0.7;
+/// Mean base height within this of 0.30 m + command [m], over commands −0.15…0.10.
+pub const HEIGHT_TOLERANCE_M: f64 = 0.02;
+/// The nominal body height the height command offsets [m].
+pub const NOMINAL_HEIGHT_M: f64 = 0.30;
+/// Measured step frequency within this fraction of the command over 2–4 Hz.
+pub const FREQUENCY_TOLERANCE: f64 = 0.05;
+/// At zero command, |mean yaw rate| [rad/s] and |mean vy| [m/s] at most this.
+pub const DRIFT_MAX: f64 = 0.05;
+
+/// What `eval` measured for the goals (means over seeds).
+#[derive(Clone, Debug, Default)]
+pub struct GoalMeasurements {
+    /// Per gait: (gait, [r_vx, r_wz, r_cf, r_cv, survival]) on flat ground at vx 0.5.
+    pub flat: Vec<(String, [f64; 5])>,
+    /// Per gait at zero command: (gait, mean yaw rate, mean vy).
+    pub drift: Vec<(String, f64, f64)>,
+    /// (height command, mean base height).
+    pub heights: Vec<(f32, f64)>,
+    /// (frequency command, measured steps per second per foot).
+    pub frequencies: Vec<(f32, f64)>,
+    /// (footswing command, mean swing apex).
+    pub footswing: Vec<(f32, f64)>,
+    /// Per gait: survival on the 16 cm platforms.
+    pub platforms: Vec<(String, f64)>,
+    /// (gait, vx command, mean power, survival).
+    pub power: Vec<(String, f32, f64, f64)>,
+}
+
+/// Least-squares slope of y over x (None with fewer than two distinct x).
+pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return None;
+    }
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    Some(points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx)
+}
+
+fn verdict(met: bool) -> &'static str {
+    if met {
+        "**met**"
+    } else {
+        "not met"
+    }
+}
+
+/// One row of the goals table: (goal, measured, verdict).
+pub type GoalRow = (String, String, bool);
+
+/// Judges every goal there is a measurement for.
+pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
+    let mut rows = Vec::new();
+    for (gait, ours) in &m.flat {
+        let Some(paper) = paper_flat(gait) else {
+            continue;
+        };
+        let ratios: Vec<f64> = ours.iter().zip(paper).map(|(o, p)| o / p).collect();
+        let worst = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+        rows.push((
+            format!("{gait}, flat, vx 0.5: r_vx / r_wz / r_cf / r_cv / survival ≥ 0.9 × paper"),
+            format!(
+                "{} (× paper {})",
+                ours.map(|v| format!("{v:.3}")).join(" / "),
+                ratios
+                    .iter()
+                    .map(|r| format!("{r:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" / ")
+            ),
+            worst >= PAPER_FRACTION,
+        ));
+    }
+    let in_range = |lo: f64, hi: f64, x: f64| x >= lo - 1e-6 && x <= hi + 1e-6;
+    let swing: Vec<(f64, f64)> = m
+        .footswing
+        .iter()
+        .filter(|(h, _)| in_range(0.04, 0.20, *h as f64))
+        .map(|&(h, a)| (h as f64, a))
+        .collect();
+    if let Some(s) = slope(&swing) {
+        rows.push((
+            format!("swing apex follows footswing 0.04–0.20 m: slope ≥ {FOOTSWING_SLOPE_MIN}"),
+            format!("slope {s:.2} (apex {})", join_pairs(&swing, 3)),
+            s >= FOOTSWING_SLOPE_MIN,
+        ));
+    }
+    let heights: Vec<(f64, f64)> = m
+        .heights
+        .iter()
+        .filter(|(h, _)| in_range(-0.15, 0.10, *h as f64))
+        .map(|&(h, z)| (h as f64, z))
+        .collect();
+    if !heights.is_empty() {
+        let worst = heights
+            .iter()
+            .map(|(h, z)| (z - (NOMINAL_HEIGHT_M + h)).abs())
+            .fold(0.0, f64::max);
+        rows.push((
+            "body height within ±2 cm of 0.30 + command over −0.15…0.10 m".into(),
+            format!(
+                "worst {:.1} cm off (height {})",
+                worst * 100.0,
+                join_pairs(&heights, 3)
+            ),
+            worst <= HEIGHT_TOLERANCE_M,
+        ));
+    }
+    let freqs: Vec<(f64, f64)> = m
+        .frequencies
+        .iter()
+        .filter(|(f, _)| in_range(2.0, 4.0, *f as f64))
+        .map(|&(f, s)| (f as f64, s))
+        .collect();
+    if !freqs.is_empty() {
+        let worst = freqs
+            .iter()
+            .map(|(f, s)| (s - f).abs() / f)
+            .fold(0.0, f64::max);
+        rows.push((
+            "step frequency within ±5 % of the command over 2–4 Hz".into(),
+            format!("worst {:.1} % ({})", worst * 100.0, join_pairs(&freqs, 2)),
+            worst <= FREQUENCY_TOLERANCE,
+        ));
+    }
+    for (gait, yaw, vy) in &m.drift {
+        rows.push((
+            format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s and |vy| ≤ 0.05 m/s"),
+            format!("yaw rate {yaw:+.3}, vy {vy:+.3}"),
+            yaw.abs() <= DRIFT_MAX && vy.abs() <= DRIFT_MAX,
+        ));
+    }
+    for (gait, survival) in &m.platforms {
+        let Some(paper) = paper_platforms(gait) else {
+            continue;
+        };
+        rows.push((
+            format!("{gait}, 16 cm platforms: survival ≥ 0.9 × paper ({paper:.2})"),
+            format!("{survival:.2} (× paper {:.2})", survival / paper),
+            survival / paper >= PAPER_FRACTION,
+        ));
+    }
+    rows
+}
+
+fn join_pairs(points: &[(f64, f64)], digits: usize) -> String {
+    points
+        .iter()
+        .map(|(x, y)| format!("{x}→{y:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The goals as Markdown: the verdict table, then power beside the paper's (no verdict: the
+/// paper's power is a different robot's hardware, so it is a comparison, not a goal).
+pub fn render(m: &GoalMeasurements, condition: &str) -> String {
+    let mut md = String::new();
+    let rows = judge(m);
+    let met = rows.iter().filter(|r| r.2).count();
+    let _ = writeln!(
+        md,
+        "## Issue 12's goals ({condition}): {met} of {} met\n",
+        rows.len()
+    );
+    let _ = writeln!(md, "| goal | measured | verdict |");
+    let _ = writeln!(md, "|---|---|---|");
+    for (goal, measured, ok) in &rows {
+        let _ = writeln!(md, "| {goal} | {measured} | {} |", verdict(*ok));
+    }
+    let with_paper: Vec<_> = m
+        .power
+        .iter()
+        .filter_map(|(g, vx, w, s)| paper_power(g, *vx).map(|p| (g, vx, w, s, p)))
+        .collect();
+    if !with_paper.is_empty() {
+        let _ = writeln!(md, "\n| gait | vx cmd | power [W] | paper [W] | survival |");
+        let _ = writeln!(md, "|---|---:|---:|---:|---:|");
+        for (g, vx, w, s, p) in with_paper {
+            let _ = writeln!(md, "| {g} | {vx} | {w:.1} | {p:.0} | {s:.2} |");
+        }
+    }
+    md.push('\n');
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_line_and_of_too_few_points() {
+        let pts: Vec<(f64, f64)> = [0.04, 0.08, 0.12, 0.2]
+            .iter()
+            .map(|&h| (h, 0.8 * h + 0.01))
+            .collect();
+        assert!((slope(&pts).unwrap() - 0.8).abs() < 1e-12);
+        assert_eq!(slope(&pts[..1]), None);
+        assert_eq!(slope(&[(0.1, 1.0), (0.1, 2.0)]), None);
+    }
+
+    #[test]
+    fn verdicts_follow_the_goals() {
+        let mut m = GoalMeasurements {
+            flat: vec![
+                ("trot".into(), [0.95, 0.89, 0.97, 0.98, 1.0]),
+                // r_cf 0.85 of 0.96 is 0.885 × paper: below 0.9.
+                ("pronk".into(), [0.94, 0.85, 0.85, 0.98, 1.0]),
+            ],
+            footswing: [0.04f32, 0.08, 0.12, 0.16, 0.2]
+                .iter()
+                .map(|&h| (h, 0.05))
+                .collect(),
+            heights: vec![(-0.15, 0.16), (0.0, 0.29), (0.1, 0.39)],
+            frequencies: vec![(2.0, 1.88), (3.0, 3.0), (4.0, 4.1)],
+            drift: vec![("trot".into(), 0.07, 0.0), ("pace".into(), -0.01, 0.04)],
+            platforms: vec![("trot".into(), 0.80), ("bound".into(), 0.70)],
+            power: vec![
+                ("trot".into(), 1.0, 30.0, 1.0),
+                ("trot".into(), 0.5, 20.0, 1.0),
+            ],
+        };
+        let rows = judge(&m);
+        let get = |needle: &str| rows.iter().find(|r| r.0.starts_with(needle)).unwrap().2;
+        assert!(get("trot, flat"));
+        assert!(!get("pronk, flat"));
+        assert!(!get("swing apex")); // flat apex: slope 0
+        assert!(get("body height")); // worst 1 cm
+        assert!(!get("step frequency")); // 2 Hz → 1.88 is 6 %
+        assert!(!get("trot, zero command"));
+        assert!(get("pace, zero command"));
+        assert!(get("trot, 16 cm")); // 0.80 / 0.88 = 0.91
+        assert!(!get("bound, 16 cm")); // 0.70 / 0.82 = 0.85
+        m.heights.push((0.05, 0.38)); // 3 cm off
+        assert!(
+            !judge(&m)
+                .iter()
+                .find(|r| r.0.starts_with("body height"))
+                .unwrap()
+                .2
+        );
+        let md = render(&m, "test");
+        assert!(md.contains("| trot | 1 | 30.0 | 24 | 1.00 |"), "{md}");
+        assert!(
+            !md.contains("| trot | 0.5 |"),
+            "no paper figure at 0.5 m/s: {md}"
+        );
+    }
+}
