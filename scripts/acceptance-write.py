@@ -9,7 +9,7 @@ import json, math, re, sys, datetime
 folder, about = sys.argv[1], sys.argv[2]
 runs = []
 for line in sys.stdin:
-    m = re.match(r"(\w+) vx ([\d.]+) ([\d.]+) Hz: survival ([\d.]+), vx (-?[\d.]+), ([\d.]+) Hz, r_cf ([\d.]+)", line)
+    m = re.match(r"(\w+) vx (-?[\d.]+) ([\d.]+) Hz: survival ([\d.]+), vx (-?[\d.]+), ([\d.]+) Hz, r_cf ([\d.]+)", line)
     if not m:
         continue
     gait, vx, f, surv, mvx, hz, rcf = m.groups()

@@ -34,6 +34,16 @@ const NEGATED_COMMANDS: [usize; 3] = [1, 2, 11];
 /// Gait offsets (policy order) that become −θ mod 1: θ1 ("phase") and θ3 ("bound").
 const WRAPPED_COMMANDS: [usize; 2] = [5, 7];
 
+/// −θ mod 1 in f32, in [0, 1): a tiny θ > 0 would otherwise round to 1.0.
+fn negated_offset(theta: f64) -> f32 {
+    let x = wrap01(-theta) as f32;
+    if x >= 1.0 {
+        0.0
+    } else {
+        x
+    }
+}
+
 /// A joint vector in policy (sim) order, mirrored: legs swapped left ↔ right, hips negated.
 pub fn mirror_joints(v: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
     let mut out = [0.0f32; NUM_JOINTS];
@@ -52,7 +62,7 @@ pub fn mirror_command(c: &[f32; NUM_COMMANDS]) -> [f32; NUM_COMMANDS] {
         out[i] = -c[i];
     }
     for &i in &WRAPPED_COMMANDS {
-        out[i] = wrap01(-(c[i] as f64)) as f32;
+        out[i] = negated_offset(c[i] as f64);
     }
     out
 }
@@ -92,7 +102,7 @@ pub fn mirror_frame(cfg: &RobotConfig, f: &[f32; FRAME_LEN]) -> [f32; FRAME_LEN]
         let scale = cfg.command_scales[i];
         if scale != 0.0 && scale.is_finite() {
             let theta = f[c0 + i] as f64 / scale as f64;
-            out[c0 + i] = (wrap01(-theta) * scale as f64) as f32;
+            out[c0 + i] = (negated_offset(theta) as f64 * scale as f64) as f32;
         }
     }
     for range in [
@@ -299,6 +309,18 @@ mod tests {
             let m = mirror_command(&c);
             assert_eq!((m[5], m[6], m[7]), (p, o, b), "{}", g.name());
         }
+    }
+
+    #[test]
+    fn a_tiny_offset_mirrors_into_the_unit_interval() {
+        let mut c = [0.0f32; NUM_COMMANDS];
+        c[5] = 1e-9;
+        c[7] = f32::MIN_POSITIVE;
+        let m = mirror_command(&c);
+        assert!(
+            (0.0..1.0).contains(&m[5]) && (0.0..1.0).contains(&m[7]),
+            "{m:?}"
+        );
     }
 
     #[test]

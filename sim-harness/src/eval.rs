@@ -198,7 +198,7 @@ fn behaviour_tables(
             "| {f} | {:.2} | {:.3} | {:.3} | {:.3} |",
             v[6], v[3], v[4], v[0]
         );
-        goals.frequencies.push((f, v[6]));
+        goals.frequencies.push((f, v[6], v[0]));
         csv_row(&mut csv, "frequency", &format!("f={f}"), &v);
     }
     let _ = writeln!(
@@ -218,7 +218,7 @@ fn behaviour_tables(
             "| {h} | {:.3} | {:.3} | {:.3} | {:.3} |",
             v[7], v[3], v[4], v[0]
         );
-        goals.footswing.push((h, v[7]));
+        goals.footswing.push((h, v[7], v[0]));
         csv_row(&mut csv, "footswing", &format!("h={h}"), &v);
     }
     let _ = writeln!(md);
@@ -288,26 +288,36 @@ fn goal_runs(
             m.mean_yaw_rate,
             m.mean_base_height_m
         );
-        let m = mean_of(&long, gait_patch(gait, 0.0, 0.0)?)?;
-        goals.drift.push((gait.clone(), m.mean_yaw_rate, m.mean_vy));
-        let _ = writeln!(
-            csv,
-            "drift,{gait},0,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            m.survival,
-            m.r_vx,
-            m.r_wz,
-            m.r_cf,
-            m.r_cv,
-            m.mean_vx,
-            m.mean_vy,
-            m.mean_yaw_rate,
-            m.mean_base_height_m
-        );
+        // Drift per seed: the largest |mean| counts, so drifts of opposite sign cannot cancel.
+        let (mut yaw, mut vy, mut survival) = (0.0f64, 0.0f64, 1.0f64);
+        for seed in 0..long.seeds.max(1) {
+            let m = one_run(
+                policy,
+                &long,
+                &Terrain::default(),
+                gait_patch(gait, 0.0, 0.0)?,
+                seed,
+            )?;
+            if m.mean_yaw_rate.abs() > yaw.abs() {
+                yaw = m.mean_yaw_rate;
+            }
+            if m.mean_vy.abs() > vy.abs() {
+                vy = m.mean_vy;
+            }
+            survival = survival.min(m.survival);
+            let _ = writeln!(
+                csv,
+                "drift seed {seed},{gait},0,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
+                m.survival, m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.mean_vx, m.mean_vy, m.mean_yaw_rate,
+                m.mean_base_height_m
+            );
+        }
+        goals.drift.push((gait.clone(), yaw, vy, survival));
     }
     for &h in &cfg.goal_heights {
         progress(&format!("goals: body height {h}"));
         let m = mean_of(cfg, gait_patch("trot", 0.5, h)?)?;
-        goals.heights.push((h, m.mean_base_height_m));
+        goals.heights.push((h, m.mean_base_height_m, m.survival));
         let _ = writeln!(
             csv,
             "height,trot,0.5,{h},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",

@@ -63,18 +63,24 @@ pub const DRIFT_MAX: f64 = 0.05;
 pub struct GoalMeasurements {
     /// Per gait: (gait, [r_vx, r_wz, r_cf, r_cv, survival]) on flat ground at vx 0.5.
     pub flat: Vec<(String, [f64; 5])>,
-    /// Per gait at zero command: (gait, mean yaw rate, mean vy).
-    pub drift: Vec<(String, f64, f64)>,
-    /// (height command, mean base height).
-    pub heights: Vec<(f32, f64)>,
-    /// (frequency command, measured steps per second per foot).
-    pub frequencies: Vec<(f32, f64)>,
-    /// (footswing command, mean swing apex).
-    pub footswing: Vec<(f32, f64)>,
+    /// Per gait at zero command: (gait, yaw rate, vy, survival); yaw rate and vy are the
+    /// largest |mean| over the seeds, so drifts of opposite sign do not cancel.
+    pub drift: Vec<(String, f64, f64, f64)>,
+    /// (height command, mean base height, survival).
+    pub heights: Vec<(f32, f64, f64)>,
+    /// (frequency command, measured steps per second per foot, survival).
+    pub frequencies: Vec<(f32, f64, f64)>,
+    /// (footswing command, mean swing apex, survival).
+    pub footswing: Vec<(f32, f64, f64)>,
     /// Per gait: survival on the 16 cm platforms.
     pub platforms: Vec<(String, f64)>,
     /// (gait, vx command, mean power, survival).
     pub power: Vec<(String, f32, f64, f64)>,
+}
+
+/// An f32 command as the f64 its decimal reads (0.04, not 0.03999999910593033).
+fn decimal(x: f32) -> f64 {
+    format!("{x}").parse().unwrap_or(x as f64)
 }
 
 /// Least-squares slope of y over x (None with fewer than two distinct x).
@@ -92,28 +98,62 @@ pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
     Some(points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx)
 }
 
-fn verdict(met: bool) -> &'static str {
-    if met {
-        "**met**"
-    } else {
-        "not met"
+/// A goal's verdict. A goal whose runs fell (survival < 1) is not met, whatever its means say:
+/// they cover only the time before the fall.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Met,
+    NotMet,
+    NotMeasured,
+}
+
+impl Verdict {
+    fn of(met: bool) -> Self {
+        if met {
+            Verdict::Met
+        } else {
+            Verdict::NotMet
+        }
+    }
+    fn text(self) -> &'static str {
+        match self {
+            Verdict::Met => "**met**",
+            Verdict::NotMet => "not met",
+            Verdict::NotMeasured => "not measured",
+        }
     }
 }
 
 /// One row of the goals table: (goal, measured, verdict).
-pub type GoalRow = (String, String, bool);
+pub type GoalRow = (String, String, Verdict);
 
-/// Judges every goal there is a measurement for.
+fn fell_note(survival: f64) -> String {
+    if survival < 1.0 {
+        format!("; **fell** (survival {survival:.2})")
+    } else {
+        String::new()
+    }
+}
+
+/// Judges every goal; one with no measurement is listed as not measured.
 pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
     let mut rows = Vec::new();
-    for (gait, ours) in &m.flat {
-        let Some(paper) = paper_flat(gait) else {
+    let not_measured = |rows: &mut Vec<GoalRow>, goal: String| {
+        rows.push((goal, "–".into(), Verdict::NotMeasured));
+    };
+    for gait in PAPER_GAITS {
+        let goal =
+            format!("{gait}, flat, vx 0.5: r_vx / r_wz / r_cf / r_cv / survival ≥ 0.9 × paper");
+        let (Some((_, ours)), Some(paper)) =
+            (m.flat.iter().find(|(g, _)| g == gait), paper_flat(gait))
+        else {
+            not_measured(&mut rows, goal);
             continue;
         };
         let ratios: Vec<f64> = ours.iter().zip(paper).map(|(o, p)| o / p).collect();
         let worst = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
         rows.push((
-            format!("{gait}, flat, vx 0.5: r_vx / r_wz / r_cf / r_cv / survival ≥ 0.9 × paper"),
+            goal,
             format!(
                 "{} (× paper {})",
                 ours.map(|v| format!("{v:.3}")).join(" / "),
@@ -123,77 +163,99 @@ pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
                     .collect::<Vec<_>>()
                     .join(" / ")
             ),
-            worst >= PAPER_FRACTION,
+            Verdict::of(worst >= PAPER_FRACTION),
         ));
     }
     let in_range = |lo: f64, hi: f64, x: f64| x >= lo - 1e-6 && x <= hi + 1e-6;
-    let swing: Vec<(f64, f64)> = m
-        .footswing
-        .iter()
-        .filter(|(h, _)| in_range(0.04, 0.20, *h as f64))
-        .map(|&(h, a)| (h as f64, a))
-        .collect();
-    if let Some(s) = slope(&swing) {
-        rows.push((
-            format!("swing apex follows footswing 0.04–0.20 m: slope ≥ {FOOTSWING_SLOPE_MIN}"),
-            format!("slope {s:.2} (apex {})", join_pairs(&swing, 3)),
-            s >= FOOTSWING_SLOPE_MIN,
-        ));
+    let survival = |v: &[(f64, f64, f64)]| v.iter().map(|p| p.2).fold(1.0, f64::min);
+    let pick = |v: &[(f32, f64, f64)], lo: f64, hi: f64| -> Vec<(f64, f64, f64)> {
+        v.iter()
+            .map(|&(x, y, s)| (decimal(x), y, s))
+            .filter(|p| in_range(lo, hi, p.0))
+            .collect()
+    };
+    let goal = format!("swing apex follows footswing 0.04–0.20 m: slope ≥ {FOOTSWING_SLOPE_MIN}");
+    let swing = pick(&m.footswing, 0.04, 0.20);
+    let xy: Vec<(f64, f64)> = swing.iter().map(|p| (p.0, p.1)).collect();
+    match slope(&xy) {
+        Some(k) => rows.push((
+            goal,
+            format!(
+                "slope {k:.2} (apex {}){}",
+                join_pairs(&xy, 3),
+                fell_note(survival(&swing))
+            ),
+            Verdict::of(k >= FOOTSWING_SLOPE_MIN && survival(&swing) >= 1.0),
+        )),
+        None => not_measured(&mut rows, goal),
     }
-    let heights: Vec<(f64, f64)> = m
-        .heights
-        .iter()
-        .filter(|(h, _)| in_range(-0.15, 0.10, *h as f64))
-        .map(|&(h, z)| (h as f64, z))
-        .collect();
-    if !heights.is_empty() {
+    let goal = "body height within ±2 cm of 0.30 + command over −0.15…0.10 m".to_string();
+    let heights = pick(&m.heights, -0.15, 0.10);
+    if heights.is_empty() {
+        not_measured(&mut rows, goal);
+    } else {
         let worst = heights
             .iter()
-            .map(|(h, z)| (z - (NOMINAL_HEIGHT_M + h)).abs())
+            .map(|(h, z, _)| (z - (NOMINAL_HEIGHT_M + h)).abs())
             .fold(0.0, f64::max);
+        let xy: Vec<(f64, f64)> = heights.iter().map(|p| (p.0, p.1)).collect();
         rows.push((
-            "body height within ±2 cm of 0.30 + command over −0.15…0.10 m".into(),
+            goal,
             format!(
-                "worst {:.1} cm off (height {})",
+                "worst {:.1} cm off (height {}){}",
                 worst * 100.0,
-                join_pairs(&heights, 3)
+                join_pairs(&xy, 3),
+                fell_note(survival(&heights))
             ),
-            worst <= HEIGHT_TOLERANCE_M,
+            Verdict::of(worst <= HEIGHT_TOLERANCE_M && survival(&heights) >= 1.0),
         ));
     }
-    let freqs: Vec<(f64, f64)> = m
-        .frequencies
-        .iter()
-        .filter(|(f, _)| in_range(2.0, 4.0, *f as f64))
-        .map(|&(f, s)| (f as f64, s))
-        .collect();
-    if !freqs.is_empty() {
+    let goal = "step frequency within ±5 % of the command over 2–4 Hz".to_string();
+    let freqs = pick(&m.frequencies, 2.0, 4.0);
+    if freqs.is_empty() {
+        not_measured(&mut rows, goal);
+    } else {
         let worst = freqs
             .iter()
-            .map(|(f, s)| (s - f).abs() / f)
+            .map(|(f, s, _)| (s - f).abs() / f)
             .fold(0.0, f64::max);
+        let xy: Vec<(f64, f64)> = freqs.iter().map(|p| (p.0, p.1)).collect();
         rows.push((
-            "step frequency within ±5 % of the command over 2–4 Hz".into(),
-            format!("worst {:.1} % ({})", worst * 100.0, join_pairs(&freqs, 2)),
-            worst <= FREQUENCY_TOLERANCE,
+            goal,
+            format!(
+                "worst {:.1} % ({}){}",
+                worst * 100.0,
+                join_pairs(&xy, 2),
+                fell_note(survival(&freqs))
+            ),
+            Verdict::of(worst <= FREQUENCY_TOLERANCE && survival(&freqs) >= 1.0),
         ));
     }
-    for (gait, yaw, vy) in &m.drift {
-        rows.push((
-            format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s and |vy| ≤ 0.05 m/s"),
-            format!("yaw rate {yaw:+.3}, vy {vy:+.3}"),
-            yaw.abs() <= DRIFT_MAX && vy.abs() <= DRIFT_MAX,
-        ));
+    for gait in PAPER_GAITS {
+        let goal = format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s and |vy| ≤ 0.05 m/s");
+        match m.drift.iter().find(|d| d.0 == gait) {
+            Some((_, yaw, vy, surv)) => rows.push((
+                goal,
+                format!(
+                    "yaw rate {yaw:.3}, vy {vy:.3} (largest |mean| over seeds){}",
+                    fell_note(*surv)
+                ),
+                Verdict::of(yaw.abs() <= DRIFT_MAX && vy.abs() <= DRIFT_MAX && *surv >= 1.0),
+            )),
+            None => not_measured(&mut rows, goal),
+        }
     }
-    for (gait, survival) in &m.platforms {
-        let Some(paper) = paper_platforms(gait) else {
-            continue;
-        };
-        rows.push((
-            format!("{gait}, 16 cm platforms: survival ≥ 0.9 × paper ({paper:.2})"),
-            format!("{survival:.2} (× paper {:.2})", survival / paper),
-            survival / paper >= PAPER_FRACTION,
-        ));
+    for gait in PAPER_GAITS {
+        let paper = paper_platforms(gait).unwrap_or(1.0);
+        let goal = format!("{gait}, 16 cm platforms: survival ≥ 0.9 × paper ({paper:.2})");
+        match m.platforms.iter().find(|p| p.0 == gait) {
+            Some((_, survival)) => rows.push((
+                goal,
+                format!("{survival:.2} (× paper {:.2})", survival / paper),
+                Verdict::of(survival / paper >= PAPER_FRACTION),
+            )),
+            None => not_measured(&mut rows, goal),
+        }
     }
     rows
 }
@@ -211,7 +273,7 @@ fn join_pairs(points: &[(f64, f64)], digits: usize) -> String {
 pub fn render(m: &GoalMeasurements, condition: &str) -> String {
     let mut md = String::new();
     let rows = judge(m);
-    let met = rows.iter().filter(|r| r.2).count();
+    let met = rows.iter().filter(|r| r.2 == Verdict::Met).count();
     let _ = writeln!(
         md,
         "## Issue 12's goals ({condition}): {met} of {} met\n",
@@ -220,7 +282,7 @@ pub fn render(m: &GoalMeasurements, condition: &str) -> String {
     let _ = writeln!(md, "| goal | measured | verdict |");
     let _ = writeln!(md, "|---|---|---|");
     for (goal, measured, ok) in &rows {
-        let _ = writeln!(md, "| {goal} | {measured} | {} |", verdict(*ok));
+        let _ = writeln!(md, "| {goal} | {measured} | {} |", ok.text());
     }
     let with_paper: Vec<_> = m
         .power
@@ -263,11 +325,15 @@ mod tests {
             ],
             footswing: [0.04f32, 0.08, 0.12, 0.16, 0.2]
                 .iter()
-                .map(|&h| (h, 0.05))
+                .map(|&h| (h, 0.05, 1.0))
                 .collect(),
-            heights: vec![(-0.15, 0.16), (0.0, 0.29), (0.1, 0.39)],
-            frequencies: vec![(2.0, 1.88), (3.0, 3.0), (4.0, 4.1)],
-            drift: vec![("trot".into(), 0.07, 0.0), ("pace".into(), -0.01, 0.04)],
+            heights: vec![(-0.15, 0.16, 1.0), (0.0, 0.29, 1.0), (0.1, 0.39, 1.0)],
+            frequencies: vec![(2.0, 1.88, 1.0), (3.0, 3.0, 1.0), (4.0, 4.1, 1.0)],
+            drift: vec![
+                ("trot".into(), 0.07, 0.0, 1.0),
+                ("pace".into(), -0.01, 0.04, 1.0),
+                ("bound".into(), 0.0, 0.0, 0.5),
+            ],
             platforms: vec![("trot".into(), 0.80), ("bound".into(), 0.70)],
             power: vec![
                 ("trot".into(), 1.0, 30.0, 1.0),
@@ -275,29 +341,38 @@ mod tests {
             ],
         };
         let rows = judge(&m);
-        let get = |needle: &str| rows.iter().find(|r| r.0.starts_with(needle)).unwrap().2;
-        assert!(get("trot, flat"));
-        assert!(!get("pronk, flat"));
-        assert!(!get("swing apex")); // flat apex: slope 0
-        assert!(get("body height")); // worst 1 cm
-        assert!(!get("step frequency")); // 2 Hz → 1.88 is 6 %
-        assert!(!get("trot, zero command"));
-        assert!(get("pace, zero command"));
-        assert!(get("trot, 16 cm")); // 0.80 / 0.88 = 0.91
-        assert!(!get("bound, 16 cm")); // 0.70 / 0.82 = 0.85
-        m.heights.push((0.05, 0.38)); // 3 cm off
-        assert!(
-            !judge(&m)
-                .iter()
-                .find(|r| r.0.starts_with("body height"))
-                .unwrap()
-                .2
-        );
+        let get = |rows: &[GoalRow], needle: &str| {
+            rows.iter().find(|r| r.0.starts_with(needle)).unwrap().2
+        };
+        use Verdict::*;
+        assert_eq!(get(&rows, "trot, flat"), Met);
+        assert_eq!(get(&rows, "pronk, flat"), NotMet);
+        assert_eq!(get(&rows, "pace, flat"), NotMeasured);
+        assert_eq!(get(&rows, "swing apex"), NotMet); // flat apex: slope 0
+        assert_eq!(get(&rows, "body height"), Met); // worst 1 cm
+        assert_eq!(get(&rows, "step frequency"), NotMet); // 2 Hz → 1.88 is 6 %
+        assert_eq!(get(&rows, "trot, zero command"), NotMet);
+        assert_eq!(get(&rows, "pace, zero command"), Met);
+        assert_eq!(get(&rows, "bound, zero command"), NotMet); // no drift, but it fell
+        assert_eq!(get(&rows, "pronk, zero command"), NotMeasured);
+        assert_eq!(get(&rows, "trot, 16 cm"), Met); // 0.80 / 0.88 = 0.91
+        assert_eq!(get(&rows, "bound, 16 cm"), NotMet); // 0.70 / 0.82 = 0.85
+        assert_eq!(rows.len(), 4 + 3 + 4 + 4);
+        m.heights.push((0.05, 0.38, 1.0)); // 3 cm off
+        assert_eq!(get(&judge(&m), "body height"), NotMet);
+        m.heights.truncate(3);
+        m.heights[1].2 = 0.9; // a fall in the sweep
+        assert_eq!(get(&judge(&m), "body height"), NotMet);
         let md = render(&m, "test");
         assert!(md.contains("| trot | 1 | 30.0 | 24 | 1.00 |"), "{md}");
         assert!(
             !md.contains("| trot | 0.5 |"),
             "no paper figure at 0.5 m/s: {md}"
         );
+        assert!(
+            md.contains("0.04→0.050"),
+            "commands print as decimals: {md}"
+        );
+        assert!(md.contains(": 3 of 15 met"), "{md}");
     }
 }

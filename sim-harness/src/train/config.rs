@@ -440,6 +440,12 @@ impl TrainConfig {
         if p.mirror && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
             return e("ppo.mirror needs a robot configuration that is its own mirror image");
         }
+        if p.mirror && !self.env.trunk_com_at_origin {
+            // The URDF's trunk COM sits 4.4 mm to the left: that body is not its mirror image.
+            return e(
+                "ppo.mirror needs env.trunk_com_at_origin (the URDF's trunk COM is off-centre)",
+            );
+        }
         if !matches!(p.schedule.as_str(), "adaptive" | "fixed") {
             return e("ppo.schedule must be \"adaptive\" or \"fixed\"");
         }
@@ -516,6 +522,18 @@ mod tests {
         assert_eq!(small.rewards, reference.rewards);
         assert_eq!(small.curriculum, reference.curriculum);
         assert_eq!(small.domain_rand, reference.domain_rand);
+    }
+
+    #[test]
+    fn mirror_is_refused_on_a_body_that_is_not_its_mirror_image() {
+        let mut c = shipped("gaits.json");
+        assert!(c.ppo.mirror, "the campaign trains with the mirror");
+        assert!(c.validate().is_ok());
+        c.env.trunk_com_at_origin = false;
+        let err = c.validate().unwrap_err();
+        assert!(err.contains("trunk_com_at_origin"), "{err}");
+        c.ppo.mirror = false;
+        assert!(c.validate().is_ok());
     }
 
     /// Each shape the trainer may export loads in the core's `AnyShape`, as the frames it says.

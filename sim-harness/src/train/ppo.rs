@@ -368,8 +368,8 @@ pub struct Minibatch {
     /// Means the KL (and so the adaptive learning rate) is measured from: the policy the update
     /// started at.
     pub old_means: Vec<f32>,
-    /// log σ of that policy for each row (`rows × 12`): a mirrored row's σ is the mirror of
-    /// its original's.
+    /// log σ of that policy for each row (`rows × 12`; σ does not depend on the state, so a
+    /// mirrored row's is the same vector).
     pub old_log_std: Vec<f32>,
     pub old_log_probs: Vec<f32>,
     pub old_values: Vec<f32>,
@@ -577,8 +577,9 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
 /// it however asymmetric the acting policy was (Mittal et al. 2024, "Symmetry considerations for
 /// learning task symmetric robot policies"). Values, advantages and returns repeat: the mirrored
 /// world has the same rewards. Privileged values (friction, restitution) are mirror-invariant.
-/// `means` of the mirrored rows are the mirrored acting means (for reference only: the KL of a
-/// mirrored row is measured from the policy the update starts at, see [`Ppo::update`]).
+/// `means` of the mirrored rows are the mirrored acting means and `values` the originals'; both
+/// are placeholders that [`Ppo::update`] replaces with the start policy's at the mirrored states
+/// (the KL's reference and the value clip's anchor).
 pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
     let cfg = &wtw_core::GO1_WTW;
     let joints = |v: &[f32]| -> Vec<f32> {
@@ -666,7 +667,7 @@ impl Ppo {
             .map(|&a| ((a as f64 - mean) / (var.sqrt() + 1e-8)) as f32)
             .collect();
         let kl_log_std: Vec<f32> = kl_log_std.repeat(n);
-        let augmented;
+        let mut augmented;
         let (ro, adv, ret, kl_means, kl_log_std) = if c.mirror {
             augmented = mirror_augmented(ro, self.model.obs_len);
             // The KL of a mirrored row is measured from the policy this update starts at, at the
@@ -678,6 +679,9 @@ impl Ppo {
                 &augmented.privileged[n * PRIVILEGED_LEN..],
                 n,
             );
+            // The value clip's anchor of a mirrored row: the critic at the mirrored state (V(o)
+            // would keep V(M·o) within ±clip of the wrong point while the critic is asymmetric).
+            augmented.values[n..].copy_from_slice(start.values());
             (
                 &augmented,
                 adv.repeat(2),
