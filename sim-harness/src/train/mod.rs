@@ -436,6 +436,26 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     }
 }
 
+/// Why an update's result must not be kept: a non-finite loss or parameter. Training on from
+/// there only writes NaN checkpoints (the loop once ran on for an hour with σ at its floor and
+/// every loss NaN).
+pub fn diverged(stats: &ppo::UpdateStats, params: &[f32]) -> Result<(), String> {
+    let losses = [
+        ("surrogate", stats.surrogate),
+        ("value loss", stats.value),
+        ("entropy", stats.entropy),
+        ("KL", stats.kl),
+        ("gradient norm", stats.grad_norm),
+    ];
+    if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(format!("{name} is {v}"));
+    }
+    if let Some(i) = params.iter().position(|p| !p.is_finite()) {
+        return Err(format!("parameter {i} is {}", params[i]));
+    }
+    Ok(())
+}
+
 /// The learner's step on one rollout: advantages, then the PPO update (`updates`: the updates
 /// the learner's policy has had); returns its wall time.
 fn learn(
@@ -594,6 +614,15 @@ fn run<const F: usize, const LEN: usize>(
         };
         acting = ppo.model.clone();
         let ro = &collected.ro;
+        diverged(&stats, &ppo.model.params).map_err(|why| {
+            format!(
+                "train: the update of iteration {} diverged ({why}); stopped without writing it. \
+                 The last checkpoint in {} is from before (every {} iterations).",
+                state.iteration + 1,
+                out.display(),
+                cfg.run.checkpoint_every
+            )
+        })?;
         let iteration_s = last_iteration_end.elapsed().as_secs_f64();
         last_iteration_end = Instant::now();
         rollout_total += collected.rollout_s;
@@ -791,11 +820,39 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 
 #[cfg(test)]
 mod tests {
-    use super::ReturnNormalizer;
+    use super::{diverged, ppo, ReturnNormalizer};
 
     /// The discounted returns of the normalised rewards have a standard deviation near 1,
     /// whatever the rewards' scale (a normaliser that passes rewards through would leave it at
     /// the raw returns' ~0.05, or ~50 for rewards 1000× larger).
+    #[test]
+    fn a_non_finite_loss_or_parameter_is_divergence() {
+        let fine = ppo::UpdateStats {
+            surrogate: 0.01,
+            value: 0.2,
+            entropy: 14.0,
+            kl: 0.01,
+            grad_norm: 3.0,
+            ..ppo::UpdateStats::default()
+        };
+        assert!(diverged(&fine, &[0.0, 1.0, -2.0]).is_ok());
+        let nan = ppo::UpdateStats {
+            surrogate: f64::NAN,
+            ..fine
+        };
+        assert!(diverged(&nan, &[0.0]).unwrap_err().contains("surrogate"));
+        let inf = ppo::UpdateStats {
+            grad_norm: f64::INFINITY,
+            ..fine
+        };
+        assert!(diverged(&inf, &[0.0])
+            .unwrap_err()
+            .contains("gradient norm"));
+        assert!(diverged(&fine, &[0.0, f32::NAN])
+            .unwrap_err()
+            .contains("parameter 1"));
+    }
+
     #[test]
     fn normalised_rewards_have_unit_scale_returns() {
         for scale in [1e-3, 1.0] {

@@ -573,9 +573,12 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
 /// Rows `n..2n` are rows `0..n` mirrored ([`wtw_core::symmetry`]): each history frame and the
 /// action. The behaviour log-probability is the original's, on purpose: the mirrored action was
 /// drawn from the mirror of π_old(·|o), whose density at M·a is π_old(a|o) (M only permutes and
-/// negates), so ρ = π(M·a|M·o) / π_old(a|o) is the right importance weight, and PPO's clip bounds
-/// it however asymmetric the acting policy was (Mittal et al. 2024, "Symmetry considerations for
-/// learning task symmetric robot policies"). Values, advantages and returns repeat: the mirrored
+/// negates), so ρ = π(M·a|M·o) / π_old(a|o) is that behaviour policy's importance weight, and
+/// PPO's clip bounds it however asymmetric the acting policy is (Mittal et al. 2024, "Symmetry
+/// considerations for learning task symmetric robot policies"). Taking the start policy's
+/// log π(M·a|M·o) instead (ρ = 1 at the start) was tried and diverged: for an asymmetric policy
+/// M·a lies many σ from π's mean at M·o, so a small step multiplies ρ by e^20 and a negative
+/// advantage's unclipped term explodes (docs/training.md). Values, advantages and returns repeat: the mirrored
 /// world has the same rewards. Privileged values (friction, restitution) are mirror-invariant.
 /// `means` of the mirrored rows are the mirrored acting means and `values` the originals'; both
 /// are placeholders that [`Ppo::update`] replaces with the start policy's at the mirrored states
