@@ -275,19 +275,7 @@ fn goal_runs(
         goals
             .flat
             .push((gait.clone(), [m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.survival]));
-        let _ = writeln!(
-            csv,
-            "flat,{gait},0.5,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            m.survival,
-            m.r_vx,
-            m.r_wz,
-            m.r_cf,
-            m.r_cv,
-            m.mean_vx,
-            m.mean_vy,
-            m.mean_yaw_rate,
-            m.mean_base_height_m
-        );
+        goal_csv_row(csv, &format!("flat,{gait},0.5,0"), &m);
         // Drift per seed: the largest |mean| counts, so drifts of opposite sign cannot cancel.
         let (mut yaw, mut vy, mut survival) = (0.0f64, 0.0f64, 1.0f64);
         for seed in 0..long.seeds.max(1) {
@@ -305,12 +293,7 @@ fn goal_runs(
                 vy = m.mean_vy;
             }
             survival = survival.min(m.survival);
-            let _ = writeln!(
-                csv,
-                "drift seed {seed},{gait},0,0,{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-                m.survival, m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.mean_vx, m.mean_vy, m.mean_yaw_rate,
-                m.mean_base_height_m
-            );
+            goal_csv_row(csv, &format!("drift seed {seed},{gait},0,0"), &m);
         }
         goals.drift.push((gait.clone(), yaw, vy, survival));
     }
@@ -318,21 +301,26 @@ fn goal_runs(
         progress(&format!("goals: body height {h}"));
         let m = mean_of(cfg, gait_patch("trot", 0.5, h)?)?;
         goals.heights.push((h, m.mean_base_height_m, m.survival));
-        let _ = writeln!(
-            csv,
-            "height,trot,0.5,{h},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5}",
-            m.survival,
-            m.r_vx,
-            m.r_wz,
-            m.r_cf,
-            m.r_cv,
-            m.mean_vx,
-            m.mean_vy,
-            m.mean_yaw_rate,
-            m.mean_base_height_m
-        );
+        goal_csv_row(csv, &format!("height,trot,0.5,{h}"), &m);
     }
     Ok(())
+}
+
+/// One `goals.csv` row: the run's key columns, then its metrics.
+fn goal_csv_row(csv: &mut String, key: &str, m: &Metrics) {
+    let v = [
+        m.survival,
+        m.r_vx,
+        m.r_wz,
+        m.r_cf,
+        m.r_cv,
+        m.mean_vx,
+        m.mean_vy,
+        m.mean_yaw_rate,
+        m.mean_base_height_m,
+    ];
+    let values: Vec<String> = v.iter().map(|x| format!("{x:.5}")).collect();
+    let _ = writeln!(csv, "{key},{}", values.join(","));
 }
 
 fn one_run_with_latency(

@@ -72,7 +72,8 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 
 /// Trains with the settings in `config` into `out`; `resume` continues from its checkpoint;
 /// `init_from` starts a new run from another run's parameters (a campaign stage with other
-/// command ranges: same network, fresh optimiser, learning rate, curricula and counters).
+/// command ranges: same network, fresh optimiser, learning rate and counters; the curricula
+/// carry over where both runs grade them alike).
 pub fn train(
     config: &Path,
     out: &Path,
@@ -473,7 +474,17 @@ fn learn(
 
 /// Starts `ppo` from the parameters of the run in `from` (its checkpoint), which must have the
 /// same network settings; returns the provenance line kept in the new run's checkpoint.
-fn init_parameters(from: &Path, ppo: &mut Ppo, cfg: &TrainConfig) -> Result<String, String> {
+///
+/// The source's (vx, ωz) curricula come along into `curricula` when both runs grade them the
+/// same way (same curriculum settings and grids): they record what the parameters can track,
+/// and a fresh grid would spend the first hundreds of iterations re-earning it at slow
+/// commands.
+fn init_parameters(
+    from: &Path,
+    ppo: &mut Ppo,
+    cfg: &TrainConfig,
+    curricula: &mut [GridCurriculum],
+) -> Result<String, String> {
     let source = load_state(from)?;
     if source.config.network != cfg.network {
         return Err(format!(
@@ -482,11 +493,33 @@ fn init_parameters(from: &Path, ppo: &mut Ppo, cfg: &TrainConfig) -> Result<Stri
         ));
     }
     load_parameters(from, ppo, &source)?;
+    let carried = carry_curricula(&source, cfg, curricula);
     Ok(format!(
-        "{} at iteration {}",
+        "{} at iteration {}{}",
         from.display(),
-        source.iteration
+        source.iteration,
+        if carried { " (with its curricula)" } else { "" }
     ))
+}
+
+/// Copies `source`'s curricula into `curricula` when they are graded alike; says whether.
+fn carry_curricula(
+    source: &CheckpointState,
+    cfg: &TrainConfig,
+    curricula: &mut [GridCurriculum],
+) -> bool {
+    let same_grid = source.curricula.len() == curricula.len()
+        && source.curricula.iter().zip(curricula.iter()).all(|(s, c)| {
+            s.bins == c.bins
+                && s.vx_limit == c.vx_limit
+                && s.yaw_limit == c.yaw_limit
+                && s.weights.len() == c.weights.len()
+        });
+    if !same_grid || source.config.curriculum != cfg.curriculum {
+        return false;
+    }
+    curricula.clone_from_slice(&source.curricula);
+    true
 }
 
 fn run<const F: usize, const LEN: usize>(
@@ -497,7 +530,7 @@ fn run<const F: usize, const LEN: usize>(
     progress: bool,
 ) -> Result<TrainSummary, String> {
     let started = Instant::now();
-    let venv = VecEnv::<F, LEN>::new(cfg)?;
+    let mut venv = VecEnv::<F, LEN>::new(cfg)?;
     let envs = venv.num_envs();
     let model = ActorCritic::new(LEN, &cfg.network, cfg.seed)?;
     let mut ppo = Ppo::new(model, &cfg.ppo, cfg.seed);
@@ -514,7 +547,9 @@ fn run<const F: usize, const LEN: usize>(
         init_from: None,
     };
     if let Some(from) = init_from {
-        state.init_from = Some(init_parameters(from, &mut ppo, cfg)?);
+        let provenance = init_parameters(from, &mut ppo, cfg, &mut venv.curricula)?;
+        state.curricula = venv.curricula.to_vec();
+        state.init_from = Some(provenance);
     }
     let mut collector = Collector {
         venv,
@@ -820,11 +855,57 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 
 #[cfg(test)]
 mod tests {
-    use super::{diverged, ppo, ReturnNormalizer};
+    use super::{carry_curricula, diverged, ppo, CheckpointState, ReturnNormalizer};
+    use crate::train::config::TrainConfig;
+    use crate::train::curriculum::GridCurriculum;
 
-    /// The discounted returns of the normalised rewards have a standard deviation near 1,
-    /// whatever the rewards' scale (a normaliser that passes rewards through would leave it at
-    /// the raw returns' ~0.05, or ~50 for rewards 1000× larger).
+    fn state_with(curricula: Vec<GridCurriculum>, config: TrainConfig) -> CheckpointState {
+        CheckpointState {
+            iteration: 1950,
+            env_steps: 0,
+            wall_s: 0.0,
+            learning_rate: 1e-3,
+            adam_t: 0,
+            adaptation_adam_t: 0,
+            curricula,
+            config,
+            std_is_sigma: true,
+            init_from: None,
+        }
+    }
+
+    /// `--init-from` keeps the source's curricula when they are graded alike and leaves the
+    /// fresh grid otherwise (another grid size or other thresholds make the weights mean
+    /// something else).
+    #[test]
+    fn init_from_carries_curricula_graded_alike() {
+        let cfg = TrainConfig::default();
+        let fresh = GridCurriculum::new(&cfg.curriculum);
+        let mut learned = fresh.clone();
+        for w in learned.weights.iter_mut().step_by(3) {
+            *w = 0.5;
+        }
+        let source = state_with(vec![learned.clone(); 4], cfg.clone());
+        let mut mine = vec![fresh.clone(); 4];
+        assert!(carry_curricula(&source, &cfg, &mut mine));
+        assert_eq!(mine, vec![learned.clone(); 4]);
+
+        let mut stricter = cfg.clone();
+        stricter.curriculum.threshold_lin_vel += 0.1;
+        let mut mine = vec![fresh.clone(); 4];
+        assert!(!carry_curricula(&source, &stricter, &mut mine));
+        assert_eq!(mine, vec![fresh.clone(); 4]);
+
+        let mut finer = cfg.clone();
+        finer.curriculum.bins += 2;
+        let finer_grid = GridCurriculum::new(&finer.curriculum);
+        let source = state_with(vec![learned; 4], finer.clone());
+        let mut mine = vec![fresh.clone(); 4];
+        assert!(!carry_curricula(&source, &cfg, &mut mine));
+        assert_ne!(finer_grid.weights.len(), fresh.weights.len());
+        assert_eq!(mine, vec![fresh; 4]);
+    }
+
     #[test]
     fn a_non_finite_loss_or_parameter_is_divergence() {
         let fine = ppo::UpdateStats {
@@ -853,6 +934,9 @@ mod tests {
             .contains("parameter 1"));
     }
 
+    /// The discounted returns of the normalised rewards have a standard deviation near 1,
+    /// whatever the rewards' scale (a normaliser that passes rewards through would leave it at
+    /// the raw returns' ~0.05, or ~50 for rewards 1000× larger).
     #[test]
     fn normalised_rewards_have_unit_scale_returns() {
         for scale in [1e-3, 1.0] {
