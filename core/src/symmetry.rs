@@ -130,6 +130,67 @@ pub fn mirror_frames_in_place(cfg: &RobotConfig, frames: &mut [f32]) {
     }
 }
 
+/// A policy made exactly mirror-equivariant at inference: the mean of its answer at the history
+/// and the mirror of its answer at the mirrored history, ½(π(h) + M·π(M·h)). Then π(M·h) =
+/// M·π(h) for every h (M is an involution), so at a symmetric command the robot has no
+/// preferred side whatever the weights learned; a policy that is already symmetric is
+/// unchanged. The price is a second inference per tick and one `HIST`-value scratch copy on the
+/// stack (8.4 kB for the 30-frame controller). The adaptation module's estimate (friction,
+/// restitution: mirror-invariant) is averaged too. Why it exists: the campaign's policies drift
+/// in yaw at zero yaw command and the mirror in training did not mend them (sim-harness
+/// `docs/training.md`); whether the average of two asymmetric answers walks is measured there,
+/// not assumed.
+#[derive(Clone, Copy, Debug)]
+pub struct Symmetrized<'c, P, const HIST: usize> {
+    pub policy: P,
+    pub cfg: &'c RobotConfig,
+}
+
+impl<'c, P: crate::policy::Policy, const HIST: usize> Symmetrized<'c, P, HIST> {
+    /// `cfg` gives the command scales the mirror unscales with (the policy's robot).
+    pub fn new(policy: P, cfg: &'c RobotConfig) -> Self {
+        const { assert!(HIST % FRAME_LEN == 0, "the history must be whole frames") };
+        Symmetrized { policy, cfg }
+    }
+}
+
+impl<P: crate::policy::Policy, const HIST: usize> crate::policy::Policy
+    for Symmetrized<'_, P, HIST>
+{
+    const HISTORY_LEN: usize = P::HISTORY_LEN;
+
+    fn infer(
+        &self,
+        history: &[f32],
+        out: &mut crate::policy::PolicyOutput,
+    ) -> Result<(), crate::mlp::MlpError> {
+        if history.len() != HIST || P::HISTORY_LEN != HIST {
+            return Err(crate::mlp::MlpError::InputLength {
+                expected: HIST,
+                found: history.len(),
+            });
+        }
+        self.policy.infer(history, out)?;
+        let mut mirrored = [0.0f32; HIST];
+        mirrored.copy_from_slice(history);
+        mirror_frames_in_place(self.cfg, &mut mirrored);
+        let mut at_mirror = crate::policy::PolicyOutput::default();
+        self.policy.infer(&mirrored, &mut at_mirror)?;
+        let back = mirror_joints(&at_mirror.actions);
+        for (a, b) in out.actions.iter_mut().zip(back) {
+            *a = 0.5 * (*a + b);
+        }
+        for (a, b) in out.latent.iter_mut().zip(at_mirror.latent) {
+            *a = 0.5 * (*a + b);
+        }
+        Ok(())
+    }
+
+    fn warm(&self) {
+        self.policy.warm()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -329,6 +390,90 @@ mod tests {
         assert_eq!(
             mirror_joints(&v),
             [-4.0, 5.0, 6.0, -1.0, 2.0, 3.0, -10.0, 11.0, 12.0, -7.0, 8.0, 9.0]
+        );
+    }
+
+    /// A deliberately lopsided linear "policy" on two frames: a fixed pseudo-random matrix, so it
+    /// has no symmetry of its own.
+    struct Lopsided;
+    const TWO_FRAMES: usize = 2 * FRAME_LEN;
+    impl crate::policy::Policy for Lopsided {
+        const HISTORY_LEN: usize = TWO_FRAMES;
+        fn infer(
+            &self,
+            h: &[f32],
+            out: &mut crate::policy::PolicyOutput,
+        ) -> Result<(), crate::mlp::MlpError> {
+            let w = |j: usize, k: usize| (((j * 7919 + k * 104_729) % 211) as f32 / 105.0) - 1.0;
+            for (j, a) in out.actions.iter_mut().enumerate() {
+                *a = 0.1 * j as f32 + h.iter().enumerate().map(|(k, x)| w(j, k) * x).sum::<f32>();
+            }
+            out.latent[0] = h.iter().enumerate().map(|(k, x)| w(99, k) * x).sum();
+            out.latent_len = 1;
+            Ok(())
+        }
+    }
+
+    fn random_history(r: &mut impl FnMut() -> f32) -> [f32; TWO_FRAMES] {
+        let mut h: [f32; TWO_FRAMES] = core::array::from_fn(|_| r());
+        for frame in h.chunks_exact_mut(FRAME_LEN) {
+            for i in WRAPPED_COMMANDS {
+                frame[layout::COMMANDS.start + i] = frame[layout::COMMANDS.start + i].abs() * 0.999;
+            }
+        }
+        h
+    }
+
+    /// ½(π(h) + M·π(M·h)) answers the mirrored history with the mirrored action, for a policy that
+    /// does not (checked first, so the test cannot pass on a policy symmetric by accident), and
+    /// keeps the mirror-invariant latent the same at both.
+    #[test]
+    fn a_symmetrized_policy_answers_the_mirror_with_the_mirror() {
+        use crate::policy::{Policy, PolicyOutput};
+        let sym = Symmetrized::<_, TWO_FRAMES>::new(Lopsided, &GO1_WTW);
+        let mut r = sample_values(23);
+        for _ in 0..20 {
+            let h = random_history(&mut r);
+            let mut hm = h;
+            mirror_frames_in_place(&GO1_WTW, &mut hm);
+            let (mut raw, mut raw_m) = (PolicyOutput::default(), PolicyOutput::default());
+            Lopsided.infer(&h, &mut raw).unwrap();
+            Lopsided.infer(&hm, &mut raw_m).unwrap();
+            let lopsided = mirror_joints(&raw.actions)
+                .iter()
+                .zip(raw_m.actions)
+                .any(|(a, b)| (a - b).abs() > 0.1);
+            assert!(lopsided, "the test policy is symmetric by accident");
+
+            let (mut out, mut out_m) = (PolicyOutput::default(), PolicyOutput::default());
+            sym.infer(&h, &mut out).unwrap();
+            sym.infer(&hm, &mut out_m).unwrap();
+            let expected = mirror_joints(&out.actions);
+            for j in 0..NUM_JOINTS {
+                assert!(
+                    (out_m.actions[j] - expected[j]).abs() < 1e-3,
+                    "joint {j}: {} vs {}",
+                    out_m.actions[j],
+                    expected[j]
+                );
+            }
+            assert!((out.latent[0] - out_m.latent[0]).abs() < 1e-3);
+            assert_eq!(out.latent_len, 1);
+        }
+    }
+
+    #[test]
+    fn a_symmetrized_policy_refuses_a_history_of_the_wrong_length() {
+        use crate::policy::{Policy, PolicyOutput};
+        let sym = Symmetrized::<_, TWO_FRAMES>::new(Lopsided, &GO1_WTW);
+        let mut out = PolicyOutput::default();
+        let short = [0.0f32; FRAME_LEN];
+        assert_eq!(
+            sym.infer(&short, &mut out),
+            Err(crate::mlp::MlpError::InputLength {
+                expected: TWO_FRAMES,
+                found: FRAME_LEN
+            })
         );
     }
 }

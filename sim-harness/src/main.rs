@@ -178,6 +178,10 @@ struct PolicyArgs {
     /// for measuring the gap between the two).
     #[arg(long, default_value = "full")]
     physics: String,
+    /// Run the policy mirror-equivariant: the mean of its action and the mirror of its action
+    /// at the mirrored history (two inferences per tick; removes any left/right preference).
+    #[arg(long)]
+    symmetrize: bool,
 }
 
 #[derive(Args)]
@@ -457,7 +461,8 @@ fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
 /// The policy and the actuator to simulate it with: `--actuator` if given, else the one the
 /// policy file says it was trained with, else PD.
 fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
-    let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?;
+    let spec =
+        PolicySpec::parse(&args.policy, args.adaptation.as_deref())?.symmetrized(args.symmetrize);
     let actuator = match &args.actuator {
         Some(a) => ActuatorModel::parse(a)?,
         None => spec.trained().map_or(ActuatorModel::Pd, |t| t.actuator),

@@ -7,6 +7,7 @@ use crate::actuator::ActuatorModel;
 use std::path::Path;
 use wtw_core::mlp::MlpError;
 use wtw_core::policy::{AnyShape, Policy, PolicyOutput, WtwPolicy};
+use wtw_core::symmetry::Symmetrized;
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
@@ -29,6 +30,9 @@ pub enum Go1Policy<'a> {
     /// Adaptation module + body: the published shape (a trained policy, or the random stand-in
     /// body) or the reduced trained shape, reading the newest 5 of the 30 frames.
     Trained(AnyShape<'a>),
+    /// The same, made mirror-equivariant at inference (`--symmetrize`:
+    /// [`wtw_core::symmetry::Symmetrized`], two inferences per tick).
+    Symmetrized(Symmetrized<'static, AnyShape<'a>, 2100>),
 }
 
 impl Policy for Go1Policy<'_> {
@@ -47,6 +51,7 @@ impl Policy for Go1Policy<'_> {
                 Ok(())
             }
             Go1Policy::Trained(p) => p.infer(history, out),
+            Go1Policy::Symmetrized(p) => p.infer(history, out),
         }
     }
 
@@ -54,6 +59,7 @@ impl Policy for Go1Policy<'_> {
         match self {
             Go1Policy::Zero => {}
             Go1Policy::Trained(p) => p.warm(),
+            Go1Policy::Symmetrized(p) => p.warm(),
         }
     }
 }
@@ -144,6 +150,8 @@ pub struct PolicyWeights {
     pub label: String,
     /// What the file says it was trained under (`None`: it does not say).
     pub trained: Option<TrainingCondition>,
+    /// Run it mirror-equivariant ([`PolicySpec::symmetrized`]).
+    pub symmetrize: bool,
 }
 
 /// What `--policy` names.
@@ -182,6 +190,7 @@ impl PolicySpec {
                 body: split("body."),
                 label: policy.to_string(),
                 trained,
+                symmetrize: false,
             }
         } else {
             let path = adaptation.unwrap_or(Path::new(DEFAULT_ADAPTATION));
@@ -190,11 +199,24 @@ impl PolicySpec {
                 body: file,
                 label: policy.to_string(),
                 trained,
+                symmetrize: false,
             }
         };
         // Check now that the networks build, so errors surface before a run starts.
         weights.policy()?;
         Ok(PolicySpec::Files(weights))
+    }
+
+    /// The same policy run mirror-equivariant (`--symmetrize`); its label says so. `zero` is
+    /// symmetric already and stays as it is.
+    pub fn symmetrized(mut self, on: bool) -> Self {
+        if let PolicySpec::Files(w) = &mut self {
+            if on && !w.symmetrize {
+                w.symmetrize = true;
+                w.label.push_str(" (symmetrized)");
+            }
+        }
+        self
     }
 
     pub fn policy(&self) -> Result<Go1Policy<'_>, String> {
@@ -224,7 +246,7 @@ impl PolicySpec {
     pub fn disclaimer(&self) -> &'static str {
         match self {
             PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
-            PolicySpec::Files(w) if w.label == "default" => "policy default: the project's PPO-trained trot policy (policies/go1-trot-small, 5-frame history; trained in MuJoCo only, never on a robot).",
+            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained trot policy (policies/go1-trot-small, 5-frame history; trained in MuJoCo only, never on a robot).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }
@@ -232,9 +254,13 @@ impl PolicySpec {
 
 impl PolicyWeights {
     fn policy(&self) -> Result<Go1Policy<'_>, String> {
-        AnyShape::load_modules(&self.adaptation.source(), &self.body.source())
-            .map(Go1Policy::Trained)
-            .map_err(|e| format!("loading the policy {}: {e}", self.label))
+        let shape = AnyShape::load_modules(&self.adaptation.source(), &self.body.source())
+            .map_err(|e| format!("loading the policy {}: {e}", self.label))?;
+        Ok(if self.symmetrize {
+            Go1Policy::Symmetrized(Symmetrized::new(shape, &wtw_core::GO1_WTW))
+        } else {
+            Go1Policy::Trained(shape)
+        })
     }
 }
 

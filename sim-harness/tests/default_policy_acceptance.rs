@@ -66,6 +66,45 @@ fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
     check(&folder, &spec);
 }
 
+/// `--symmetrize` (docs/results.md, "Symmetrized inference"): the default policy's yaw drift at
+/// a zero command (+0.06 rad/s measured) is gone once it runs mirror-equivariant, and it still
+/// trots; without the wrapper the drift is there, so the test would notice a wrapper that does
+/// nothing.
+#[test]
+fn the_symmetrized_default_policy_does_not_drift_in_yaw() {
+    let in_place = |symmetrize: bool| {
+        let spec = PolicySpec::parse("default", None)
+            .unwrap()
+            .symmetrized(symmetrize);
+        let trained = spec.trained().unwrap();
+        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
+        cfg.seconds = Some(10.0);
+        cfg.actuator = trained.actuator;
+        cfg.action_delay_s = Some(trained.action_delay_s);
+        cfg.overrides = CommandPatch {
+            vx: Some(0.0),
+            ..CommandPatch::default()
+        };
+        run(spec.policy().unwrap(), &cfg).unwrap().metrics
+    };
+    let plain = in_place(false);
+    let sym = in_place(true);
+    eprintln!(
+        "yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized (r_cf {:.3} / {:.3})",
+        plain.mean_yaw_rate, sym.mean_yaw_rate, plain.r_cf, sym.r_cf
+    );
+    assert!(
+        plain.mean_yaw_rate.abs() > 0.03,
+        "the plain policy no longer drifts: retire this test's premise"
+    );
+    assert!(
+        sym.mean_yaw_rate.abs() < 0.015,
+        "symmetrized yaw rate {}",
+        sym.mean_yaw_rate
+    );
+    assert!(sym.survival == 1.0 && sym.r_cf > 0.8 && (sym.step_frequency_hz - 3.0).abs() < 0.15);
+}
+
 /// Runs `folder/acceptance.json` on `spec` at its training condition; fails listing every miss.
 fn check(folder: &std::path::Path, spec: &PolicySpec) {
     let path = folder.join("acceptance.json");
