@@ -149,7 +149,12 @@ pub struct Symmetrized<'c, P, const HIST: usize> {
 impl<'c, P: crate::policy::Policy, const HIST: usize> Symmetrized<'c, P, HIST> {
     /// `cfg` gives the command scales the mirror unscales with (the policy's robot).
     pub fn new(policy: P, cfg: &'c RobotConfig) -> Self {
-        const { assert!(HIST % FRAME_LEN == 0, "the history must be whole frames") };
+        const {
+            assert!(
+                HIST.is_multiple_of(FRAME_LEN),
+                "the history must be whole frames"
+            )
+        };
         Symmetrized { policy, cfg }
     }
 }

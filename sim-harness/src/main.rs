@@ -29,6 +29,8 @@ struct Cli {
 /// Every subcommand takes negative numbers as values (`--vx -0.5`), not as flags.
 #[derive(Subcommand)]
 #[command(allow_negative_numbers = true)]
+// Parsed once per process: the size of the largest variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 enum Cmd {
     /// Run the adaptation module and body on given histories; one JSON line per case.
     Infer {

@@ -332,6 +332,11 @@ pub struct PpoConfig {
     /// over). Doubles the learner's rows per minibatch. Not in the reference; docs/training.md
     /// measures it.
     pub mirror: bool,
+    /// With `mirror`: the mirrored rows learn from a symmetry loss instead of the surrogate,
+    /// coef · Σ_j (μ(M·o)_j − (M·μ_start(o))_j)² averaged over the minibatch: the mirrored state
+    /// is taught the mirror of what the policy does where it has been, with no importance weight
+    /// (whose one-sided pull grew σ: docs/training.md). As rsl_rl's symmetry loss. 0 = off.
+    pub symmetry_coef: f64,
 }
 
 impl Default for PpoConfig {
@@ -355,6 +360,7 @@ impl Default for PpoConfig {
             adaptation_train_fraction: 0.8,
             overlap: false,
             mirror: false,
+            symmetry_coef: 0.0,
         }
     }
 }
@@ -437,10 +443,17 @@ impl TrainConfig {
         if self.env.num_envs * p.steps_per_env < p.minibatches * 2 {
             return e("each minibatch needs at least 2 transitions");
         }
-        if p.mirror && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
+        if !(p.symmetry_coef.is_finite() && p.symmetry_coef >= 0.0) {
+            return e("ppo.symmetry_coef must be a finite number ≥ 0");
+        }
+        if p.symmetry_coef > 0.0 && !p.mirror {
+            return e("ppo.symmetry_coef needs ppo.mirror (it acts on the mirrored rows)");
+        }
+        let mirrors = p.mirror;
+        if mirrors && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
             return e("ppo.mirror needs a robot configuration that is its own mirror image");
         }
-        if p.mirror && !self.env.trunk_com_at_origin {
+        if mirrors && !self.env.trunk_com_at_origin {
             // The URDF's trunk COM sits 4.4 mm to the left: that body is not its mirror image.
             return e(
                 "ppo.mirror needs env.trunk_com_at_origin (the URDF's trunk COM is off-centre)",
@@ -526,14 +539,18 @@ mod tests {
 
     #[test]
     fn mirror_is_refused_on_a_body_that_is_not_its_mirror_image() {
-        let mut c = shipped("gaits.json");
-        assert!(c.ppo.mirror, "the campaign trains with the mirror");
+        let mut c = shipped("gaits-mirror.json");
+        assert!(c.ppo.mirror, "gaits-mirror.json trains with the mirror");
         assert!(c.validate().is_ok());
         c.env.trunk_com_at_origin = false;
         let err = c.validate().unwrap_err();
         assert!(err.contains("trunk_com_at_origin"), "{err}");
         c.ppo.mirror = false;
         assert!(c.validate().is_ok());
+        c.env.trunk_com_at_origin = true;
+        c.ppo.symmetry_coef = 1.0;
+        let err = c.validate().unwrap_err();
+        assert!(err.contains("symmetry_coef"), "{err}");
     }
 
     /// Each shape the trainer may export loads in the core's `AnyShape`, as the frames it says.

@@ -317,6 +317,9 @@ pub struct UpdateStats {
     pub adaptation_test: f64,
     pub learning_rate: f64,
     pub grad_norm: f64,
+    /// The symmetry loss (0 without `ppo.symmetry_coef`); shown in the progress line only, so
+    /// the campaign's `log.csv` keeps its columns.
+    pub symmetry: f64,
 }
 
 impl UpdateStats {
@@ -333,8 +336,9 @@ impl UpdateStats {
         }
     }
 
-    fn losses(&self) -> [f64; 7] {
+    fn losses(&self) -> [f64; 8] {
         [
+            self.symmetry,
             self.surrogate,
             self.value,
             self.entropy,
@@ -345,8 +349,9 @@ impl UpdateStats {
         ]
     }
 
-    fn losses_mut(&mut self) -> [&mut f64; 7] {
+    fn losses_mut(&mut self) -> [&mut f64; 8] {
         [
+            &mut self.symmetry,
             &mut self.surrogate,
             &mut self.value,
             &mut self.entropy,
@@ -375,6 +380,9 @@ pub struct Minibatch {
     pub old_values: Vec<f32>,
     pub advantages: Vec<f32>,
     pub returns: Vec<f32>,
+    /// The second half of the rows are the mirrors of the first half, in the same order (the
+    /// layout `ppo.symmetry_coef` trains on; otherwise rows are in any order).
+    pub mirrored_half: bool,
 }
 
 fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
@@ -387,12 +395,13 @@ fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
 
 impl Minibatch {
     /// Rows `idx` of the rollout; `(kl_means, kl_log_std)`: the start policy's means and log σ
-    /// for every rollout row.
+    /// for every rollout row; `mirrored_half`: see the field.
     pub fn gather(
         ro: &Rollout,
         obs_len: usize,
         (adv, ret): (&[f32], &[f32]),
         (kl_means, kl_log_std): (&[f32], &[f32]),
+        mirrored_half: bool,
         idx: &[usize],
     ) -> Self {
         Minibatch {
@@ -406,6 +415,7 @@ impl Minibatch {
             old_values: gather(&ro.values, 1, idx),
             advantages: gather(adv, 1, idx),
             returns: gather(ret, 1, idx),
+            mirrored_half,
         }
     }
 }
@@ -450,11 +460,17 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
     let kl = kl_divergence(&mb.old_means, mu, &mb.old_log_std, &log_std);
     let inv_m = 1.0 / m as f64;
 
+    // Under `ppo.symmetry_coef` the mirrored half of the rows learns from the symmetry loss
+    // instead of the surrogate.
+    let half = m / 2;
+    let symmetric = c.symmetry_coef > 0.0 && mb.mirrored_half && half > 0 && m.is_multiple_of(2);
+    let symmetric_row = |r: usize| symmetric && r >= half;
+
     // Surrogate: −mean(min(ρ·A, clip(ρ, 1 ± ε)·A)), ρ = exp(log π(a) − log π_old(a)).
     let mut dmu = vec![0.0f32; m * NUM_JOINTS];
     let mut dstd = [0.0f64; NUM_JOINTS];
     let mut surrogate = 0.0f64;
-    for r in 0..m {
+    for r in (0..m).filter(|&r| !symmetric_row(r)) {
         let mut lp = 0.0f64;
         let mut z = [0.0f64; NUM_JOINTS];
         for j in 0..NUM_JOINTS {
@@ -478,6 +494,22 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
                 dmu[r * NUM_JOINTS + j] = (dlp * z[j] / sigma) as f32;
                 dstd[j] += dlp * (z[j] * z[j] - 1.0) / sigma;
             }
+        }
+    }
+
+    // Symmetry: c_s · Σ_j (μ(M·o)_j − (M·μ(o))_j)² summed over the mirrored rows, / m, with
+    // M·μ(o) held fixed (no gradient through the original row): the mirrored state learns the
+    // mirror of what the policy does where it has been, with no importance weight.
+    let mut symmetry = 0.0f64;
+    for r in (0..m).filter(|&r| symmetric_row(r)) {
+        let mut original = [0.0f32; NUM_JOINTS];
+        original.copy_from_slice(&mu[(r - half) * NUM_JOINTS..(r - half + 1) * NUM_JOINTS]);
+        let target = mirror_joints(&original);
+        for j in 0..NUM_JOINTS {
+            let k = r * NUM_JOINTS + j;
+            let diff = (mu[k] - target[j]) as f64;
+            symmetry += c.symmetry_coef * diff * diff * inv_m;
+            dmu[k] = (2.0 * c.symmetry_coef * diff * inv_m) as f32;
         }
     }
 
@@ -565,6 +597,7 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
             kl,
             adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
             adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
+            symmetry,
             ..UpdateStats::default()
         },
     }
@@ -695,7 +728,11 @@ impl Ppo {
         } else {
             (ro, adv, ret.to_vec(), kl_means, kl_log_std)
         };
+        let n_real = n;
         let n = ro.len();
+        // The symmetry loss pairs each row with its mirror in the same minibatch: the
+        // minibatch is a chunk of shuffled real rows, then the same rows' mirrors.
+        let paired = c.mirror && c.symmetry_coef > 0.0;
         let mb = n / c.minibatches;
         let mut stats = UpdateStats::default();
         let mut count = 0.0;
@@ -705,12 +742,21 @@ impl Ppo {
                 let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
                 perm.swap(i, j);
             }
+            if paired {
+                perm.retain(|&i| i < n_real);
+                perm = perm
+                    .chunks(mb / 2)
+                    .take(c.minibatches)
+                    .flat_map(|c| c.iter().copied().chain(c.iter().map(|i| i + n_real)))
+                    .collect();
+            }
             for chunk in perm.chunks(mb).take(c.minibatches) {
                 let batch = Minibatch::gather(
                     ro,
                     self.model.obs_len,
                     (&adv, &ret),
                     (&kl_means, &kl_log_std),
+                    paired,
                     chunk,
                 );
                 let g = gradients(&self.model, &batch, &c);
@@ -916,6 +962,94 @@ mod tests {
         assert!(
             mirrored_off.abs() < 0.5 * mirrored.abs(),
             "without the mirror the mirrored FL hip moved by {mirrored_off}, with it {mirrored}"
+        );
+    }
+
+    /// `ppo.symmetry_coef` makes the policy answer a mirrored state with the mirror of what it
+    /// does at the state: a random network's asymmetry, mean |μ(M·o) − M·μ(o)|, shrinks under
+    /// updates that have nothing else to learn (zero advantages), and stays without the loss.
+    #[test]
+    fn the_symmetry_loss_makes_the_policy_symmetric() {
+        use wtw_core::observation::FRAME_LEN;
+        use wtw_core::symmetry::mirror_frames_in_place;
+        let asymmetry = |coef: f64| -> (f64, f64) {
+            let net = NetworkConfig {
+                history_frames: 1,
+                actor_hidden: vec![32],
+                critic_hidden: vec![16],
+                adaptation_hidden: vec![8],
+                init_std: 1.0,
+            };
+            let model = ActorCritic::new(FRAME_LEN, &net, 3).unwrap();
+            let cfg = PpoConfig {
+                minibatches: 1,
+                epochs: 200,
+                schedule: "fixed".into(),
+                entropy_coef: 0.0,
+                mirror: true,
+                symmetry_coef: coef,
+                ..PpoConfig::default()
+            };
+            let mut ppo = Ppo::new(model, &cfg, 1);
+            let n = 64;
+            let mut g = SplitMix64::new(9);
+            let obs: Vec<f32> = (0..n * FRAME_LEN)
+                .map(|_| (g.uniform() * 0.8) as f32)
+                .collect();
+            let mut mirrored = obs.clone();
+            mirror_frames_in_place(&wtw_core::GO1_WTW, &mut mirrored);
+            let privileged = vec![0.0f32; n * 2];
+            let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
+            let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+            let ro = Rollout {
+                obs: obs.clone(),
+                privileged: privileged.clone(),
+                actions,
+                log_probs: lp,
+                values: values.clone(),
+                means,
+                rewards: vec![0.0; n],
+                dones: vec![false; n],
+                timeouts: vec![false; n],
+                log_std: ppo.model.log_std(),
+            };
+            let measure = |model: &ActorCritic| {
+                let at = model.forward(&obs, &privileged, n);
+                let at_mirror = model.forward(&mirrored, &privileged, n);
+                let mut sum = 0.0f64;
+                for (a, b) in at
+                    .means()
+                    .chunks_exact(12)
+                    .zip(at_mirror.means().chunks_exact(12))
+                {
+                    let a: [f32; 12] = a.try_into().unwrap();
+                    let ma = mirror_joints(&a);
+                    sum += ma
+                        .iter()
+                        .zip(b)
+                        .map(|(x, y)| (x - y).abs() as f64)
+                        .sum::<f64>();
+                }
+                sum / (n * 12) as f64
+            };
+            let before = measure(&ppo.model);
+            let stats = ppo.update(&ro, &vec![0.0; n], &values, false);
+            assert!(coef == 0.0 || stats.symmetry > 0.0);
+            (before, measure(&ppo.model))
+        };
+        let (before, after) = asymmetry(1.0);
+        assert!(
+            before > 0.05,
+            "the random network is symmetric by accident: {before}"
+        );
+        assert!(
+            after < 0.2 * before,
+            "asymmetry {before} → {after} with the loss"
+        );
+        let (before_off, after_off) = asymmetry(0.0);
+        assert!(
+            after_off > 0.7 * before_off,
+            "asymmetry {before_off} → {after_off} without the loss"
         );
     }
 

@@ -74,12 +74,38 @@ fn candle_gradients(
     let ratio = (lp - &old_lp)?.exp()?;
     let s1 = (&ratio * &a)?;
     let s2 = (ratio.clamp(1.0 - c.clip, 1.0 + c.clip)? * &a)?;
-    let surrogate = (s1.minimum(&s2)?.mean_all()? * -1.0)?;
+    // The mirrored half (under the symmetry loss) leaves the surrogate (mask 1).
+    let symmetric = c.symmetry_coef > 0.0 && mb.mirrored_half;
+    let has_target: Vec<f32> = (0..m)
+        .map(|r| f32::from(u8::from(symmetric && r >= m / 2)))
+        .collect();
+    let mask = Tensor::from_slice(&has_target, m, &dev)?;
+    let keep = (mask.ones_like()? - &mask)?;
+    let surrogate = ((s1.minimum(&s2)? * &keep)?.sum_all()? * (-1.0 / m as f64))?;
     let v_clipped = (&old_v + (&value - &old_v)?.clamp(-c.clip, c.clip)?)?;
     let vl = (&value - &r)?.sqr()?.maximum(&(v_clipped - &r)?.sqr()?)?;
     let value_loss = vl.mean_all()?;
     let entropy = (log_std.sum_all()? + NUM_JOINTS as f64 * 0.5 * (1.0 + LN_2PI))?;
-    let loss = ((&surrogate + (&value_loss * c.value_coef)?)? - (&entropy * c.entropy_coef)?)?;
+    let mut loss = ((&surrogate + (&value_loss * c.value_coef)?)? - (&entropy * c.entropy_coef)?)?;
+    if symmetric {
+        // Target of mirrored row m/2 + i: M·μ(row i), detached. M as a 12 × 12 matrix.
+        let mut mirror = vec![0.0f32; NUM_JOINTS * NUM_JOINTS];
+        for j in 0..NUM_JOINTS {
+            let mut e = [0.0f32; NUM_JOINTS];
+            e[j] = 1.0;
+            for (i, x) in wtw_core::symmetry::mirror_joints(&e).iter().enumerate() {
+                mirror[i * NUM_JOINTS + j] = *x; // column j = M·e_j
+            }
+        }
+        let mmat = Tensor::from_slice(&mirror, (NUM_JOINTS, NUM_JOINTS), &dev)?;
+        let half = m / 2;
+        let first = mu.narrow(0, 0, half)?.detach();
+        let target = first.matmul(&mmat.t()?)?;
+        let second = mu.narrow(0, half, half)?;
+        let per_row = second.sub(&target)?.sqr()?.sum(1)?;
+        let sym = (per_row.sum_all()? * (c.symmetry_coef / m as f64))?;
+        loss = (loss + sym)?;
+    }
     let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
     let err = (latent - &privileged)?.sqr()?;
     let train = err.narrow(0, 0, split)?.mean_all()?;
@@ -151,10 +177,32 @@ fn learner_matches_candle_autodiff() {
             .collect(),
         advantages: u(rows, 1.0),
         returns: u(rows, 1.0),
+        mirrored_half: false,
     };
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
-    let ours = gradients(&model, &mb, &cfg);
-    let (ppo, adaptation, surrogate, value) = candle_gradients(&model, &mb, &old_ls, &cfg).unwrap();
+    check_against_candle(&model, &mb, &old_ls, &cfg);
+    // With the symmetry loss on, the same comparison.
+    let cfg = PpoConfig {
+        symmetry_coef: 0.7,
+        ..cfg
+    };
+    let mb = Minibatch {
+        // The second half stands for the first's mirrors (any states do for the gradient).
+        mirrored_half: true,
+        ..mb
+    };
+    let with = gradients(&model, &mb, &cfg);
+    assert!(
+        with.losses.symmetry > 0.01,
+        "symmetry loss {}",
+        with.losses.symmetry
+    );
+    check_against_candle(&model, &mb, &old_ls, &cfg);
+}
+
+fn check_against_candle(model: &ActorCritic, mb: &Minibatch, old_ls: &[f32], cfg: &PpoConfig) {
+    let ours = gradients(model, mb, cfg);
+    let (ppo, adaptation, surrogate, value) = candle_gradients(model, mb, old_ls, cfg).unwrap();
     assert!((ours.losses.surrogate - surrogate).abs() < 1e-5 * (1.0 + surrogate.abs()));
     assert!((ours.losses.value - value).abs() < 1e-5 * (1.0 + value.abs()));
     let compare = |name: &str, a: &[f32], b: &[f32]| {
