@@ -545,12 +545,14 @@ mod tests {
         c.env.trunk_com_at_origin = false;
         let err = c.validate().unwrap_err();
         assert!(err.contains("trunk_com_at_origin"), "{err}");
-        c.ppo.mirror = false;
-        assert!(c.validate().is_ok());
         c.env.trunk_com_at_origin = true;
-        c.ppo.symmetry_coef = 1.0;
+        c.ppo.mirror = false;
+        assert!(c.ppo.symmetry_coef > 0.0);
         let err = c.validate().unwrap_err();
         assert!(err.contains("symmetry_coef"), "{err}");
+        c.ppo.symmetry_coef = 0.0;
+        c.env.trunk_com_at_origin = false;
+        assert!(c.validate().is_ok());
     }
 
     /// Each shape the trainer may export loads in the core's `AnyShape`, as the frames it says.

@@ -457,7 +457,6 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
     let (mu, value, latent) = (f.means(), f.values(), f.latent());
     let std = model.std();
     let log_std = model.log_std();
-    let kl = kl_divergence(&mb.old_means, mu, &mb.old_log_std, &log_std);
     let inv_m = 1.0 / m as f64;
 
     // Under `ppo.symmetry_coef` the mirrored half of the rows learns from the symmetry loss
@@ -465,6 +464,24 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
     let half = m / 2;
     let symmetric = c.symmetry_coef > 0.0 && mb.mirrored_half && half > 0 && m.is_multiple_of(2);
     let symmetric_row = |r: usize| symmetric && r >= half;
+    // Each loss is a mean over the rows that carry it: the surrogate over the real rows only
+    // (over all m it would weigh half as much against the entropy bonus, and σ grew to 2.3 in
+    // 120 iterations), the symmetry term over the mirrored rows.
+    // The KL that sets the adaptive learning rate is the real rows' (the mirrored rows move
+    // by the symmetry loss, not by the trust region the schedule keeps; averaged in, their
+    // small KL let the rate climb to its 0.01 ceiling and σ grow).
+    let kl_values = if symmetric { half } else { m } * NUM_JOINTS;
+    let kl = kl_divergence(
+        &mb.old_means[..kl_values],
+        &mu[..kl_values],
+        &mb.old_log_std[..kl_values],
+        &log_std,
+    );
+    let (inv_surrogate, inv_symmetry) = if symmetric {
+        (1.0 / half as f64, 1.0 / (m - half) as f64)
+    } else {
+        (inv_m, 0.0)
+    };
 
     // Surrogate: −mean(min(ρ·A, clip(ρ, 1 ± ε)·A)), ρ = exp(log π(a) − log π_old(a)).
     let mut dmu = vec![0.0f32; m * NUM_JOINTS];
@@ -482,12 +499,12 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         let a = mb.advantages[r] as f64;
         let clipped = ratio.clamp(1.0 - c.clip, 1.0 + c.clip);
         let (s1, s2) = (ratio * a, clipped * a);
-        surrogate -= s1.min(s2) * inv_m;
+        surrogate -= s1.min(s2) * inv_surrogate;
         // The gradient reaches ρ through the unclipped term, or through the clipped one while ρ
         // is inside the clip range (where both terms are equal).
         let passes = s1 <= s2 || (ratio > 1.0 - c.clip && ratio < 1.0 + c.clip);
         if passes {
-            let dlp = -a * ratio * inv_m;
+            let dlp = -a * ratio * inv_surrogate;
             for j in 0..NUM_JOINTS {
                 let sigma = std[j] as f64;
                 // ∂lp/∂μ = z/σ, ∂lp/∂σ = (z² − 1)/σ.
@@ -497,7 +514,7 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         }
     }
 
-    // Symmetry: c_s · Σ_j (μ(M·o)_j − (M·μ(o))_j)² summed over the mirrored rows, / m, with
+    // Symmetry: c_s · Σ_j (μ(M·o)_j − (M·μ(o))_j)², mean over the mirrored rows, with
     // M·μ(o) held fixed (no gradient through the original row): the mirrored state learns the
     // mirror of what the policy does where it has been, with no importance weight.
     let mut symmetry = 0.0f64;
@@ -508,8 +525,8 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         for j in 0..NUM_JOINTS {
             let k = r * NUM_JOINTS + j;
             let diff = (mu[k] - target[j]) as f64;
-            symmetry += c.symmetry_coef * diff * diff * inv_m;
-            dmu[k] = (2.0 * c.symmetry_coef * diff * inv_m) as f32;
+            symmetry += c.symmetry_coef * diff * diff * inv_symmetry;
+            dmu[k] = (2.0 * c.symmetry_coef * diff * inv_symmetry) as f32;
         }
     }
 
@@ -879,6 +896,43 @@ mod tests {
         assert!(shift > 0.05, "mean of joint 0 moved by {shift}");
     }
 
+    /// The small one-frame actor-critic the mirror tests train (seed 3).
+    fn one_frame_ppo(cfg: &PpoConfig) -> Ppo {
+        let net = NetworkConfig {
+            history_frames: 1,
+            actor_hidden: vec![32],
+            critic_hidden: vec![16],
+            adaptation_hidden: vec![8],
+            init_std: 1.0,
+        };
+        let model =
+            ActorCritic::new(wtw_core::observation::FRAME_LEN, &net, 3).expect("a valid network");
+        Ppo::new(model, cfg, 1)
+    }
+
+    /// A rollout of one step per env with no rewards, from `act`'s outputs.
+    fn zero_reward_rollout(
+        ppo: &Ppo,
+        obs: &[f32],
+        privileged: &[f32],
+        (actions, log_probs, values): (Vec<f32>, Vec<f32>, Vec<f32>),
+        means: Vec<f32>,
+    ) -> Rollout {
+        let n = values.len();
+        Rollout {
+            obs: obs.to_vec(),
+            privileged: privileged.to_vec(),
+            actions,
+            log_probs,
+            values,
+            means,
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            timeouts: vec![false; n],
+            log_std: ppo.model.log_std(),
+        }
+    }
+
     /// With `ppo.mirror`, what an update learns at a state it also learns, mirrored, at the
     /// mirrored state; without it the mirrored state moves far less.
     #[test]
@@ -886,14 +940,6 @@ mod tests {
         use wtw_core::observation::FRAME_LEN;
         use wtw_core::symmetry::mirror_frames_in_place;
         let shift_at_mirror = |mirror: bool| -> (f32, f32) {
-            let net = NetworkConfig {
-                history_frames: 1,
-                actor_hidden: vec![32],
-                critic_hidden: vec![16],
-                adaptation_hidden: vec![8],
-                init_std: 1.0,
-            };
-            let model = ActorCritic::new(FRAME_LEN, &net, 3).unwrap();
             let cfg = PpoConfig {
                 minibatches: 1,
                 epochs: 20,
@@ -901,7 +947,7 @@ mod tests {
                 mirror,
                 ..PpoConfig::default()
             };
-            let mut ppo = Ppo::new(model, &cfg, 1);
+            let mut ppo = one_frame_ppo(&cfg);
             let n = 64;
             let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
             let mut g = SplitMix64::new(9);
@@ -923,18 +969,13 @@ mod tests {
             let adv: Vec<f32> = (0..n)
                 .map(|e| actions[e * 12 + 3] - means[e * 12 + 3])
                 .collect();
-            let ro = Rollout {
-                obs: obs.clone(),
-                privileged: privileged.clone(),
-                actions,
-                log_probs: lp,
-                values: values.clone(),
-                means: means.clone(),
-                rewards: vec![0.0; n],
-                dones: vec![false; n],
-                timeouts: vec![false; n],
-                log_std: ppo.model.log_std(),
-            };
+            let ro = zero_reward_rollout(
+                &ppo,
+                &obs,
+                &privileged,
+                (actions, lp, values.clone()),
+                means.clone(),
+            );
             ppo.update(&ro, &adv, &values, false);
             let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
             let (_, _, after_m, _) = act(&ppo.model, &mirrored, &privileged, n, &mut rngs);
@@ -973,14 +1014,6 @@ mod tests {
         use wtw_core::observation::FRAME_LEN;
         use wtw_core::symmetry::mirror_frames_in_place;
         let asymmetry = |coef: f64| -> (f64, f64) {
-            let net = NetworkConfig {
-                history_frames: 1,
-                actor_hidden: vec![32],
-                critic_hidden: vec![16],
-                adaptation_hidden: vec![8],
-                init_std: 1.0,
-            };
-            let model = ActorCritic::new(FRAME_LEN, &net, 3).unwrap();
             let cfg = PpoConfig {
                 minibatches: 1,
                 epochs: 200,
@@ -990,7 +1023,7 @@ mod tests {
                 symmetry_coef: coef,
                 ..PpoConfig::default()
             };
-            let mut ppo = Ppo::new(model, &cfg, 1);
+            let mut ppo = one_frame_ppo(&cfg);
             let n = 64;
             let mut g = SplitMix64::new(9);
             let obs: Vec<f32> = (0..n * FRAME_LEN)
@@ -1001,18 +1034,13 @@ mod tests {
             let privileged = vec![0.0f32; n * 2];
             let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
             let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-            let ro = Rollout {
-                obs: obs.clone(),
-                privileged: privileged.clone(),
-                actions,
-                log_probs: lp,
-                values: values.clone(),
+            let ro = zero_reward_rollout(
+                &ppo,
+                &obs,
+                &privileged,
+                (actions, lp, values.clone()),
                 means,
-                rewards: vec![0.0; n],
-                dones: vec![false; n],
-                timeouts: vec![false; n],
-                log_std: ppo.model.log_std(),
-            };
+            );
             let measure = |model: &ActorCritic| {
                 let at = model.forward(&obs, &privileged, n);
                 let at_mirror = model.forward(&mirrored, &privileged, n);

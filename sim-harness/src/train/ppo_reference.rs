@@ -81,7 +81,8 @@ fn candle_gradients(
         .collect();
     let mask = Tensor::from_slice(&has_target, m, &dev)?;
     let keep = (mask.ones_like()? - &mask)?;
-    let surrogate = ((s1.minimum(&s2)? * &keep)?.sum_all()? * (-1.0 / m as f64))?;
+    let carried = has_target.iter().filter(|&&x| x == 0.0).count();
+    let surrogate = ((s1.minimum(&s2)? * &keep)?.sum_all()? * (-1.0 / carried as f64))?;
     let v_clipped = (&old_v + (&value - &old_v)?.clamp(-c.clip, c.clip)?)?;
     let vl = (&value - &r)?.sqr()?.maximum(&(v_clipped - &r)?.sqr()?)?;
     let value_loss = vl.mean_all()?;
@@ -103,7 +104,7 @@ fn candle_gradients(
         let target = first.matmul(&mmat.t()?)?;
         let second = mu.narrow(0, half, half)?;
         let per_row = second.sub(&target)?.sqr()?.sum(1)?;
-        let sym = (per_row.sum_all()? * (c.symmetry_coef / m as f64))?;
+        let sym = (per_row.mean_all()? * c.symmetry_coef)?;
         loss = (loss + sym)?;
     }
     let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
@@ -186,12 +187,39 @@ fn learner_matches_candle_autodiff() {
         symmetry_coef: 0.7,
         ..cfg
     };
+    // The second half stands for the first's mirrors (any states do for the gradient); its
+    // start means far off, so a KL that counted it would differ from the real half's.
+    let mut old_means = mb.old_means.clone();
+    for x in &mut old_means[rows / 2 * NUM_JOINTS..] {
+        *x += 0.5;
+    }
     let mb = Minibatch {
-        // The second half stands for the first's mirrors (any states do for the gradient).
         mirrored_half: true,
+        old_means,
         ..mb
     };
     let with = gradients(&model, &mb, &cfg);
+    // The schedule's KL is the real half's alone (the same as a minibatch of those rows).
+    let half = rows / 2;
+    let real = Minibatch {
+        rows: half,
+        obs: mb.obs[..half * obs_len].to_vec(),
+        privileged: mb.privileged[..half * PRIVILEGED_LEN].to_vec(),
+        actions: mb.actions[..half * NUM_JOINTS].to_vec(),
+        old_means: mb.old_means[..half * NUM_JOINTS].to_vec(),
+        old_log_std: mb.old_log_std[..half * NUM_JOINTS].to_vec(),
+        old_log_probs: mb.old_log_probs[..half].to_vec(),
+        old_values: mb.old_values[..half].to_vec(),
+        advantages: mb.advantages[..half].to_vec(),
+        returns: mb.returns[..half].to_vec(),
+        mirrored_half: false,
+    };
+    let alone = gradients(&model, &real, &cfg).losses.kl;
+    assert!(
+        (with.losses.kl - alone).abs() < 1e-9,
+        "{} vs {alone}",
+        with.losses.kl
+    );
     assert!(
         with.losses.symmetry > 0.01,
         "symmetry loss {}",
