@@ -3,7 +3,8 @@
 //! The Go1 is (to within its URDF's small mass asymmetries) symmetric about its sagittal plane,
 //! and so are the four WTW gaits: a history seen in a mirror is another history the policy
 //! should handle, with the mirrored action as its answer. The trainer uses this to double its
-//! data (`ppo.mirror`, sim-harness `docs/training.md`); the controller itself never mirrors.
+//! data (`ppo.mirror`, `ppo.symmetry_coef`, sim-harness `docs/training.md`); the controller
+//! mirrors only when it runs a [`Symmetrized`] policy.
 //! It lives here, beside [`crate::observation`], because it depends on nothing but the frame
 //! layout and the robot configuration, and there must be one copy of that layout.
 //!
@@ -58,13 +59,23 @@ pub fn mirror_joints(v: &[f32; NUM_JOINTS]) -> [f32; NUM_JOINTS] {
 /// A command vector (policy order, unscaled), mirrored.
 pub fn mirror_command(c: &[f32; NUM_COMMANDS]) -> [f32; NUM_COMMANDS] {
     let mut out = *c;
+    mirror_commands_in_place(&mut out, |_, theta| negated_offset(theta as f64));
+    out
+}
+
+/// The one place that knows which commands the mirror changes: negates vy, yaw rate and roll,
+/// and maps each gait offset through `offset(index, value)` (unscaled or scaled values alike).
+fn mirror_commands_in_place(c: &mut [f32], offset: impl Fn(usize, f32) -> f32) {
     for &i in &NEGATED_COMMANDS {
-        out[i] = -c[i];
+        if let Some(x) = c.get_mut(i) {
+            *x = -*x;
+        }
     }
     for &i in &WRAPPED_COMMANDS {
-        out[i] = negated_offset(c[i] as f64);
+        if let Some(x) = c.get_mut(i) {
+            *x = offset(i, *x);
+        }
     }
-    out
 }
 
 /// Per-foot values (policy order), mirrored: FL ↔ FR, RL ↔ RR.
@@ -94,17 +105,15 @@ pub fn is_mirror_symmetric(cfg: &RobotConfig) -> bool {
 pub fn mirror_frame(cfg: &RobotConfig, f: &[f32; FRAME_LEN]) -> [f32; FRAME_LEN] {
     let mut out = *f;
     out[layout::GRAVITY.start + 1] = -f[layout::GRAVITY.start + 1];
-    let c0 = layout::COMMANDS.start;
-    for &i in &NEGATED_COMMANDS {
-        out[c0 + i] = -f[c0 + i];
-    }
-    for &i in &WRAPPED_COMMANDS {
-        let scale = cfg.command_scales[i];
+    // Offsets are unscaled before they wrap, so any scale works.
+    mirror_commands_in_place(&mut out[layout::COMMANDS], |i, x| {
+        let scale = cfg.command_scales.get(i).copied().unwrap_or(0.0);
         if scale != 0.0 && scale.is_finite() {
-            let theta = f[c0 + i] as f64 / scale as f64;
-            out[c0 + i] = (negated_offset(theta) as f64 * scale as f64) as f32;
+            (negated_offset(x as f64 / scale as f64) as f64 * scale as f64) as f32
+        } else {
+            x
         }
-    }
+    });
     for range in [
         layout::DOF_POS,
         layout::DOF_VEL,

@@ -189,48 +189,29 @@ pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
         )),
         None => not_measured(&mut rows, goal),
     }
-    let goal = "body height within ±2 cm of 0.30 + command over −0.15…0.10 m".to_string();
-    let heights = pick(&m.heights, -0.15, 0.10);
-    if heights.is_empty() {
-        not_measured(&mut rows, goal);
-    } else {
-        let worst = heights
-            .iter()
-            .map(|(h, z, _)| (z - (NOMINAL_HEIGHT_M + h)).abs())
-            .fold(0.0, f64::max);
-        let xy: Vec<(f64, f64)> = heights.iter().map(|p| (p.0, p.1)).collect();
-        rows.push((
-            goal,
-            format!(
-                "worst {:.1} cm off (height {}){}",
-                worst * 100.0,
-                join_pairs(&xy, 3),
-                fell_note(survival(&heights))
-            ),
-            Verdict::of(worst <= HEIGHT_TOLERANCE_M && survival(&heights) >= 1.0),
-        ));
-    }
-    let goal = "step frequency within ±5 % of the command over 2–4 Hz".to_string();
-    let freqs = pick(&m.frequencies, 2.0, 4.0);
-    if freqs.is_empty() {
-        not_measured(&mut rows, goal);
-    } else {
-        let worst = freqs
-            .iter()
-            .map(|(f, s, _)| (s - f).abs() / f)
-            .fold(0.0, f64::max);
-        let xy: Vec<(f64, f64)> = freqs.iter().map(|p| (p.0, p.1)).collect();
-        rows.push((
-            goal,
-            format!(
-                "worst {:.1} % ({}){}",
-                worst * 100.0,
-                join_pairs(&xy, 2),
-                fell_note(survival(&freqs))
-            ),
-            Verdict::of(worst <= FREQUENCY_TOLERANCE && survival(&freqs) >= 1.0),
-        ));
-    }
+    sweep_goal(
+        &mut rows,
+        "body height within ±2 cm of 0.30 + command over −0.15…0.10 m",
+        &pick(&m.heights, -0.15, 0.10),
+        (
+            |h, z| (z - (NOMINAL_HEIGHT_M + h)).abs(),
+            HEIGHT_TOLERANCE_M,
+        ),
+        (
+            |worst, pairs| format!("worst {:.1} cm off (height {pairs})", worst * 100.0),
+            3,
+        ),
+    );
+    sweep_goal(
+        &mut rows,
+        "step frequency within ±5 % of the command over 2–4 Hz",
+        &pick(&m.frequencies, 2.0, 4.0),
+        (|f, s| (s - f).abs() / f, FREQUENCY_TOLERANCE),
+        (
+            |worst, pairs| format!("worst {:.1} % ({pairs})", worst * 100.0),
+            2,
+        ),
+    );
     for gait in PAPER_GAITS {
         let goal = format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s and |vy| ≤ 0.05 m/s");
         match m.drift.iter().find(|d| d.0 == gait) {
@@ -258,6 +239,33 @@ pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
         }
     }
     rows
+}
+
+/// A goal over a command sweep, (command, measured, survival) per point: met when the worst
+/// `error(command, measured)` is within `tolerance` and the robot never fell.
+fn sweep_goal(
+    rows: &mut Vec<GoalRow>,
+    goal: &str,
+    points: &[(f64, f64, f64)],
+    (error, tolerance): (impl Fn(f64, f64) -> f64, f64),
+    (describe, digits): (impl Fn(f64, String) -> String, usize),
+) {
+    if points.is_empty() {
+        rows.push((goal.to_string(), "–".into(), Verdict::NotMeasured));
+        return;
+    }
+    let worst = points.iter().map(|p| error(p.0, p.1)).fold(0.0, f64::max);
+    let survival = points.iter().map(|p| p.2).fold(1.0, f64::min);
+    let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
+    rows.push((
+        goal.to_string(),
+        format!(
+            "{}{}",
+            describe(worst, join_pairs(&xy, digits)),
+            fell_note(survival)
+        ),
+        Verdict::of(worst <= tolerance && survival >= 1.0),
+    ));
 }
 
 fn join_pairs(points: &[(f64, f64)], digits: usize) -> String {

@@ -333,9 +333,10 @@ pub struct PpoConfig {
     /// measures it.
     pub mirror: bool,
     /// With `mirror`: the mirrored rows learn from a symmetry loss instead of the surrogate,
-    /// coef · Σ_j (μ(M·o)_j − (M·μ_start(o))_j)² averaged over the minibatch: the mirrored state
-    /// is taught the mirror of what the policy does where it has been, with no importance weight
-    /// (whose one-sided pull grew σ: docs/training.md). As rsl_rl's symmetry loss. 0 = off.
+    /// coef · Σ_j (μ(M·o)_j − (M·μ(o))_j)² averaged over the mirrored rows, M·μ(o) from the same
+    /// forward pass and held fixed: the mirrored state is taught the mirror of what the policy
+    /// does where it has been, with no importance weight. As rsl_rl's symmetry loss
+    /// (docs/training.md, "The symmetry loss"). 0 = off.
     pub symmetry_coef: f64,
 }
 
@@ -449,11 +450,10 @@ impl TrainConfig {
         if p.symmetry_coef > 0.0 && !p.mirror {
             return e("ppo.symmetry_coef needs ppo.mirror (it acts on the mirrored rows)");
         }
-        let mirrors = p.mirror;
-        if mirrors && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
+        if p.mirror && !wtw_core::symmetry::is_mirror_symmetric(&wtw_core::GO1_WTW) {
             return e("ppo.mirror needs a robot configuration that is its own mirror image");
         }
-        if mirrors && !self.env.trunk_com_at_origin {
+        if p.mirror && !self.env.trunk_com_at_origin {
             // The URDF's trunk COM sits 4.4 mm to the left: that body is not its mirror image.
             return e(
                 "ppo.mirror needs env.trunk_com_at_origin (the URDF's trunk COM is off-centre)",

@@ -447,6 +447,7 @@ pub fn diverged(stats: &ppo::UpdateStats, params: &[f32]) -> Result<(), String> 
         ("entropy", stats.entropy),
         ("KL", stats.kl),
         ("gradient norm", stats.grad_norm),
+        ("symmetry loss", stats.symmetry),
     ];
     if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
         return Err(format!("{name} is {v}"));
@@ -725,7 +726,7 @@ fn run<const F: usize, const LEN: usize>(
             .map(|(g, c, vx)| format!("{g} {:.0}%/vx {vx:.1}", c * 100.0))
             .collect();
         let msg = format!(
-            "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2} | {}",
+            "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2}{} | {}",
             steps_per_s,
             collected.physics_cpu_s,
             collected.env_cpu_s - collected.physics_cpu_s,
@@ -737,6 +738,11 @@ fn run<const F: usize, const LEN: usize>(
             terms[0],
             terms[1],
             action_std,
+            if cfg.ppo.symmetry_coef > 0.0 {
+                format!(" | symmetry {:.4}", stats.symmetry)
+            } else {
+                String::new()
+            },
             coverage.join(" ")
         );
         match &bar {
