@@ -46,7 +46,12 @@ PY
   rc=$?
   execs=$(grep -oE '^Done [0-9]+ runs' "$log" | grep -oE '[0-9]+' | tail -1)
   if [ $rc = 0 ]; then printf '%-24s %10s %8s\n' "$target" "${execs:-?}" ok
-  else printf '%-24s %10s %8s\n' "$target" "${execs:-?}" FAILED; tail -30 "$log"; status=1; fi
+  else
+    printf '%-24s %10s %8s\n' "$target" "${execs:-?}" FAILED
+    # The panic message comes before libFuzzer's (long) dump of the input; show it first.
+    grep -A4 -m1 'panicked at' "$log"
+    tail -30 "$log"; status=1
+  fi
   rm -f "$log"
 done
 exit $status

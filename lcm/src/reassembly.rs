@@ -288,7 +288,11 @@ impl<K: Copy + Eq> Reassembler<K> {
         slot.msg_size = frag.msg_size;
         slot.fragments_in_msg = frag.fragments_in_msg;
         slot.channel = None;
+        // `resize` alone grows amortized: a slot that held 40 kB and now needs 50 kB would
+        // reserve 80 kB, past `max_message_size`, and the bound in the module doc would be a lie
+        // (fuzzing found it). Reserve exactly what this message needs instead.
         slot.data.clear();
+        slot.data.reserve_exact(frag.msg_size as usize);
         slot.data.resize(frag.msg_size as usize, 0);
         slot.have = [0; MAX_FRAGMENTS / 64];
         slot.fragments_seen = 0;

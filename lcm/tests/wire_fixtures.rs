@@ -306,6 +306,39 @@ fn a_fragment_flood_keeps_memory_bounded_and_still_completes_fresh_messages() {
     assert!(done);
 }
 
+/// Found by `fuzz/lcm_datagram` (its input is kept in fuzz/seeds/lcm_datagram/): a slot reused
+/// for a slightly larger message than it held grew its buffer amortized, to twice the message,
+/// past `max_message_size`. Messages that grow by a few bytes each time must stay within the bound.
+#[test]
+fn reusing_a_slot_for_a_larger_message_stays_within_the_size_limit() {
+    let limits = ReassemblyLimits {
+        max_concurrent: 1,
+        max_message_size: 1 << 16,
+        timeout: Duration::from_secs(10),
+    };
+    let mut r = Reassembler::new(limits);
+    let now = Instant::now();
+    let data = [0u8; 8];
+    for (seq, size) in (40_000u32..(1 << 16)).step_by(997).enumerate() {
+        // Fragment 1 of 2, so each message stays partial and the next one evicts it.
+        let f = Fragment {
+            seqno: seq as u32,
+            msg_size: size,
+            offset: size - data.len() as u32,
+            fragment_no: 1,
+            fragments_in_msg: 2,
+            channel: None,
+            data: &data,
+        };
+        assert!(r.push(3u8, &f, now, want_all).is_none());
+        assert!(
+            r.reserved_bytes() <= 1 << 16,
+            "message {seq} of {size} B: {} B reserved",
+            r.reserved_bytes()
+        );
+    }
+}
+
 #[test]
 fn oversized_inconsistent_and_unwanted_fragments_are_dropped() {
     let blobs = blob_messages();
