@@ -338,6 +338,14 @@ pub struct PpoConfig {
     /// does where it has been, with no importance weight. As rsl_rl's symmetry loss
     /// (docs/training.md, "The symmetry loss"). 0 = off.
     pub symmetry_coef: f64,
+    /// Keeps the action mean inside the range where an action has an effect:
+    /// coef · Σ_j max(|μ_j| − clip, 0)², averaged over the rows, with clip the robot's action
+    /// clip (±10). Beyond the clip the environment sees the clipped action whatever μ is, so
+    /// nothing else pulls μ back and PPO's noise walks it away (leg 8: one hip's mean reached
+    /// ±1100 and the symmetry loss on those rows took over the gradient; docs/training.md,
+    /// "The action-mean bound"). Zero while μ stays inside the clip, so it changes nothing in a
+    /// healthy run. Not in the reference; rl_games' `bounds_loss_coef` is the same idea.
+    pub bound_coef: f64,
 }
 
 impl Default for PpoConfig {
@@ -362,6 +370,7 @@ impl Default for PpoConfig {
             overlap: false,
             mirror: false,
             symmetry_coef: 0.0,
+            bound_coef: 1.0,
         }
     }
 }
@@ -446,6 +455,9 @@ impl TrainConfig {
         }
         if !(p.symmetry_coef.is_finite() && p.symmetry_coef >= 0.0) {
             return e("ppo.symmetry_coef must be a finite number ≥ 0");
+        }
+        if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
+            return e("ppo.bound_coef must be a finite number ≥ 0");
         }
         if p.symmetry_coef > 0.0 && !p.mirror {
             return e("ppo.symmetry_coef needs ppo.mirror (it acts on the mirrored rows)");

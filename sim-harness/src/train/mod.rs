@@ -285,6 +285,9 @@ fn csv_header() -> String {
         ]
         .map(String::from),
     );
+    // Added later (a resumed older log is migrated: `migrate_log`): the largest |action mean|
+    // of the rollout, and the bound loss that keeps it inside the action clip.
+    h.extend(["action_mean_max", "bound_loss"].map(String::from));
     h.join(",")
 }
 
@@ -437,6 +440,35 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     }
 }
 
+/// Brings a log written before columns were added up to today's header: the old header must
+/// be a prefix of today's; its rows get `nan` in the new columns (plots skip them). A log with
+/// any other header is refused rather than appended to with mismatched columns.
+fn migrate_log(path: &Path) -> Result<(), String> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(()); // no log yet: one is started
+    };
+    let header = csv_header();
+    let old = text.lines().next().unwrap_or("");
+    if old == header || old.is_empty() {
+        return Ok(());
+    }
+    let Some(added) = header.strip_prefix(old).and_then(|r| r.strip_prefix(',')) else {
+        return Err(format!(
+            "{}: its columns are not an earlier version of today's; start a new --out",
+            path.display()
+        ));
+    };
+    let pad = ",nan".repeat(added.split(',').count());
+    let mut migrated = header.clone();
+    migrated.push('\n');
+    for row in text.lines().skip(1) {
+        migrated.push_str(row);
+        migrated.push_str(&pad);
+        migrated.push('\n');
+    }
+    write_atomic(path, migrated.as_bytes())
+}
+
 /// Why an update's result must not be kept: a non-finite loss or parameter. Training on from
 /// there only writes NaN checkpoints (the loop once ran on for an hour with σ at its floor and
 /// every loss NaN).
@@ -448,6 +480,7 @@ pub fn diverged(stats: &ppo::UpdateStats, params: &[f32]) -> Result<(), String> 
         ("KL", stats.kl),
         ("gradient norm", stats.grad_norm),
         ("symmetry loss", stats.symmetry),
+        ("bound loss", stats.bound),
     ];
     if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
         return Err(format!("{name} is {v}"));
@@ -581,6 +614,9 @@ fn run<const F: usize, const LEN: usize>(
     )
     .map_err(err)?;
     let log_path = out.join("log.csv");
+    if resume {
+        migrate_log(&log_path)?;
+    }
     let mut log = std::fs::OpenOptions::new()
         .create(true)
         .append(resume)
@@ -715,6 +751,8 @@ fn run<const F: usize, const LEN: usize>(
             collected.physics_cpu_s,
             collected.env_cpu_s - collected.physics_cpu_s,
             if overlap { 1.0 } else { 0.0 },
+            stats.action_mean_max,
+            stats.bound,
         ]);
         let line: Vec<String> = row.iter().map(|v| format!("{v:.6}")).collect();
         writeln!(log, "{}", line.join(",")).map_err(err)?;
@@ -726,7 +764,7 @@ fn run<const F: usize, const LEN: usize>(
             .map(|(g, c, vx)| format!("{g} {:.0}%/vx {vx:.1}", c * 100.0))
             .collect();
         let msg = format!(
-            "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2}{} | {}",
+            "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2}{} | max|μ| {:.1} | {}",
             steps_per_s,
             collected.physics_cpu_s,
             collected.env_cpu_s - collected.physics_cpu_s,
@@ -743,6 +781,7 @@ fn run<const F: usize, const LEN: usize>(
             } else {
                 String::new()
             },
+            stats.action_mean_max,
             coverage.join(" ")
         );
         match &bar {
@@ -861,7 +900,9 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 
 #[cfg(test)]
 mod tests {
-    use super::{carry_curricula, diverged, ppo, CheckpointState, ReturnNormalizer};
+    use super::{
+        carry_curricula, csv_header, diverged, migrate_log, ppo, CheckpointState, ReturnNormalizer,
+    };
     use crate::train::config::TrainConfig;
     use crate::train::curriculum::GridCurriculum;
 
@@ -910,6 +951,38 @@ mod tests {
         assert!(!carry_curricula(&source, &cfg, &mut mine));
         assert_ne!(finer_grid.weights.len(), fresh.weights.len());
         assert_eq!(mine, vec![fresh; 4]);
+    }
+
+    /// A resumed log from before the last columns were added is brought up to today's header
+    /// (its rows padded with nan, which plots skip), and one with foreign columns is refused.
+    #[test]
+    fn a_resumed_older_log_is_migrated_to_todays_columns() {
+        let dir = std::env::temp_dir().join(format!("wtw-migrate-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("log.csv");
+        let header = csv_header();
+        let cols = header.split(',').count();
+        let old_header = header.rsplitn(3, ',').nth(2).unwrap().to_string();
+        let old_cols = old_header.split(',').count();
+        assert_eq!(old_cols + 2, cols);
+        let row = vec!["1.000000"; old_cols].join(",");
+        std::fs::write(&path, format!("{old_header}\n{row}\n{row}\n")).unwrap();
+        migrate_log(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], header);
+        assert_eq!(lines.len(), 3);
+        for l in &lines[1..] {
+            assert_eq!(l.split(',').count(), cols);
+            assert!(l.ends_with(",nan,nan"), "{l}");
+        }
+        // Today's log is left as it is; a log of other columns is refused.
+        migrate_log(&path).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+        std::fs::write(&path, "iteration,something_else\n1,2\n").unwrap();
+        let e = migrate_log(&path).unwrap_err();
+        assert!(e.contains("not an earlier version"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

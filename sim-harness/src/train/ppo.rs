@@ -320,6 +320,11 @@ pub struct UpdateStats {
     /// The symmetry loss (0 without `ppo.symmetry_coef`); shown in the progress line only, so
     /// the campaign's `log.csv` keeps its columns.
     pub symmetry: f64,
+    /// The action-mean bound loss (`ppo.bound_coef`; 0 while every mean is inside the clip).
+    pub bound: f64,
+    /// The largest |μ_j| the acting policy had in the rollout (not a mean over minibatches):
+    /// beyond the action clip (10) a joint's mean has run away.
+    pub action_mean_max: f64,
 }
 
 impl UpdateStats {
@@ -336,8 +341,9 @@ impl UpdateStats {
         }
     }
 
-    fn losses(&self) -> [f64; 8] {
+    fn losses(&self) -> [f64; 9] {
         [
+            self.bound,
             self.symmetry,
             self.surrogate,
             self.value,
@@ -349,8 +355,9 @@ impl UpdateStats {
         ]
     }
 
-    fn losses_mut(&mut self) -> [&mut f64; 8] {
+    fn losses_mut(&mut self) -> [&mut f64; 9] {
         [
+            &mut self.bound,
             &mut self.symmetry,
             &mut self.surrogate,
             &mut self.value,
@@ -530,6 +537,19 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         }
     }
 
+    // Bound: c_b · Σ_j max(|μ_j| − clip, 0)², mean over all rows (`ppo.bound_coef`).
+    let bound_at = wtw_core::GO1_WTW.action_clip;
+    let mut bound = 0.0f64;
+    if c.bound_coef > 0.0 {
+        for (k, &u) in mu.iter().enumerate() {
+            let excess = (u.abs() - bound_at) as f64;
+            if excess > 0.0 {
+                bound += c.bound_coef * excess * excess * inv_m;
+                dmu[k] += (2.0 * c.bound_coef * excess * inv_m) as f32 * u.signum();
+            }
+        }
+    }
+
     // Value: mean(max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)) × c_v.
     let mut dvalue = vec![0.0f32; m];
     let mut value_loss = 0.0f64;
@@ -615,6 +635,7 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
             adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
             adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
             symmetry,
+            bound,
             ..UpdateStats::default()
         },
     }
@@ -815,6 +836,9 @@ impl Ppo {
         }
         stats.scale(1.0 / count);
         stats.learning_rate = self.learning_rate;
+        stats.action_mean_max = ro.means[..n_real * NUM_JOINTS]
+            .iter()
+            .fold(0.0f64, |a, &u| a.max(u.abs() as f64));
         stats
     }
 }
@@ -1079,6 +1103,65 @@ mod tests {
             after_off > 0.7 * before_off,
             "asymmetry {before_off} → {after_off} without the loss"
         );
+    }
+
+    /// `ppo.bound_coef` pulls a joint's mean that ran past the action clip back inside it (leg
+    /// 8's failure: nothing else does, since the environment sees the clipped action); without
+    /// it the mean stays out. Zero advantages, so the bound is all there is to learn.
+    #[test]
+    fn the_bound_loss_brings_a_runaway_mean_back_inside_the_action_clip() {
+        use wtw_core::observation::FRAME_LEN;
+        let clip = wtw_core::GO1_WTW.action_clip;
+        let runaway_after = |coef: f64| -> (f32, UpdateStats) {
+            let cfg = PpoConfig {
+                minibatches: 1,
+                epochs: 100,
+                schedule: "fixed".into(),
+                learning_rate: 3e-2,
+                entropy_coef: 0.0,
+                bound_coef: coef,
+                ..PpoConfig::default()
+            };
+            let mut ppo = one_frame_ppo(&cfg);
+            // The FL hip's mean 30 past zero: three times the clip.
+            let bias = ppo.model.slots
+                [2 * (ppo.model.adaptation.layers.len() + ppo.model.actor.layers.len()) - 1]
+                .range();
+            ppo.model.params[bias.start] += 30.0;
+            let n = 64;
+            let mut g = SplitMix64::new(4);
+            let obs: Vec<f32> = (0..n * FRAME_LEN)
+                .map(|_| (g.uniform() * 0.5) as f32)
+                .collect();
+            let privileged = vec![0.0f32; n * 2];
+            let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
+            let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+            let ro = zero_reward_rollout(
+                &ppo,
+                &obs,
+                &privileged,
+                (actions, lp, values.clone()),
+                means,
+            );
+            let stats = ppo.update(&ro, &vec![0.0; n], &values, false);
+            let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+            let worst = after
+                .chunks_exact(12)
+                .map(|m| m[0].abs())
+                .fold(0.0f32, f32::max);
+            (worst, stats)
+        };
+        let (with, stats) = runaway_after(1.0);
+        assert!(
+            stats.action_mean_max > 25.0,
+            "the rollout's largest mean {}",
+            stats.action_mean_max
+        );
+        assert!(stats.bound > 0.0);
+        assert!(with < clip + 1.0, "FL hip mean {with} with the bound");
+        let (without, stats) = runaway_after(0.0);
+        assert_eq!(stats.bound, 0.0);
+        assert!(without > 25.0, "FL hip mean {without} without the bound");
     }
 
     #[test]

@@ -107,6 +107,13 @@ fn candle_gradients(
         let sym = (per_row.mean_all()? * c.symmetry_coef)?;
         loss = (loss + sym)?;
     }
+    if c.bound_coef > 0.0 {
+        // c_b · mean over rows of Σ_j relu(|μ_j| − clip)².
+        let clip = wtw_core::GO1_WTW.action_clip as f64;
+        let excess = (mu.abs()? - clip)?.relu()?;
+        let bound = (excess.sqr()?.sum(1)?.mean_all()? * c.bound_coef)?;
+        loss = (loss + bound)?;
+    }
     let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
     let err = (latent - &privileged)?.sqr()?;
     let train = err.narrow(0, 0, split)?.mean_all()?;
@@ -182,6 +189,38 @@ fn learner_matches_candle_autodiff() {
     };
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
     check_against_candle(&model, &mb, &old_ls, &cfg);
+    // Means beyond the action clip on some joints (the actor's output bias moved by ±10.5, the
+    // behaviour statistics with it): the bound term, on top of the rest.
+    let mut far = model.clone();
+    let output_bias =
+        far.slots[2 * (far.adaptation.layers.len() + far.actor.layers.len()) - 1].range();
+    let push = |j: usize| match j {
+        0..=3 => 10.5f32,
+        4..=7 => -10.5,
+        _ => 0.0,
+    };
+    for (j, b) in far.params[output_bias].iter_mut().enumerate() {
+        *b += push(j);
+    }
+    let shifted = |v: &[f32]| -> Vec<f32> {
+        v.iter()
+            .enumerate()
+            .map(|(k, x)| x + push(k % NUM_JOINTS))
+            .collect()
+    };
+    let mb_far = Minibatch {
+        actions: shifted(&mb.actions),
+        old_means: shifted(&mb.old_means),
+        ..mb.clone()
+    };
+    let bounded = PpoConfig {
+        bound_coef: 0.5,
+        ..cfg.clone()
+    };
+    let g = gradients(&far, &mb_far, &bounded);
+    assert!(g.losses.bound > 0.01, "bound loss {}", g.losses.bound);
+    assert_eq!(gradients(&model, &mb, &bounded).losses.bound, 0.0);
+    check_against_candle(&far, &mb_far, &old_ls, &bounded);
     // With the symmetry loss on, the same comparison.
     let cfg = PpoConfig {
         symmetry_coef: 0.7,
