@@ -957,6 +957,27 @@ mod tests {
         }
     }
 
+    /// `n` one-frame observations, entries uniform in [0, scale) (seeded).
+    fn random_frames(n: usize, seed: u64, scale: f64) -> Vec<f32> {
+        let mut g = SplitMix64::new(seed);
+        (0..n * wtw_core::observation::FRAME_LEN)
+            .map(|_| (g.uniform() * scale) as f32)
+            .collect()
+    }
+
+    /// The policy acts once at each state of `obs`: that rollout, with no rewards, and its values.
+    fn acted_zero_reward_rollout(
+        ppo: &Ppo,
+        obs: &[f32],
+        privileged: &[f32],
+    ) -> (Rollout, Vec<f32>) {
+        let n = privileged.len() / PRIVILEGED_LEN;
+        let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
+        let (actions, lp, means, values) = act(&ppo.model, obs, privileged, n, &mut rngs);
+        let ro = zero_reward_rollout(ppo, obs, privileged, (actions, lp, values.clone()), means);
+        (ro, values)
+    }
+
     /// With `ppo.mirror`, what an update learns at a state it also learns, mirrored, at the
     /// mirrored state; without it the mirrored state moves far less.
     #[test]
@@ -1035,7 +1056,6 @@ mod tests {
     /// updates that have nothing else to learn (zero advantages), and stays without the loss.
     #[test]
     fn the_symmetry_loss_makes_the_policy_symmetric() {
-        use wtw_core::observation::FRAME_LEN;
         use wtw_core::symmetry::mirror_frames_in_place;
         let asymmetry = |coef: f64| -> (f64, f64) {
             let cfg = PpoConfig {
@@ -1049,22 +1069,11 @@ mod tests {
             };
             let mut ppo = one_frame_ppo(&cfg);
             let n = 64;
-            let mut g = SplitMix64::new(9);
-            let obs: Vec<f32> = (0..n * FRAME_LEN)
-                .map(|_| (g.uniform() * 0.8) as f32)
-                .collect();
+            let obs = random_frames(n, 9, 0.8);
             let mut mirrored = obs.clone();
             mirror_frames_in_place(&wtw_core::GO1_WTW, &mut mirrored);
             let privileged = vec![0.0f32; n * 2];
-            let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
-            let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-            let ro = zero_reward_rollout(
-                &ppo,
-                &obs,
-                &privileged,
-                (actions, lp, values.clone()),
-                means,
-            );
+            let (ro, values) = acted_zero_reward_rollout(&ppo, &obs, &privileged);
             let measure = |model: &ActorCritic| {
                 let at = model.forward(&obs, &privileged, n);
                 let at_mirror = model.forward(&mirrored, &privileged, n);
@@ -1110,7 +1119,6 @@ mod tests {
     /// it the mean stays out. Zero advantages, so the bound is all there is to learn.
     #[test]
     fn the_bound_loss_brings_a_runaway_mean_back_inside_the_action_clip() {
-        use wtw_core::observation::FRAME_LEN;
         let clip = wtw_core::GO1_WTW.action_clip;
         let runaway_after = |coef: f64| -> (f32, UpdateStats) {
             let cfg = PpoConfig {
@@ -1129,23 +1137,14 @@ mod tests {
                 .range();
             ppo.model.params[bias.start] += 30.0;
             let n = 64;
-            let mut g = SplitMix64::new(4);
-            let obs: Vec<f32> = (0..n * FRAME_LEN)
-                .map(|_| (g.uniform() * 0.5) as f32)
-                .collect();
+            let obs = random_frames(n, 4, 0.5);
             let privileged = vec![0.0f32; n * 2];
-            let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
-            let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-            let ro = zero_reward_rollout(
-                &ppo,
-                &obs,
-                &privileged,
-                (actions, lp, values.clone()),
-                means,
-            );
+            let (ro, values) = acted_zero_reward_rollout(&ppo, &obs, &privileged);
             let stats = ppo.update(&ro, &vec![0.0; n], &values, false);
-            let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-            let worst = after
+            let worst = ppo
+                .model
+                .forward(&obs, &privileged, n)
+                .means()
                 .chunks_exact(12)
                 .map(|m| m[0].abs())
                 .fold(0.0f32, f32::max);
