@@ -453,6 +453,7 @@ pub fn run_eval(
         for gait in &cfg.gaits {
             progress(&format!("robustness: {tname}, {gait}"));
             let mut per_metric: [Vec<f64>; 5] = Default::default();
+            let mut mean_vx = Vec::new();
             for seed in 0..cfg.seeds {
                 let patch = CommandPatch {
                     gait: Some(
@@ -464,6 +465,7 @@ pub fn run_eval(
                     ..CommandPatch::default()
                 };
                 let m = one_run(policy, cfg, terrain, patch, seed)?;
+                mean_vx.push(m.mean_vx);
                 for (k, v) in [m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.survival]
                     .into_iter()
                     .enumerate()
@@ -478,7 +480,9 @@ pub fn run_eval(
             {
                 let (m, s) = mean_std(&per_metric[k]);
                 if *name == "survival" && terrain.platforms.is_some() {
-                    goals.platforms.push((gait.clone(), m));
+                    goals
+                        .platforms
+                        .push((gait.clone(), m, mean_std(&mean_vx).0));
                 }
                 let _ = write!(md, " {m:.3} ± {s:.3} |");
                 let _ = writeln!(csv, "{tname},{gait},{name},{m:.6},{s:.6}");

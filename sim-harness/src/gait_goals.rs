@@ -57,6 +57,10 @@ pub const NOMINAL_HEIGHT_M: f64 = 0.30;
 pub const FREQUENCY_TOLERANCE: f64 = 0.05;
 /// At zero command, |mean yaw rate| [rad/s] and |mean vy| [m/s] at most this.
 pub const DRIFT_MAX: f64 = 0.05;
+/// The platforms goal counts survival only from a robot that walked the course: a mean forward
+/// speed of at least half the 0.5 m/s command (2.5 m in 10 s; the course starts 0.6 m ahead).
+/// A policy that stands or walks backwards never meets a platform, and once scored 1.00.
+pub const PLATFORMS_MIN_VX: f64 = 0.25;
 
 /// What `eval` measured for the goals (means over seeds).
 #[derive(Clone, Debug, Default)]
@@ -72,8 +76,8 @@ pub struct GoalMeasurements {
     pub frequencies: Vec<(f32, f64, f64)>,
     /// (footswing command, mean swing apex, survival).
     pub footswing: Vec<(f32, f64, f64)>,
-    /// Per gait: survival on the 16 cm platforms.
-    pub platforms: Vec<(String, f64)>,
+    /// Per gait: (gait, survival, mean forward speed) on the 16 cm platforms at vx 0.5.
+    pub platforms: Vec<(String, f64, f64)>,
     /// (gait, vx command, mean power, survival).
     pub power: Vec<(String, f32, f64, f64)>,
 }
@@ -228,12 +232,22 @@ pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
     }
     for gait in PAPER_GAITS {
         let paper = paper_platforms(gait).unwrap_or(1.0);
-        let goal = format!("{gait}, 16 cm platforms: survival ≥ 0.9 × paper ({paper:.2})");
+        let goal = format!(
+            "{gait}, 16 cm platforms: survival ≥ 0.9 × paper ({paper:.2}), walking ≥ {PLATFORMS_MIN_VX} m/s"
+        );
         match m.platforms.iter().find(|p| p.0 == gait) {
-            Some((_, survival)) => rows.push((
+            Some((_, survival, vx)) => rows.push((
                 goal,
-                format!("{survival:.2} (× paper {:.2})", survival / paper),
-                Verdict::of(survival / paper >= PAPER_FRACTION),
+                format!(
+                    "{survival:.2} (× paper {:.2}), walking {vx:.2} m/s{}",
+                    survival / paper,
+                    if *vx < PLATFORMS_MIN_VX {
+                        format!(": short of the course (needs ≥ {PLATFORMS_MIN_VX} m/s)")
+                    } else {
+                        String::new()
+                    }
+                ),
+                Verdict::of(survival / paper >= PAPER_FRACTION && *vx >= PLATFORMS_MIN_VX),
             )),
             None => not_measured(&mut rows, goal),
         }
@@ -342,7 +356,12 @@ mod tests {
                 ("pace".into(), -0.01, 0.04, 1.0),
                 ("bound".into(), 0.0, 0.0, 0.5),
             ],
-            platforms: vec![("trot".into(), 0.80), ("bound".into(), 0.70)],
+            platforms: vec![
+                ("trot".into(), 0.80, 0.45),
+                ("bound".into(), 0.70, 0.45),
+                // Survives because it never reaches the course.
+                ("pace".into(), 1.00, -0.17),
+            ],
             power: vec![
                 ("trot".into(), 1.0, 30.0, 1.0),
                 ("trot".into(), 0.5, 20.0, 1.0),
@@ -365,6 +384,8 @@ mod tests {
         assert_eq!(get(&rows, "pronk, zero command"), NotMeasured);
         assert_eq!(get(&rows, "trot, 16 cm"), Met); // 0.80 / 0.88 = 0.91
         assert_eq!(get(&rows, "bound, 16 cm"), NotMet); // 0.70 / 0.82 = 0.85
+        assert_eq!(get(&rows, "pace, 16 cm"), NotMet); // survival 1.00, walking backwards
+        assert_eq!(get(&rows, "pronk, 16 cm"), NotMeasured);
         assert_eq!(rows.len(), 4 + 3 + 4 + 4);
         m.heights.push((0.05, 0.38, 1.0)); // 3 cm off
         assert_eq!(get(&judge(&m), "body height"), NotMet);
