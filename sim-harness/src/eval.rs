@@ -277,7 +277,7 @@ fn goal_runs(
             .push((gait.clone(), [m.r_vx, m.r_wz, m.r_cf, m.r_cv, m.survival]));
         goal_csv_row(csv, &format!("flat,{gait},0.5,0"), &m);
         // Drift per seed: the largest |mean| counts, so drifts of opposite sign cannot cancel.
-        let (mut yaw, mut vy, mut survival) = (0.0f64, 0.0f64, 1.0f64);
+        let (mut yaw, mut vx, mut vy, mut survival) = (0.0f64, 0.0f64, 0.0f64, 1.0f64);
         for seed in 0..long.seeds.max(1) {
             let m = one_run(
                 policy,
@@ -289,13 +289,16 @@ fn goal_runs(
             if m.mean_yaw_rate.abs() > yaw.abs() {
                 yaw = m.mean_yaw_rate;
             }
+            if m.mean_vx.abs() > vx.abs() {
+                vx = m.mean_vx;
+            }
             if m.mean_vy.abs() > vy.abs() {
                 vy = m.mean_vy;
             }
             survival = survival.min(m.survival);
             goal_csv_row(csv, &format!("drift seed {seed},{gait},0,0"), &m);
         }
-        goals.drift.push((gait.clone(), yaw, vy, survival));
+        goals.drift.push((gait.clone(), yaw, vx, vy, survival));
     }
     for &h in &cfg.goal_heights {
         progress(&format!("goals: body height {h}"));

@@ -67,9 +67,11 @@ pub const PLATFORMS_MIN_VX: f64 = 0.25;
 pub struct GoalMeasurements {
     /// Per gait: (gait, [r_vx, r_wz, r_cf, r_cv, survival]) on flat ground at vx 0.5.
     pub flat: Vec<(String, [f64; 5])>,
-    /// Per gait at zero command: (gait, yaw rate, vy, survival); yaw rate and vy are the
-    /// largest |mean| over the seeds, so drifts of opposite sign do not cancel.
-    pub drift: Vec<(String, f64, f64, f64)>,
+    /// Per gait at zero command: (gait, yaw rate, vx, vy, survival); each is the largest
+    /// |mean| over the seeds, so drifts of opposite sign do not cancel. vx is not in issue 12's
+    /// wording, but a robot that walks off at a zero command drifts: one export backed away at
+    /// 0.49 m/s with yaw and vy inside the band.
+    pub drift: Vec<(String, f64, f64, f64, f64)>,
     /// (height command, mean base height, survival).
     pub heights: Vec<(f32, f64, f64)>,
     /// (frequency command, measured steps per second per foot, survival).
@@ -217,15 +219,21 @@ pub fn judge(m: &GoalMeasurements) -> Vec<GoalRow> {
         ),
     );
     for gait in PAPER_GAITS {
-        let goal = format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s and |vy| ≤ 0.05 m/s");
+        let goal =
+            format!("{gait}, zero command: |yaw rate| ≤ 0.05 rad/s, |vx| and |vy| ≤ 0.05 m/s");
         match m.drift.iter().find(|d| d.0 == gait) {
-            Some((_, yaw, vy, surv)) => rows.push((
+            Some((_, yaw, vx, vy, surv)) => rows.push((
                 goal,
                 format!(
-                    "yaw rate {yaw:.3}, vy {vy:.3} (largest |mean| over seeds){}",
+                    "yaw rate {yaw:.3}, vx {vx:.3}, vy {vy:.3} (largest |mean| over seeds){}",
                     fell_note(*surv)
                 ),
-                Verdict::of(yaw.abs() <= DRIFT_MAX && vy.abs() <= DRIFT_MAX && *surv >= 1.0),
+                Verdict::of(
+                    yaw.abs() <= DRIFT_MAX
+                        && vx.abs() <= DRIFT_MAX
+                        && vy.abs() <= DRIFT_MAX
+                        && *surv >= 1.0,
+                ),
             )),
             None => not_measured(&mut rows, goal),
         }
@@ -352,9 +360,11 @@ mod tests {
             heights: vec![(-0.15, 0.16, 1.0), (0.0, 0.29, 1.0), (0.1, 0.39, 1.0)],
             frequencies: vec![(2.0, 1.88, 1.0), (3.0, 3.0, 1.0), (4.0, 4.1, 1.0)],
             drift: vec![
-                ("trot".into(), 0.07, 0.0, 1.0),
-                ("pace".into(), -0.01, 0.04, 1.0),
-                ("bound".into(), 0.0, 0.0, 0.5),
+                ("trot".into(), 0.07, 0.0, 0.0, 1.0),
+                ("pace".into(), -0.01, 0.03, 0.04, 1.0),
+                ("bound".into(), 0.0, 0.0, 0.0, 0.5),
+                // Yaw and vy inside the band, walking off backwards.
+                ("pronk".into(), 0.01, -0.49, 0.01, 1.0),
             ],
             platforms: vec![
                 ("trot".into(), 0.80, 0.45),
@@ -381,7 +391,7 @@ mod tests {
         assert_eq!(get(&rows, "trot, zero command"), NotMet);
         assert_eq!(get(&rows, "pace, zero command"), Met);
         assert_eq!(get(&rows, "bound, zero command"), NotMet); // no drift, but it fell
-        assert_eq!(get(&rows, "pronk, zero command"), NotMeasured);
+        assert_eq!(get(&rows, "pronk, zero command"), NotMet);
         assert_eq!(get(&rows, "trot, 16 cm"), Met); // 0.80 / 0.88 = 0.91
         assert_eq!(get(&rows, "bound, 16 cm"), NotMet); // 0.70 / 0.82 = 0.85
         assert_eq!(get(&rows, "pace, 16 cm"), NotMet); // survival 1.00, walking backwards
