@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Ranks a training run's exports by `wtw-sim eval` (issue 12's goals) at each policy's training
+# condition: exports a few dozen iterations apart differ a lot, so the campaign picks the one it
+# ships by this table, not by being the latest (docs/training.md, campaign ledger).
+#
+#   bash scripts/rank-exports.sh OUT_DIR EXPORT.wtwb...
+# Prints one Markdown row per export: goals met; r_vx and r_cf on flat ground at the 0.5 m/s
+# command, averaged over the four gaits (the goals are pass/fail and too coarse to rank by); per
+# gait the mean vx and r_cf; and the worst zero-command |vx|. Each eval's files stay in
+# OUT_DIR/<export name>/.
+set -euo pipefail
+out=$1; shift
+cd "$(dirname "$0")/.."
+mkdir -p "$out"
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|"
+for p in "$@"; do
+  name=$(basename "$p" .wtwb)
+  target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
+  python3 - "$name" "$out/$name" <<'P'
+import csv, re, sys
+name, d = sys.argv[1], sys.argv[2]
+met = re.search(r"(\d+) of (\d+) met", open(f"{d}/eval.md").read())
+rows = list(csv.DictReader(open(f"{d}/goals.csv")))
+cells, rvx, rcf = [], [], []
+for g in ["trot", "pronk", "pace", "bound"]:
+    f = [r for r in rows if r["run"] == "flat" and r["gait"] == g]
+    cells.append(f"{float(f[0]['mean_vx']):.2f} / {float(f[0]['r_cf']):.2f}" if f else "—")
+    if f:
+        rvx.append(float(f[0]["r_vx"]))
+        rcf.append(float(f[0]["r_cf"]))
+drift = [abs(float(r["mean_vx"])) for r in rows if r["run"].startswith("drift")]
+mean = lambda v: sum(v) / len(v) if v else float("nan")
+print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
+      + f" | {max(drift) if drift else float('nan'):.2f} |")
+P
+done
