@@ -2,8 +2,9 @@
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
 //! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
-//! trained under. The multi-gait campaign's latest export (`policies/go1-gaits`) is held to its
-//! own `acceptance.json` the same way, so a change that breaks its gaits fails CI too.
+//! trained under. The multi-gait campaign's exports (`policies/go1-gaits`, and the symmetric
+//! line's `policies/go1-gaits-sym`) are held to their own `acceptance.json` the same way, so a
+//! change that breaks their gaits fails CI too.
 
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -62,6 +63,15 @@ fn the_default_policy_passes_its_acceptance_runs() {
 #[test]
 fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
     let folder = repo().join("policies/go1-gaits");
+    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
+    check(&folder, &spec);
+}
+
+/// The symmetric campaign line (`policies/go1-gaits-sym`, legs 7–8b: mirror rows with the
+/// symmetry loss, the action-mean bound) is held to its own bands the same way.
+#[test]
+fn the_symmetric_campaign_export_passes_its_acceptance_runs() {
+    let folder = repo().join("policies/go1-gaits-sym");
     let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
     check(&folder, &spec);
 }
