@@ -286,14 +286,14 @@ fn goal_runs(
                 gait_patch(gait, 0.0, 0.0)?,
                 seed,
             )?;
-            if m.mean_yaw_rate.abs() > yaw.abs() {
-                yaw = m.mean_yaw_rate;
-            }
-            if m.mean_vx.abs() > vx.abs() {
-                vx = m.mean_vx;
-            }
-            if m.mean_vy.abs() > vy.abs() {
-                vy = m.mean_vy;
+            for (largest, v) in [
+                (&mut yaw, m.mean_yaw_rate),
+                (&mut vx, m.mean_vx),
+                (&mut vy, m.mean_vy),
+            ] {
+                if v.abs() > largest.abs() {
+                    *largest = v;
+                }
             }
             survival = survival.min(m.survival);
             goal_csv_row(csv, &format!("drift seed {seed},{gait},0,0"), &m);
