@@ -319,6 +319,24 @@ const TRAINING_PANELS: &[(&str, &[&str])] = &[
         ],
     ),
     ("action std, KL ×10", &["action_std", "kl_x10"]),
+    (
+        "contact-force score per gait (1 = perfect)",
+        &[
+            "score_contacts_force_trot",
+            "score_contacts_force_pronk",
+            "score_contacts_force_pace",
+            "score_contacts_force_bound",
+        ],
+    ),
+    (
+        "lin-vel score per gait (1 = perfect)",
+        &[
+            "score_lin_vel_trot",
+            "score_lin_vel_pronk",
+            "score_lin_vel_pace",
+            "score_lin_vel_bound",
+        ],
+    ),
 ];
 
 /// `curves.png` from a training `log.csv`: one panel per [`TRAINING_PANELS`] entry, against
@@ -355,9 +373,9 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
         .iter()
         .map(|v| v / 1e6)
         .collect();
-    let root = BitMapBackend::new(png, (1000, 840)).into_drawing_area();
+    let root = BitMapBackend::new(png, (1000, 1120)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let panels = root.split_evenly((3, 2));
+    let panels = root.split_evenly((TRAINING_PANELS.len().div_ceil(2), 2));
     let colors = [BLUE, RED, GREEN, MAGENTA];
     for (area, (title, names)) in panels.iter().zip(TRAINING_PANELS) {
         let mut series: Vec<(&str, Vec<f64>)> = names
@@ -367,7 +385,11 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
             .collect();
         // Curricula of gaits that were not trained stay at their initial value: drop flat series
         // when another one moves.
-        let moves = |v: &Vec<f64>| v.iter().any(|y| (y - v[0]).abs() > 1e-9);
+        // (Against the first finite value: per-gait scores are NaN until an interval closes.)
+        let moves = |v: &Vec<f64>| {
+            let first = v.iter().copied().find(|y| y.is_finite());
+            first.is_some_and(|f| v.iter().any(|y| y.is_finite() && (y - f).abs() > 1e-9))
+        };
         if series.iter().any(|(_, v)| moves(v)) {
             series.retain(|(_, v)| moves(v));
         } else {

@@ -100,10 +100,23 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[1][0], 2.0, "iteration column");
     assert_eq!(rows[1][1], 64.0, "2 iterations × 4 envs × 8 steps");
-    assert!(
-        rows.iter().flatten().all(|v| v.is_finite()),
-        "non-finite value in the log"
-    );
+    // Every column is finite but the per-gait scores: NaN for the gaits not trained, and for
+    // the trained one (trot) until its first command interval closes (step 10, iteration 2);
+    // then a fraction of its maximum.
+    let header = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let header: Vec<&str> = header.lines().next().unwrap().split(',').collect();
+    for (i, row) in rows.iter().enumerate() {
+        for (name, v) in header.iter().zip(row) {
+            if !name.starts_with("score_") {
+                assert!(v.is_finite(), "{name} = {v}");
+            } else if !name.ends_with("_trot") {
+                assert!(v.is_nan(), "{name} = {v} for a gait not trained");
+            } else if i == rows.len() - 1 {
+                assert!((0.0..=1.0).contains(v), "{name} = {v}");
+            }
+        }
+    }
+    assert!(header.contains(&"score_contacts_force_trot"), "{header:?}");
 
     // Seeded determinism: the same config trains to the same bytes.
     let again = dir.join("again");

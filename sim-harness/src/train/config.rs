@@ -534,6 +534,24 @@ mod tests {
         TrainConfig::load(std::path::Path::new(&path)).unwrap()
     }
 
+    /// The staged line (docs/training.md) is the campaign configuration with only the gait mix
+    /// and the wall limit changed: stage A trot only, stage B all four gaits with trot kept at
+    /// twice the others' share.
+    #[test]
+    fn the_staged_configs_are_the_campaign_config_with_another_gait_mix() {
+        let gaits = shipped("gaits.json");
+        for (name, weights) in [
+            ("staged-trot.json", [0.0, 1.0, 0.0, 0.0]),
+            ("staged-gaits.json", [0.2, 0.4, 0.2, 0.2]),
+        ] {
+            let mut staged = shipped(name);
+            assert_eq!(staged.commands.gait_weights, weights, "{name}");
+            staged.commands.gait_weights = gaits.commands.gait_weights;
+            staged.run.max_wall_s = gaits.run.max_wall_s;
+            assert_eq!(staged, gaits, "{name} differs from gaits.json elsewhere");
+        }
+    }
+
     #[test]
     fn the_full_config_is_the_reference_and_small_differs_where_documented() {
         let full = shipped("full.json");

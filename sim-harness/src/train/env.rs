@@ -547,6 +547,9 @@ pub struct VecEnv<const F: usize, const LEN: usize> {
     gravity: [f64; 3],
     rng: SplitMix64,
     cfg: TrainConfig,
+    /// Command intervals closed since the last [`VecEnv::take_closed_intervals`], with their
+    /// gait: the per-gait training scores of the log (what the curriculum gate reads).
+    closed_intervals: Vec<(usize, IntervalScore)>,
 }
 
 impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
@@ -566,6 +569,7 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             gravity: [0.0, 0.0, -9.81],
             rng: SplitMix64::new(cfg.seed ^ 0x6a09_e667_f3bc_c908),
             cfg: cfg.clone(),
+            closed_intervals: Vec::new(),
         };
         let curricula = v.curricula.clone();
         let episode_steps = cfg.env.episode_steps;
@@ -668,9 +672,15 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             }
             for (gait, cell, score) in e.intervals.drain(..) {
                 self.curricula[gait].update(cell, &score, &self.cfg.curriculum);
+                self.closed_intervals.push((gait, score));
             }
         }
         (results, episodes)
+    }
+
+    /// The command intervals closed since the last call, each with its gait index.
+    pub fn take_closed_intervals(&mut self) -> Vec<(usize, IntervalScore)> {
+        std::mem::take(&mut self.closed_intervals)
     }
 
     /// (MuJoCo, all environment work) CPU seconds summed over the environments since the last

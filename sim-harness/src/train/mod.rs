@@ -30,6 +30,8 @@ use wtw_core::weights::owned::OwnedTensors;
 
 /// Episodes the logged means run over.
 const EPISODE_WINDOW: usize = 400;
+/// Per gait, the log's training scores average the last this many closed command intervals.
+const INTERVAL_WINDOW: usize = 100;
 
 /// Counters and learner state that a checkpoint restores.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -288,6 +290,12 @@ fn csv_header() -> String {
     // Added later (a resumed older log is migrated: `migrate_log`): the largest |action mean|
     // of the rollout, and the bound loss that keeps it inside the action clip.
     h.extend(["action_mean_max", "bound_loss"].map(String::from));
+    // Added later: per gait, the recent command intervals' lin-vel and contact-force scores
+    // (NaN for a gait not trained), so a gait the policy neglects shows in the log.
+    for g in curriculum::GAITS {
+        h.push(format!("score_lin_vel_{g}"));
+        h.push(format!("score_contacts_force_{g}"));
+    }
     h.join(",")
 }
 
@@ -301,7 +309,28 @@ struct Collector<const F: usize, const LEN: usize> {
     privileged: Vec<f32>,
     reward_norm: Option<ReturnNormalizer>,
     episodes: VecDeque<EpisodeRecord>,
+    /// Per gait, the last [`INTERVAL_WINDOW`] closed command intervals' scores.
+    gait_scores: [VecDeque<curriculum::IntervalScore>; 4],
     steps_per_env: usize,
+}
+
+impl<const F: usize, const LEN: usize> Collector<F, LEN> {
+    /// Per gait, the mean (lin-vel, contact-force) score of its recent command intervals — each a
+    /// fraction of its maximum, as the curriculum gate reads them — or NaN for a gait with none.
+    /// One number per gait makes a gait the shared policy neglects visible in the log.
+    fn gait_score_means(&self) -> [(f64, f64); 4] {
+        std::array::from_fn(|g| {
+            let w = &self.gait_scores[g];
+            if w.is_empty() {
+                return (f64::NAN, f64::NAN);
+            }
+            let n = w.len() as f64;
+            (
+                w.iter().map(|s| s.lin_vel).sum::<f64>() / n,
+                w.iter().map(|s| s.contacts_force).sum::<f64>() / n,
+            )
+        })
+    }
 }
 
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
@@ -420,6 +449,13 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                     self.episodes.pop_front();
                 }
                 self.episodes.push_back(e);
+            }
+            for (g, score) in self.venv.take_closed_intervals() {
+                let w = &mut self.gait_scores[g];
+                if w.len() == INTERVAL_WINDOW {
+                    w.pop_front();
+                }
+                w.push_back(score);
             }
             self.venv.observe(&mut self.obs, &mut self.privileged);
         }
@@ -595,6 +631,7 @@ fn run<const F: usize, const LEN: usize>(
             .normalize_rewards
             .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma)),
         episodes: VecDeque::new(),
+        gait_scores: Default::default(),
         steps_per_env: cfg.ppo.steps_per_env,
     };
     if resume {
@@ -754,6 +791,10 @@ fn run<const F: usize, const LEN: usize>(
             stats.action_mean_max,
             stats.bound,
         ]);
+        let gait_scores = collector.gait_score_means();
+        for (lin_vel, contacts_force) in gait_scores {
+            row.extend([lin_vel, contacts_force]);
+        }
         let line: Vec<String> = row.iter().map(|v| format!("{v:.6}")).collect();
         writeln!(log, "{}", line.join(",")).map_err(err)?;
 
@@ -761,7 +802,13 @@ fn run<const F: usize, const LEN: usize>(
             .venv
             .coverage()
             .iter()
-            .map(|(g, c, vx)| format!("{g} {:.0}%/vx {vx:.1}", c * 100.0))
+            .map(|(g, c, vx)| {
+                let cf = curriculum::GAITS
+                    .iter()
+                    .position(|n| n == g)
+                    .map_or(f64::NAN, |i| gait_scores[i].1);
+                format!("{g} {:.0}%/vx {vx:.1} cf {cf:.2}", c * 100.0)
+            })
             .collect();
         let msg = format!(
             "{:.0} steps/s [physics {:.2} + env {:.2} cpu-s, infer {:.2} s, learn {:.2} s{}] | r/step {:.4} | ep {:.1}s | track v {:.3} ω {:.3} | std {:.2}{} | max|μ| {:.1} | {}",
