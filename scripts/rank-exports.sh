@@ -6,14 +6,15 @@
 #   bash scripts/rank-exports.sh OUT_DIR EXPORT.wtwb...
 # Prints one Markdown row per export: goals met; r_vx and r_cf on flat ground at the 0.5 m/s
 # command, averaged over the four gaits (the goals are pass/fail and too coarse to rank by); per
-# gait the mean vx and r_cf; and the worst zero-command |vx|. Each eval's files stay in
-# OUT_DIR/<export name>/.
+# gait the mean vx and r_cf; the worst zero-command |vx|; and the mean vx of trot commanded at 1
+# and 2 m/s (power.csv, seed 0): the goals are all taken at 0.5 m/s or standing, so an export
+# that stops at speed would otherwise rank high. Each eval's files stay in OUT_DIR/<export name>/.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
 mkdir -p "$out"
-echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| |"
-echo "|---|---:|---:|---:|---|---|---|---|---:|"
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
@@ -31,7 +32,12 @@ for g in ["trot", "pronk", "pace", "bound"]:
         rcf.append(float(f[0]["r_cf"]))
 drift = [abs(float(r["mean_vx"])) for r in rows if r["run"].startswith("drift")]
 mean = lambda v: sum(v) / len(v) if v else float("nan")
+power = list(csv.DictReader(open(f"{d}/power.csv")))
+def trot_vx(cmd):
+    r = [p for p in power if p["gait"] == "trot" and float(p["vx"]) == cmd and float(p["freq"]) == 3
+         and float(p["height"]) == 0]
+    return f"{float(r[0]['mean_vx']):.2f}" if r else "—"
 print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
-      + f" | {max(drift) if drift else float('nan'):.2f} |")
+      + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} |")
 P
 done
