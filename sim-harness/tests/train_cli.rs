@@ -350,3 +350,76 @@ fn init_from_starts_a_new_stage_from_another_runs_parameters() {
     assert!(!ok && stderr.contains("exclude each other"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Kickstarting: a run with a teacher for its gait logs a non-zero distillation loss every
+/// iteration and ends elsewhere than the same run without one; a teacher with other network
+/// settings, or a missing one, is refused by name.
+#[test]
+fn kickstart_trains_towards_a_teacher_and_refuses_a_bad_one() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-kick-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let teacher = dir.join("teacher");
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 2), &teacher, &[]);
+    assert!(ok, "{stderr}");
+    let with_teacher = |name: &str, teacher_dir: &str, text_edit: &dyn Fn(String) -> String| {
+        let path = dir.join(format!("{name}.json"));
+        let text = std::fs::read_to_string(tiny_config(&dir, 3)).unwrap().replace(
+            "\"run\":",
+            &format!(
+                "\"kickstart\": {{ \"teachers\": [\"\", \"{teacher_dir}\", \"\", \"\"], \"coef\": 1.0 }},\n  \"run\":"
+            ),
+        );
+        std::fs::write(&path, text_edit(text)).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let kicked = dir.join("kicked");
+    let (ok, _, stderr) = train_no_eval(
+        &with_teacher("kick", teacher.to_str().unwrap(), &|t| t),
+        &kicked,
+        &[],
+    );
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("kickstart teacher for trot"), "{stderr}");
+    let header = std::fs::read_to_string(kicked.join("log.csv")).unwrap();
+    let column = header
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "kickstart_loss")
+        .expect("kickstart_loss column");
+    let rows = log_rows(&kicked);
+    assert_eq!(rows.len(), 3);
+    assert!(
+        rows.iter().all(|r| r[column] > 0.0),
+        "kickstart loss per iteration: {:?}",
+        rows.iter().map(|r| r[column]).collect::<Vec<_>>()
+    );
+    let plain = dir.join("plain");
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 3), &plain, &[]);
+    assert!(ok, "{stderr}");
+    assert!(log_rows(&plain).iter().all(|r| r[column] == 0.0));
+    let weights = |d: &Path| std::fs::read(d.join("policy.wtwb")).unwrap();
+    assert!(
+        weights(&kicked) != weights(&plain),
+        "the teacher changed nothing"
+    );
+
+    let other_net = with_teacher("other", teacher.to_str().unwrap(), &|t| {
+        t.replace("\"critic_hidden\": [16]", "\"critic_hidden\": [32]")
+    });
+    let (ok, _, stderr) = train_no_eval(&other_net, &dir.join("x"), &[]);
+    assert!(
+        !ok && stderr.contains("kickstart teacher") && stderr.contains("network settings differ"),
+        "{stderr}"
+    );
+    let missing = dir.join("no-such-run");
+    let (ok, _, stderr) = train_no_eval(
+        &with_teacher("missing", missing.to_str().unwrap(), &|t| t),
+        &dir.join("y"),
+        &[],
+    );
+    assert!(!ok && stderr.contains("kickstart teacher"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -17,6 +17,7 @@ pub struct TrainConfig {
     pub network: NetworkConfig,
     pub ppo: PpoConfig,
     pub run: RunSettings,
+    pub kickstart: KickstartConfig,
 }
 
 impl Default for TrainConfig {
@@ -31,7 +32,41 @@ impl Default for TrainConfig {
             network: NetworkConfig::default(),
             ppo: PpoConfig::default(),
             run: RunSettings::default(),
+            kickstart: KickstartConfig::default(),
         }
+    }
+}
+
+/// Kickstarting (Schmitt et al. 2018, "Kickstarting deep reinforcement learning"): per gait a
+/// teacher, a finished training run that learned that gait alone, and a distillation loss
+/// coef · Σ_j (μ_j − μ_teacher,j)², averaged over the rows, that pulls the policy's mean towards
+/// the teacher of each row's gait while PPO goes on. Why: one policy trained on all four gaits
+/// learns one rhythm and plays it for every gait command (docs/training.md, "The staged line"),
+/// while one gait alone is learned in a few million steps; the teachers' answers tell the shared
+/// policy apart what the gaits need, which the small batch's policy gradient does not. Not in the
+/// reference. Off (no teachers) by default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KickstartConfig {
+    /// Per gait (pronk, trot, pace, bound): the folder of a training run whose checkpoint
+    /// teaches it (same network settings as this config), or "" for none (no loss on its rows).
+    pub teachers: [String; 4],
+    /// The loss's weight at iteration 0.
+    pub coef: f64,
+    /// The weight falls linearly to 0 at this iteration (0: it stays at `coef`).
+    pub decay_iterations: u64,
+}
+
+impl KickstartConfig {
+    /// The loss's weight at `iteration` (0 without teachers).
+    pub fn coef_at(&self, iteration: u64) -> f64 {
+        if self.teachers.iter().all(|t| t.is_empty()) {
+            return 0.0;
+        }
+        if self.decay_iterations == 0 {
+            return self.coef;
+        }
+        self.coef * (1.0 - iteration as f64 / self.decay_iterations as f64).max(0.0)
     }
 }
 
@@ -456,6 +491,9 @@ impl TrainConfig {
         if !(p.symmetry_coef.is_finite() && p.symmetry_coef >= 0.0) {
             return e("ppo.symmetry_coef must be a finite number ≥ 0");
         }
+        if !(self.kickstart.coef.is_finite() && self.kickstart.coef >= 0.0) {
+            return e("kickstart.coef must be a finite number ≥ 0");
+        }
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
             return e("ppo.bound_coef must be a finite number ≥ 0");
         }
@@ -612,6 +650,23 @@ mod tests {
     }
 
     #[test]
+    fn the_kickstart_weight_decays_linearly_and_is_zero_without_teachers() {
+        let mut k = KickstartConfig {
+            coef: 2.0,
+            decay_iterations: 100,
+            ..KickstartConfig::default()
+        };
+        assert_eq!(k.coef_at(0), 0.0, "no teachers, no loss");
+        k.teachers[1] = "out/trot".into();
+        assert_eq!(k.coef_at(0), 2.0);
+        assert_eq!(k.coef_at(25), 1.5);
+        assert_eq!(k.coef_at(100), 0.0);
+        assert_eq!(k.coef_at(1000), 0.0);
+        k.decay_iterations = 0;
+        assert_eq!(k.coef_at(1000), 2.0);
+    }
+
+    #[test]
     fn bad_configs_are_refused_with_the_key_named() {
         for (text, key) in [
             (r#"{"env": {"num_envs": 0}}"#, "num_envs"),
@@ -624,6 +679,7 @@ mod tests {
                 "gait_weights",
             ),
             (r#"{"ppo": {"gamma": 1.5}}"#, "gamma"),
+            (r#"{"kickstart": {"coef": -1}}"#, "kickstart.coef"),
             (r#"{"typo": 1}"#, "unknown field"),
         ] {
             let e = TrainConfig::from_json(text).unwrap_err();

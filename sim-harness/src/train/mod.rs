@@ -296,6 +296,8 @@ fn csv_header() -> String {
         h.push(format!("score_lin_vel_{g}"));
         h.push(format!("score_contacts_force_{g}"));
     }
+    // The kickstart (distillation) loss (0 without teachers).
+    h.push("kickstart_loss".into());
     h.join(",")
 }
 
@@ -311,10 +313,41 @@ struct Collector<const F: usize, const LEN: usize> {
     episodes: VecDeque<EpisodeRecord>,
     /// Per gait, the last [`INTERVAL_WINDOW`] closed command intervals' scores.
     gait_scores: [VecDeque<curriculum::IntervalScore>; 4],
+    /// Kickstarting: per gait the teacher whose means the rollout records (`kickstart`).
+    teachers: [Option<ActorCritic>; 4],
     steps_per_env: usize,
 }
 
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
+    /// Every env's mean action under the teacher of its current gait (`envs × 12`), NaN for an
+    /// env whose gait has no teacher. Each teacher runs once, on its gait's rows.
+    fn teacher_means(&self, envs: usize) -> Vec<f32> {
+        let mut out = vec![f32::NAN; envs * NUM_JOINTS];
+        for (g, teacher) in self.teachers.iter().enumerate() {
+            let Some(teacher) = teacher else { continue };
+            let rows: Vec<usize> = (0..envs)
+                .filter(|&e| self.venv.envs[e].gait() == g)
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let mut obs = Vec::with_capacity(rows.len() * LEN);
+            let mut privileged = Vec::with_capacity(rows.len() * PRIVILEGED_LEN);
+            for &e in &rows {
+                obs.extend_from_slice(&self.obs[e * LEN..(e + 1) * LEN]);
+                privileged.extend_from_slice(
+                    &self.privileged[e * PRIVILEGED_LEN..(e + 1) * PRIVILEGED_LEN],
+                );
+            }
+            let f = teacher.forward(&obs, &privileged, rows.len());
+            for (k, &e) in rows.iter().enumerate() {
+                out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS]
+                    .copy_from_slice(&f.means()[k * NUM_JOINTS..(k + 1) * NUM_JOINTS]);
+            }
+        }
+        out
+    }
+
     /// Per gait, the mean (lin-vel, contact-force) score of its recent command intervals — each a
     /// fraction of its maximum, as the curriculum gate reads them — or NaN for a gait with none.
     /// One number per gait makes a gait the shared policy neglects visible in the log.
@@ -426,6 +459,10 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 envs,
                 &mut self.action_rngs,
             );
+            if self.teachers.iter().any(Option::is_some) {
+                let means = self.teacher_means(envs);
+                ro.teacher_means.extend_from_slice(&means);
+            }
             inference_s += ti.elapsed().as_secs_f64();
             ro.obs.extend_from_slice(&self.obs);
             ro.privileged.extend_from_slice(&self.privileged);
@@ -592,6 +629,35 @@ fn carry_curricula(
     true
 }
 
+/// The kickstart teachers (`kickstart.teachers`): each a training run's checkpoint with this
+/// config's network settings.
+fn load_teachers(cfg: &TrainConfig, obs_len: usize) -> Result<[Option<ActorCritic>; 4], String> {
+    let mut teachers: [Option<ActorCritic>; 4] = Default::default();
+    for (g, dir) in cfg.kickstart.teachers.iter().enumerate() {
+        if dir.is_empty() {
+            continue;
+        }
+        let from = Path::new(dir);
+        let source = load_state(from).map_err(|e| format!("kickstart teacher {dir}: {e}"))?;
+        if source.config.network != cfg.network {
+            return Err(format!(
+                "kickstart teacher {dir}: its network settings differ from this config's"
+            ));
+        }
+        let model = ActorCritic::new(obs_len, &cfg.network, cfg.seed)?;
+        let mut holder = Ppo::new(model, &cfg.ppo, cfg.seed);
+        load_parameters(from, &mut holder, &source)
+            .map_err(|e| format!("kickstart teacher {dir}: {e}"))?;
+        eprintln!(
+            "train: kickstart teacher for {}: {dir} (iteration {})",
+            curriculum::GAITS[g],
+            source.iteration
+        );
+        teachers[g] = Some(holder.model);
+    }
+    Ok(teachers)
+}
+
 fn run<const F: usize, const LEN: usize>(
     cfg: &TrainConfig,
     out: &Path,
@@ -632,6 +698,7 @@ fn run<const F: usize, const LEN: usize>(
             .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma)),
         episodes: VecDeque::new(),
         gait_scores: Default::default(),
+        teachers: load_teachers(cfg, LEN)?,
         steps_per_env: cfg.ppo.steps_per_env,
     };
     if resume {
@@ -705,6 +772,7 @@ fn run<const F: usize, const LEN: usize>(
             break;
         }
         let updates = state.iteration;
+        ppo.kickstart_coef = cfg.kickstart.coef_at(state.iteration);
         let collected = match pending.take() {
             Some(c) => c,
             None => collector.collect(&acting, updates),
@@ -795,6 +863,7 @@ fn run<const F: usize, const LEN: usize>(
         for (lin_vel, contacts_force) in gait_scores {
             row.extend([lin_vel, contacts_force]);
         }
+        row.push(stats.kickstart);
         let line: Vec<String> = row.iter().map(|v| format!("{v:.6}")).collect();
         writeln!(log, "{}", line.join(",")).map_err(err)?;
 
@@ -825,6 +894,8 @@ fn run<const F: usize, const LEN: usize>(
             action_std,
             if cfg.ppo.symmetry_coef > 0.0 {
                 format!(" | symmetry {:.4}", stats.symmetry)
+            } else if ppo.kickstart_coef > 0.0 {
+                format!(" | kickstart {:.4} (×{:.2})", stats.kickstart, ppo.kickstart_coef)
             } else {
                 String::new()
             },

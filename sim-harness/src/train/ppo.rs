@@ -202,6 +202,9 @@ pub struct Rollout {
     pub timeouts: Vec<bool>,
     /// The policy's log σ while this rollout was collected (for the KL).
     pub log_std: Vec<f32>,
+    /// Kickstarting (`kickstart` in the config): per row the mean of its gait's teacher at the
+    /// row's observation (`rows × 12`), NaN for a row whose gait has no teacher; empty without.
+    pub teacher_means: Vec<f32>,
 }
 
 impl Rollout {
@@ -217,6 +220,7 @@ impl Rollout {
             dones: Vec::new(),
             timeouts: Vec::new(),
             log_std: vec![0.0; NUM_JOINTS],
+            teacher_means: Vec::new(),
         }
     }
     pub fn clear(&mut self) {
@@ -322,6 +326,8 @@ pub struct UpdateStats {
     pub symmetry: f64,
     /// The action-mean bound loss (`ppo.bound_coef`; 0 while every mean is inside the clip).
     pub bound: f64,
+    /// The kickstart (distillation) loss (0 without teachers).
+    pub kickstart: f64,
     /// The largest |μ_j| the acting policy had in the rollout (not a mean over minibatches):
     /// beyond the action clip (10) a joint's mean has run away.
     pub action_mean_max: f64,
@@ -341,8 +347,9 @@ impl UpdateStats {
         }
     }
 
-    fn losses(&self) -> [f64; 9] {
+    fn losses(&self) -> [f64; 10] {
         [
+            self.kickstart,
             self.bound,
             self.symmetry,
             self.surrogate,
@@ -355,8 +362,9 @@ impl UpdateStats {
         ]
     }
 
-    fn losses_mut(&mut self) -> [&mut f64; 9] {
+    fn losses_mut(&mut self) -> [&mut f64; 10] {
         [
+            &mut self.kickstart,
             &mut self.bound,
             &mut self.symmetry,
             &mut self.surrogate,
@@ -390,6 +398,10 @@ pub struct Minibatch {
     /// The second half of the rows are the mirrors of the first half, in the same order (the
     /// layout `ppo.symmetry_coef` trains on; otherwise rows are in any order).
     pub mirrored_half: bool,
+    /// Kickstarting: each row's teacher mean (`rows × 12`, NaN = no teacher; empty = none) and
+    /// the loss's weight this update.
+    pub teacher_means: Vec<f32>,
+    pub kickstart_coef: f64,
 }
 
 fn gather(src: &[f32], width: usize, idx: &[usize]) -> Vec<f32> {
@@ -409,6 +421,7 @@ impl Minibatch {
         (adv, ret): (&[f32], &[f32]),
         (kl_means, kl_log_std): (&[f32], &[f32]),
         mirrored_half: bool,
+        kickstart_coef: f64,
         idx: &[usize],
     ) -> Self {
         Minibatch {
@@ -423,6 +436,12 @@ impl Minibatch {
             advantages: gather(adv, 1, idx),
             returns: gather(ret, 1, idx),
             mirrored_half,
+            teacher_means: if ro.teacher_means.is_empty() {
+                Vec::new()
+            } else {
+                gather(&ro.teacher_means, NUM_JOINTS, idx)
+            },
+            kickstart_coef,
         }
     }
 }
@@ -550,6 +569,19 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         }
     }
 
+    // Kickstart: c_k · Σ_j (μ_j − μ_teacher,j)², mean over all rows (a row without a teacher
+    // adds 0), the teacher's mean held fixed (`kickstart` in the config).
+    let mut kickstart = 0.0f64;
+    if mb.kickstart_coef > 0.0 && mb.teacher_means.len() == mu.len() {
+        for (k, (&u, &t)) in mu.iter().zip(&mb.teacher_means).enumerate() {
+            if t.is_finite() {
+                let diff = (u - t) as f64;
+                kickstart += mb.kickstart_coef * diff * diff * inv_m;
+                dmu[k] += (2.0 * mb.kickstart_coef * diff * inv_m) as f32;
+            }
+        }
+    }
+
     // Value: mean(max((V − R)², (V_old + clip(V − V_old, ±ε) − R)²)) × c_v.
     let mut dvalue = vec![0.0f32; m];
     let mut value_loss = 0.0f64;
@@ -636,6 +668,7 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
             adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
             symmetry,
             bound,
+            kickstart,
             ..UpdateStats::default()
         },
     }
@@ -681,6 +714,12 @@ pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
         dones: ro.dones.repeat(2),
         timeouts: ro.timeouts.repeat(2),
         log_std: ro.log_std.clone(),
+        // The teacher at M·o taken as M·(teacher at o): exact for a mirror-symmetric teacher.
+        teacher_means: if ro.teacher_means.is_empty() {
+            Vec::new()
+        } else {
+            cat(&ro.teacher_means, joints(&ro.teacher_means))
+        },
     }
 }
 
@@ -691,6 +730,9 @@ pub struct Ppo {
     pub adaptation_optimizer: Adam,
     pub learning_rate: f64,
     pub cfg: PpoConfig,
+    /// The kickstart loss's weight for the next update (the training loop sets it from
+    /// `KickstartConfig::coef_at`; 0 = off).
+    pub kickstart_coef: f64,
     rng: SplitMix64,
 }
 
@@ -714,6 +756,7 @@ impl Ppo {
             adaptation_optimizer,
             learning_rate: cfg.learning_rate,
             cfg: cfg.clone(),
+            kickstart_coef: 0.0,
             rng: SplitMix64::new(seed ^ 0x1f83_d9ab_fb41_bd6b),
         }
     }
@@ -795,6 +838,7 @@ impl Ppo {
                     (&adv, &ret),
                     (&kl_means, &kl_log_std),
                     paired,
+                    self.kickstart_coef,
                     chunk,
                 );
                 let g = gradients(&self.model, &batch, &c);
@@ -911,6 +955,7 @@ mod tests {
             dones: vec![false; n],
             timeouts: vec![false; n],
             log_std: vec![0.0; 12],
+            teacher_means: Vec::new(),
         };
         let ret = values;
         let stats = ppo.update(&ro, &adv, &ret, false);
@@ -954,6 +999,7 @@ mod tests {
             dones: vec![false; n],
             timeouts: vec![false; n],
             log_std: ppo.model.log_std(),
+            teacher_means: Vec::new(),
         }
     }
 
@@ -1163,6 +1209,65 @@ mod tests {
         assert!(without > 25.0, "FL hip mean {without} without the bound");
     }
 
+    /// The kickstart loss teaches each row its teacher's mean (zero advantages, so it is all there
+    /// is to learn): rows with a teacher end near it; with a zero weight the means move only by
+    /// the adaptation regression's change to the latent they read.
+    #[test]
+    fn the_kickstart_loss_pulls_the_mean_to_each_rows_teacher() {
+        let after = |coef: f64| -> (Vec<f32>, Vec<f32>, UpdateStats) {
+            let cfg = PpoConfig {
+                minibatches: 1,
+                epochs: 200,
+                schedule: "fixed".into(),
+                learning_rate: 1e-2,
+                entropy_coef: 0.0,
+                ..PpoConfig::default()
+            };
+            let mut ppo = one_frame_ppo(&cfg);
+            ppo.kickstart_coef = coef;
+            let n = 64;
+            // Two kinds of state (a flag in the first entry): the teacher wants +2 on every
+            // joint in one, and there is no teacher in the other.
+            let mut obs = random_frames(n, 9, 0.5);
+            let len = obs.len() / n;
+            for r in 0..n {
+                obs[r * len] = if r % 2 == 0 { 1.0 } else { -1.0 };
+            }
+            let privileged = vec![0.0f32; n * 2];
+            let before = ppo.model.forward(&obs, &privileged, n).means().to_vec();
+            let (mut ro, values) = acted_zero_reward_rollout(&ppo, &obs, &privileged);
+            ro.teacher_means = (0..n * 12)
+                .map(|k| if (k / 12) % 2 == 0 { 2.0 } else { f32::NAN })
+                .collect();
+            let stats = ppo.update(&ro, &vec![0.0; n], &values, false);
+            let now = ppo.model.forward(&obs, &privileged, n).means().to_vec();
+            (before, now, stats)
+        };
+        let (before, now, stats) = after(1.0);
+        assert!(stats.kickstart > 0.0);
+        let worst_taught = (0..64 * 12)
+            .filter(|k| (k / 12) % 2 == 0)
+            .map(|k| (now[k] - 2.0).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst_taught < 0.2,
+            "taught rows end {worst_taught} from the teacher"
+        );
+        let start = (0..64 * 12)
+            .filter(|k| (k / 12) % 2 == 0)
+            .map(|k| (before[k] - 2.0).abs())
+            .fold(0.0f32, f32::max);
+        assert!(start > 1.0, "the teacher must start far away ({start})");
+        let (before, now, stats) = after(0.0);
+        assert_eq!(stats.kickstart, 0.0);
+        let moved = before
+            .iter()
+            .zip(&now)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(moved < 0.05, "zero weight, zero advantages: moved {moved}");
+    }
+
     #[test]
     fn mirrored_rows_are_the_mirrors_of_the_originals() {
         use wtw_core::observation::FRAME_LEN;
@@ -1181,6 +1286,7 @@ mod tests {
             dones: vec![false; n],
             timeouts: vec![false; n],
             log_std: v(12),
+            teacher_means: v(n * 12),
         };
         let m = mirror_augmented(&ro, obs_len);
         assert_eq!(m.len(), 2 * n);

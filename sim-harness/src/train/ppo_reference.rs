@@ -114,6 +114,24 @@ fn candle_gradients(
         let bound = (excess.sqr()?.sum(1)?.mean_all()? * c.bound_coef)?;
         loss = (loss + bound)?;
     }
+    if mb.kickstart_coef > 0.0 && !mb.teacher_means.is_empty() {
+        // c_k · mean over rows of Σ_j (μ_j − t_j)², rows whose teacher is NaN masked out.
+        let has: Vec<f32> = mb
+            .teacher_means
+            .iter()
+            .map(|t| f32::from(u8::from(t.is_finite())))
+            .collect();
+        let t: Vec<f32> = mb
+            .teacher_means
+            .iter()
+            .map(|t| if t.is_finite() { *t } else { 0.0 })
+            .collect();
+        let has = Tensor::from_slice(&has, (m, NUM_JOINTS), &dev)?;
+        let t = Tensor::from_slice(&t, (m, NUM_JOINTS), &dev)?;
+        let diff = (mu.sub(&t)? * has)?;
+        let ks = (diff.sqr()?.sum(1)?.mean_all()? * mb.kickstart_coef)?;
+        loss = (loss + ks)?;
+    }
     let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
     let err = (latent - &privileged)?.sqr()?;
     let train = err.narrow(0, 0, split)?.mean_all()?;
@@ -186,9 +204,33 @@ fn learner_matches_candle_autodiff() {
         advantages: u(rows, 1.0),
         returns: u(rows, 1.0),
         mirrored_half: false,
+        teacher_means: Vec::new(),
+        kickstart_coef: 0.0,
     };
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
     check_against_candle(&model, &mb, &old_ls, &cfg);
+    // The kickstart term on top: teachers near the means, one row in four without a teacher.
+    let mut teacher: Vec<f32> = f
+        .means()
+        .iter()
+        .zip(u(rows * NUM_JOINTS, 0.6))
+        .map(|(m, e)| m + e - 0.3)
+        .collect();
+    for r in (0..rows).step_by(4) {
+        teacher[r * NUM_JOINTS..(r + 1) * NUM_JOINTS].fill(f32::NAN);
+    }
+    let mb_kick = Minibatch {
+        teacher_means: teacher,
+        kickstart_coef: 0.8,
+        ..mb.clone()
+    };
+    let g = gradients(&model, &mb_kick, &cfg);
+    assert!(
+        g.losses.kickstart > 0.01,
+        "kickstart loss {}",
+        g.losses.kickstart
+    );
+    check_against_candle(&model, &mb_kick, &old_ls, &cfg);
     // Means beyond the action clip on some joints (the actor's output bias moved by ±10.5, the
     // behaviour statistics with it): the bound term, on top of the rest.
     let mut far = model.clone();
@@ -252,6 +294,8 @@ fn learner_matches_candle_autodiff() {
         advantages: mb.advantages[..half].to_vec(),
         returns: mb.returns[..half].to_vec(),
         mirrored_half: false,
+        teacher_means: Vec::new(),
+        kickstart_coef: 0.0,
     };
     let alone = gradients(&model, &real, &cfg).losses.kl;
     assert!(
