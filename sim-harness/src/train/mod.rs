@@ -892,13 +892,15 @@ fn run<const F: usize, const LEN: usize>(
             terms[0],
             terms[1],
             action_std,
-            if cfg.ppo.symmetry_coef > 0.0 {
-                format!(" | symmetry {:.4}", stats.symmetry)
-            } else if ppo.kickstart_coef > 0.0 {
-                format!(" | kickstart {:.4} (×{:.2})", stats.kickstart, ppo.kickstart_coef)
-            } else {
-                String::new()
-            },
+            [
+                (cfg.ppo.symmetry_coef > 0.0).then(|| format!(" | symmetry {:.4}", stats.symmetry)),
+                (ppo.kickstart_coef > 0.0).then(|| {
+                    format!(" | kickstart {:.3} (×{:.2})", stats.kickstart, ppo.kickstart_coef)
+                }),
+            ]
+            .into_iter()
+            .flatten()
+            .collect::<String>(),
             stats.action_mean_max,
             coverage.join(" ")
         );
