@@ -1021,10 +1021,12 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 #[cfg(test)]
 mod tests {
     use super::{
-        carry_curricula, csv_header, diverged, migrate_log, ppo, CheckpointState, ReturnNormalizer,
+        carry_curricula, csv_header, diverged, load_teachers, migrate_log, ppo, CheckpointState,
+        ReturnNormalizer,
     };
     use crate::train::config::TrainConfig;
     use crate::train::curriculum::GridCurriculum;
+    use std::path::Path;
 
     fn state_with(curricula: Vec<GridCurriculum>, config: TrainConfig) -> CheckpointState {
         CheckpointState {
@@ -1044,6 +1046,22 @@ mod tests {
     /// `--init-from` keeps the source's curricula when they are graded alike and leaves the
     /// fresh grid otherwise (another grid size or other thresholds make the weights mean
     /// something else).
+    /// `configs/kickstart-gaits.json` names committed teachers (trot, pronk) that load with its
+    /// network settings, and nothing for pace and bound.
+    #[test]
+    fn the_kickstart_config_loads_its_committed_teachers() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let mut cfg =
+            TrainConfig::load(&Path::new(root).join("sim-harness/configs/kickstart-gaits.json"))
+                .unwrap();
+        for t in cfg.kickstart.teachers.iter_mut().filter(|t| !t.is_empty()) {
+            *t = format!("{root}/{t}");
+        }
+        let teachers = load_teachers(&cfg, 1050).unwrap();
+        let present: Vec<bool> = teachers.iter().map(Option::is_some).collect();
+        assert_eq!(present, [true, true, false, false]);
+    }
+
     #[test]
     fn init_from_carries_curricula_graded_alike() {
         let cfg = TrainConfig::default();
