@@ -572,15 +572,16 @@ mod tests {
         TrainConfig::load(std::path::Path::new(&path)).unwrap()
     }
 
-    /// The staged line (docs/training.md) is the campaign configuration with only the gait mix
-    /// and the wall limit changed: stage A trot only, stage B all four gaits with trot kept at
-    /// twice the others' share.
+    /// The staged line and the one-gait teachers (docs/training.md) are the campaign
+    /// configuration with only the gait mix and the wall limit changed: stage A trot only, stage
+    /// B all four gaits with trot kept at twice the others' share, the pace teacher pace only.
     #[test]
     fn the_staged_configs_are_the_campaign_config_with_another_gait_mix() {
         let gaits = shipped("gaits.json");
         for (name, weights) in [
             ("staged-trot.json", [0.0, 1.0, 0.0, 0.0]),
             ("staged-gaits.json", [0.2, 0.4, 0.2, 0.2]),
+            ("teacher-pace.json", [0.0, 0.0, 1.0, 0.0]),
         ] {
             let mut staged = shipped(name);
             assert_eq!(staged.commands.gait_weights, weights, "{name}");
