@@ -2,9 +2,10 @@
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
 //! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
-//! trained under. The multi-gait campaign's exports (`policies/go1-gaits`, and the symmetric
-//! line's `policies/go1-gaits-sym`) are held to their own `acceptance.json` the same way, so a
-//! change that breaks their gaits fails CI too.
+//! trained under. The multi-gait campaign's exports (`policies/go1-gaits`, the symmetric
+//! line's `policies/go1-gaits-sym` and the kickstarted line's `policies/go1-gaits-kick`) are
+//! held to their own `acceptance.json` the same way, so a change that breaks their gaits fails
+//! CI too.
 
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -72,6 +73,15 @@ fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
 #[test]
 fn the_symmetric_campaign_export_passes_its_acceptance_runs() {
     let folder = repo().join("policies/go1-gaits-sym");
+    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
+    check(&folder, &spec);
+}
+
+/// The kickstarted line (`policies/go1-gaits-kick`, leg K1: the symmetric line taught trot and
+/// pronk by one-gait teachers) is held to its own bands the same way.
+#[test]
+fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
+    let folder = repo().join("policies/go1-gaits-kick");
     let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
     check(&folder, &spec);
 }
