@@ -161,3 +161,36 @@ fn feet_are_read_after_the_last_physics_step() {
         "foot offset {at_rest} at rest, {falling} falling at {v} m/s"
     );
 }
+
+/// The log's per-gait scores count every command interval but the 1-step tail an episode's
+/// time-out cuts off (the reference's time-out is one step past a resample): with 21-step
+/// episodes and resampling every 10 steps, each env closes two 10-step intervals and a 1-step
+/// tail, and only the two full ones reach the log.
+#[test]
+fn the_logged_interval_scores_skip_the_time_out_tail() {
+    let mut cfg = TrainConfig::default();
+    cfg.env.num_envs = 2;
+    cfg.env.episode_steps = 21;
+    cfg.env.random_initial_episode_length = false;
+    cfg.env.actuator = "pd".into();
+    cfg.commands.resample_steps = 10;
+    let mut venv = VecEnv::<1, 70>::new(&cfg).unwrap();
+    venv.take_closed_intervals();
+    let actions = vec![0.0f32; 2 * NUM_JOINTS];
+    let mut timed_out = 0;
+    for _ in 0..21 {
+        let (results, _) = venv.step(&actions);
+        timed_out += results.iter().filter(|r| r.timed_out).count();
+    }
+    assert_eq!(
+        timed_out, 2,
+        "both envs time out at step 21 (standing, no fall)"
+    );
+    let logged = venv.take_closed_intervals();
+    assert_eq!(logged.len(), 4, "{logged:?}");
+    // A 1-step tail scores at most 1/10 (one step's value over the 10-step interval); a full
+    // interval of a standing robot keeps its feet still in stance (contact-velocity score ~1).
+    for (_, score) in &logged {
+        assert!(score.contacts_vel > 0.5, "{score:?}");
+    }
+}

@@ -76,8 +76,9 @@ pub struct Env<const F: usize, const LEN: usize> {
     episode_terms: [f64; NUM_TERMS],
     episode_reward: f64,
     finished: Option<EpisodeRecord>,
-    /// Finished command intervals waiting for the curriculum: (gait, cell, score).
-    pub intervals: Vec<(usize, usize, IntervalScore)>,
+    /// Finished command intervals waiting for the curriculum: (gait, cell, score, whether the
+    /// log's per-gait scores count it: not the tail an episode's time-out cuts off).
+    pub intervals: Vec<(usize, usize, IntervalScore, bool)>,
     /// Time spent since the last [`VecEnv::take_timing`]: in MuJoCo, and in `step` + `observe`
     /// altogether (timed by [`VecEnv`] around each call) [s].
     physics_s: f64,
@@ -298,10 +299,16 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.sim.set_motor_randomization(strength, offset);
     }
 
-    fn close_interval(&mut self, cfg: &TrainConfig) {
+    /// `timed_out`: the episode's time-out closes it. The reference's time-out comes one step
+    /// after the last resample (1 001 steps, resampling every 500), so it closes a 1-step tail
+    /// whose score (its sum over the full interval length) is ~0. The curriculum gets it, as the
+    /// reference's does (a failure changes no weight); the log's per-gait scores skip such
+    /// tails, which made a third of their intervals and read the scores at ~2/3.
+    fn close_interval(&mut self, cfg: &TrainConfig, timed_out: bool) {
         if self.interval_steps > 0 {
             let n = cfg.commands.resample_steps.max(1) as f64;
             let s = self.interval;
+            let tail = timed_out && self.interval_steps < cfg.commands.resample_steps;
             self.intervals.push((
                 self.gait,
                 self.cell,
@@ -311,6 +318,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                     contacts_force: s.contacts_force / n,
                     contacts_vel: s.contacts_vel / n,
                 },
+                !tail,
             ));
         }
     }
@@ -426,7 +434,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             || !state.base_pos.iter().all(|v| v.is_finite());
         let timed_out = !fell && self.episode_step >= cfg.env.episode_steps;
         if fell || timed_out {
-            self.close_interval(cfg);
+            self.close_interval(cfg, timed_out);
             let secs = (self.steps_run as f64 * 0.02).max(0.02);
             self.finished = Some(EpisodeRecord {
                 steps: self.steps_run,
@@ -440,7 +448,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                 .episode_step
                 .is_multiple_of(cfg.commands.resample_steps)
             {
-                self.close_interval(cfg);
+                self.close_interval(cfg, false);
                 self.sample_command(cfg, curricula);
             }
             if self
@@ -670,15 +678,18 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
             if let Some(r) = e.finished.take() {
                 episodes.push(r);
             }
-            for (gait, cell, score) in e.intervals.drain(..) {
+            for (gait, cell, score, logged) in e.intervals.drain(..) {
                 self.curricula[gait].update(cell, &score, &self.cfg.curriculum);
-                self.closed_intervals.push((gait, score));
+                if logged {
+                    self.closed_intervals.push((gait, score));
+                }
             }
         }
         (results, episodes)
     }
 
-    /// The command intervals closed since the last call, each with its gait index.
+    /// The command intervals closed since the last call, each with its gait index (without the
+    /// 1-step tails time-outs cut off, `Env::close_interval`).
     pub fn take_closed_intervals(&mut self) -> Vec<(usize, IntervalScore)> {
         std::mem::take(&mut self.closed_intervals)
     }
