@@ -41,7 +41,7 @@ impl Default for TrainConfig {
 /// teacher, a finished training run that learned that gait alone, and a distillation loss
 /// coef · Σ_j (μ_j − μ_teacher,j)², averaged over the rows, that pulls the policy's mean towards
 /// the teacher of each row's gait while PPO goes on. Why: one policy trained on all four gaits
-/// learns one rhythm and plays it for every gait command (docs/training.md, "The staged line"),
+/// learns one rhythm and plays it for every gait command (docs/training.md, "Trot and pace hop"),
 /// while one gait alone is learned in a few million steps; the teachers' answers tell the shared
 /// policy apart what the gaits need, which the small batch's policy gradient does not. Not in the
 /// reference. Off (no teachers) by default.

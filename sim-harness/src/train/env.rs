@@ -4,7 +4,7 @@
 //! environments and feeds actions back through `Controller::act`.
 
 use super::config::TrainConfig;
-use super::curriculum::{GridCurriculum, IntervalScore, GAITS, GAIT_TIMING};
+use super::curriculum::{GridCurriculum, IntervalScore, GAIT_TIMING};
 use super::rewards::{self, StepInputs, TERM_NAMES};
 use crate::actuator::ActuatorModel;
 use crate::model::Terrain;
@@ -705,13 +705,13 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
         t
     }
 
-    /// Gait categories in use, with their curriculum coverage.
-    pub fn coverage(&self) -> Vec<(&'static str, f64, f64)> {
+    /// Gait categories in use (index into `curriculum::GAITS`), with their curriculum coverage.
+    pub fn coverage(&self) -> Vec<(usize, f64, f64)> {
         (0..4)
             .filter(|&g| self.cfg.commands.gait_weights[g] > 0.0)
             .map(|g| {
                 (
-                    GAITS[g],
+                    g,
                     self.curricula[g].coverage(),
                     self.curricula[g].reach_vx(),
                 )

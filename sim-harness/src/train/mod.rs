@@ -195,15 +195,19 @@ fn load_group(out: &Path, g: usize, slots: &[ppo::Slot], dst: &mut [f32]) -> Res
     Ok(())
 }
 
-/// The parameters of the run in `out` into `ppo`, the action std as σ (a checkpoint written with
-/// log σ is converted). Returns whether it was converted.
-fn load_parameters(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<bool, String> {
-    let slots = ppo.model.slots.clone();
-    load_group(out, 0, &slots, &mut ppo.model.params)?;
+/// The parameters of the run in `out` into `model`, the action std as σ (a checkpoint written
+/// with log σ is converted). Returns whether it was converted.
+fn load_parameters(
+    out: &Path,
+    model: &mut ActorCritic,
+    state: &CheckpointState,
+) -> Result<bool, String> {
+    let slots = model.slots.clone();
+    load_group(out, 0, &slots, &mut model.params)?;
     if state.std_is_sigma {
         return Ok(false);
     }
-    for x in &mut ppo.model.params[ppo.model.std.range()] {
+    for x in &mut model.params[model.std.range()] {
         *x = x.exp();
     }
     Ok(true)
@@ -212,7 +216,7 @@ fn load_parameters(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result
 fn restore_checkpoint(out: &Path, ppo: &mut Ppo, state: &CheckpointState) -> Result<(), String> {
     let slots = ppo.model.slots.clone();
     let adaptation_slots = slots[..2 * ppo.model.adaptation.layers.len()].to_vec();
-    let converted = load_parameters(out, ppo, state)?;
+    let converted = load_parameters(out, &mut ppo.model, state)?;
     load_group(out, 1, &slots, &mut ppo.optimizer.m)?;
     load_group(out, 2, &slots, &mut ppo.optimizer.v)?;
     load_group(out, 3, &adaptation_slots, &mut ppo.adaptation_optimizer.m)?;
@@ -599,7 +603,7 @@ fn init_parameters(
             from.display()
         ));
     }
-    load_parameters(from, ppo, &source)?;
+    load_parameters(from, &mut ppo.model, &source)?;
     let carried = carry_curricula(&source, cfg, curricula);
     Ok(format!(
         "{} at iteration {}{}",
@@ -644,16 +648,15 @@ fn load_teachers(cfg: &TrainConfig, obs_len: usize) -> Result<[Option<ActorCriti
                 "kickstart teacher {dir}: its network settings differ from this config's"
             ));
         }
-        let model = ActorCritic::new(obs_len, &cfg.network, cfg.seed)?;
-        let mut holder = Ppo::new(model, &cfg.ppo, cfg.seed);
-        load_parameters(from, &mut holder, &source)
+        let mut model = ActorCritic::new(obs_len, &cfg.network, cfg.seed)?;
+        load_parameters(from, &mut model, &source)
             .map_err(|e| format!("kickstart teacher {dir}: {e}"))?;
         eprintln!(
             "train: kickstart teacher for {}: {dir} (iteration {})",
             curriculum::GAITS[g],
             source.iteration
         );
-        teachers[g] = Some(holder.model);
+        teachers[g] = Some(model);
     }
     Ok(teachers)
 }
@@ -871,12 +874,13 @@ fn run<const F: usize, const LEN: usize>(
             .venv
             .coverage()
             .iter()
-            .map(|(g, c, vx)| {
-                let cf = curriculum::GAITS
-                    .iter()
-                    .position(|n| n == g)
-                    .map_or(f64::NAN, |i| gait_scores[i].1);
-                format!("{g} {:.0}%/vx {vx:.1} cf {cf:.2}", c * 100.0)
+            .map(|&(g, c, vx)| {
+                format!(
+                    "{} {:.0}%/vx {vx:.1} cf {:.2}",
+                    curriculum::GAITS[g],
+                    c * 100.0,
+                    gait_scores[g].1
+                )
             })
             .collect();
         let msg = format!(
@@ -1043,9 +1047,6 @@ mod tests {
         }
     }
 
-    /// `--init-from` keeps the source's curricula when they are graded alike and leaves the
-    /// fresh grid otherwise (another grid size or other thresholds make the weights mean
-    /// something else).
     /// `configs/kickstart-gaits.json` names committed teachers (trot, pronk) that load with its
     /// network settings, and nothing for pace and bound.
     #[test]
@@ -1062,6 +1063,9 @@ mod tests {
         assert_eq!(present, [true, true, false, false]);
     }
 
+    /// `--init-from` keeps the source's curricula when they are graded alike and leaves the
+    /// fresh grid otherwise (another grid size or other thresholds make the weights mean
+    /// something else).
     #[test]
     fn init_from_carries_curricula_graded_alike() {
         let cfg = TrainConfig::default();
