@@ -24,6 +24,11 @@ for line in sys.stdin:
         "step_hz_tolerance": max(0.05, math.ceil((err + 0.03) * 100) / 100),
         "measured": f"vx {mvx:.3f}, {hz:.2f} Hz, r_cf {rcf:.3f}",
     })
+# The gait-switching scenarios a folder lists are kept: they are chosen by hand, not measured here.
+try:
+    scenarios = json.load(open(f"{folder}/acceptance.json")).get("scenarios", [])
+except FileNotFoundError:
+    scenarios = []
 doc = {
     "about": about + f" Bands set from the values measured on {datetime.date.today()} (in 'measured') "
              "by scripts/acceptance-measure.sh | scripts/acceptance-write.py.",
@@ -35,4 +40,7 @@ with open(f"{folder}/acceptance.json", "w") as out:
     out.write(f'  "about": {json.dumps(doc["about"], ensure_ascii=False)},\n')
     out.write('  "seconds": 10.0,\n  "runs": [\n')
     out.write(",\n".join("    " + json.dumps(r) for r in runs))
-    out.write("\n  ]\n}\n")
+    out.write("\n  ]")
+    if scenarios:
+        out.write(f',\n  "scenarios": {json.dumps(scenarios)}')
+    out.write("\n}\n")

@@ -2,7 +2,8 @@
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
 //! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
-//! trained under. The multi-gait campaign's exports (`policies/go1-gaits`, the symmetric
+//! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
+//! sequences) without a fall. The multi-gait campaign's exports (`policies/go1-gaits`, the symmetric
 //! line's `policies/go1-gaits-sym` and the kickstarted line's `policies/go1-gaits-kick`) are
 //! held to their own `acceptance.json` the same way, so a change that breaks their gaits fails
 //! CI too.
@@ -17,6 +18,10 @@ use wtw_sim::scenario::{CommandPatch, Scenario};
 struct Acceptance {
     seconds: f64,
     runs: Vec<Run>,
+    /// Built-in scenarios (`wtw-sim scenarios`) run whole, seed 0, that must end without a fall:
+    /// issue 12's gait switches (figure2 in place and while walking, leap, dance).
+    #[serde(default)]
+    scenarios: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -171,6 +176,20 @@ fn check(folder: &std::path::Path, spec: &PolicySpec) {
         }
         if m.r_cf < r.r_cf_min {
             failures.push(format!("{label}: r_cf {:.3} below {}", m.r_cf, r.r_cf_min));
+        }
+    }
+    for name in &acceptance.scenarios {
+        let mut cfg = RunConfig::new(Scenario::load(name).unwrap());
+        cfg.actuator = trained.actuator;
+        // As `wtw-sim run`: the scenario's own latency if it sets one, else the training delay.
+        cfg.policy_delay_s = Some(trained.action_delay_s);
+        let m = run(spec.policy().unwrap(), &cfg).unwrap().metrics;
+        eprintln!(
+            "scenario {name}: survival {:.3}, mean vx {:.3}, r_cf {:.3}",
+            m.survival, m.mean_vx, m.r_cf
+        );
+        if m.survival < 1.0 {
+            failures.push(format!("scenario {name}: survival {:.3}", m.survival));
         }
     }
     assert!(

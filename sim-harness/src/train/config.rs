@@ -48,7 +48,7 @@ impl Default for TrainConfig {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KickstartConfig {
-    /// Per gait (pronk, trot, pace, bound): the folder of a training run whose checkpoint
+    /// Per gait (pronk, trot, bound, pace, as `curriculum::GAITS`): the folder of a training run whose checkpoint
     /// teaches it (same network settings as this config), or "" for none (no loss on its rows).
     pub teachers: [String; 4],
     /// The loss's weight at iteration 0.
@@ -140,7 +140,9 @@ pub struct CommandConfig {
     pub stance_width: [f64; 2],
     pub stance_length: [f64; 2],
     pub aux_reward: [f64; 2],
-    /// Probability of each gait category: pronk, trot, pace, bound (the reference: ¼ each).
+    /// Probability of each gait category: pronk, trot, bound, pace (`curriculum::GAITS`, named
+    /// by the gait produced; the reference's code labels the last two the other way round, and
+    /// trains ¼ each).
     pub gait_weights: [f64; 4],
     /// Commands are resampled every this many steps (10 s).
     pub resample_steps: u32,
@@ -572,22 +574,34 @@ mod tests {
         TrainConfig::load(std::path::Path::new(&path)).unwrap()
     }
 
-    /// The staged line and the one-gait teachers (docs/training.md) are the campaign
+    /// The staged line and the one-gait teachers (docs/training.md) are a campaign
     /// configuration with only the gait mix and the wall limit changed: stage A trot only, stage
-    /// B all four gaits with trot kept at twice the others' share, the pace teacher pace only.
+    /// B all four gaits with trot kept at twice the others' share, each teacher its one gait
+    /// (the mirrored trot teacher on the mirrored campaign configuration).
     #[test]
     fn the_staged_configs_are_the_campaign_config_with_another_gait_mix() {
-        let gaits = shipped("gaits.json");
-        for (name, weights) in [
-            ("staged-trot.json", [0.0, 1.0, 0.0, 0.0]),
-            ("staged-gaits.json", [0.2, 0.4, 0.2, 0.2]),
-            ("teacher-pace.json", [0.0, 0.0, 1.0, 0.0]),
+        for (name, base, weights) in [
+            ("staged-trot.json", "gaits.json", [0.0, 1.0, 0.0, 0.0]),
+            ("staged-gaits.json", "gaits.json", [0.2, 0.4, 0.2, 0.2]),
+            (
+                "teacher-bound-from-trot.json",
+                "gaits.json",
+                [0.0, 0.0, 1.0, 0.0],
+            ),
+            ("teacher-bound.json", "gaits.json", [0.0, 0.0, 1.0, 0.0]),
+            ("teacher-pace.json", "gaits.json", [0.0, 0.0, 0.0, 1.0]),
+            (
+                "teacher-trot-mirror.json",
+                "gaits-mirror.json",
+                [0.0, 1.0, 0.0, 0.0],
+            ),
         ] {
+            let gaits = shipped(base);
             let mut staged = shipped(name);
             assert_eq!(staged.commands.gait_weights, weights, "{name}");
             staged.commands.gait_weights = gaits.commands.gait_weights;
             staged.run.max_wall_s = gaits.run.max_wall_s;
-            assert_eq!(staged, gaits, "{name} differs from gaits.json elsewhere");
+            assert_eq!(staged, gaits, "{name} differs from {base} elsewhere");
         }
     }
 

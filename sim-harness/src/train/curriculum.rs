@@ -6,9 +6,17 @@ use super::config::CurriculumConfig;
 use crate::rng::SplitMix64;
 use serde::{Deserialize, Serialize};
 
-/// Gait categories in the reference's order. Their names are the reference's; "pace" produces a
-/// bound and "bound" a pace (`training.md` § 3).
-pub const GAITS: [&str; 4] = ["pronk", "trot", "pace", "bound"];
+/// Gait categories in the reference's order, named by the gait each produces: the names
+/// `wtw_core::gait::GaitPreset`, `wtw-sim run --gait` and the paper use. The reference's code
+/// calls category 2 "pace" and category 3 "bound", but 2 (θ2 = 0.5: fronts against rears) is a
+/// bound and 3 (θ3 = 0.5: lefts against rights) a pace (`training.md` § 3). Until 2026-12-18
+/// this list used the reference's labels, and one-gait runs were evaluated on the gait they had
+/// not trained (docs/training.md, "The swapped labels").
+pub const GAITS: [&str; 4] = ["pronk", "trot", "bound", "pace"];
+
+/// What each category was called before it was named by its gait (the reference's labels): logs
+/// written then carry these names in their per-gait columns, and `--resume` relabels them.
+pub const REFERENCE_LABELS: [&str; 4] = ["pronk", "trot", "pace", "bound"];
 
 /// The timing offsets (θ1, θ2, θ3) each category trains on (binary phases).
 pub const GAIT_TIMING: [[f64; 3]; 4] = [
@@ -138,6 +146,21 @@ impl GridCurriculum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each category's name is the gait its timing offsets produce: training `bound` is what
+    /// `wtw-sim run --gait bound` evaluates. It failed with the reference's labels.
+    #[test]
+    fn each_category_is_named_by_the_gait_it_trains() {
+        for (name, timing) in GAITS.iter().zip(GAIT_TIMING) {
+            let preset = wtw_core::gait::GaitPreset::from_name(name).unwrap();
+            let (phase, offset, bound) = preset.offsets();
+            assert_eq!(
+                [phase, offset, bound].map(f64::from),
+                timing,
+                "category {name} trains another gait than the preset of that name"
+            );
+        }
+    }
 
     #[test]
     fn reference_grid_starts_with_25_cells_and_grows_by_neighbourhood() {

@@ -249,6 +249,12 @@ fn export_policy(out: &Path, ppo: &Ppo, cfg: &TrainConfig) -> Result<(), String>
 }
 
 fn csv_header() -> String {
+    csv_header_with(curriculum::GAITS)
+}
+
+/// The header with the per-gait columns named `gaits` (today's names, or the reference's labels
+/// an older log carries).
+fn csv_header_with(gaits: [&str; 4]) -> String {
     let mut h = vec![
         "iteration",
         "env_steps",
@@ -275,7 +281,7 @@ fn csv_header() -> String {
     .map(String::from)
     .collect::<Vec<_>>();
     h.extend(TERM_NAMES.iter().map(|n| format!("r_{n}")));
-    for g in curriculum::GAITS {
+    for g in gaits {
         h.push(format!("coverage_{g}"));
         h.push(format!("reach_vx_{g}"));
     }
@@ -296,7 +302,7 @@ fn csv_header() -> String {
     h.extend(["action_mean_max", "bound_loss"].map(String::from));
     // Added later: per gait, the recent command intervals' lin-vel and contact-force scores
     // (NaN for a gait not trained), so a gait the policy neglects shows in the log.
-    for g in curriculum::GAITS {
+    for g in gaits {
         h.push(format!("score_lin_vel_{g}"));
         h.push(format!("score_contacts_force_{g}"));
     }
@@ -529,13 +535,26 @@ fn migrate_log(path: &Path) -> Result<(), String> {
     if old == header || old.is_empty() {
         return Ok(());
     }
-    let Some(added) = header.strip_prefix(old).and_then(|r| r.strip_prefix(',')) else {
+    // Columns added since (padded with nan), under today's names or, in a log from before the
+    // categories were named by their gait, the reference's labels: the columns hold the same
+    // category either way, so only the names change.
+    let added = [curriculum::GAITS, curriculum::REFERENCE_LABELS]
+        .into_iter()
+        .map(csv_header_with)
+        .find_map(|h| {
+            if h == old {
+                return Some(0);
+            }
+            let rest = h.strip_prefix(old)?.strip_prefix(',')?;
+            Some(rest.split(',').count())
+        });
+    let Some(added) = added else {
         return Err(format!(
             "{}: its columns are not an earlier version of today's; start a new --out",
             path.display()
         ));
     };
-    let pad = ",nan".repeat(added.split(',').count());
+    let pad = ",nan".repeat(added);
     let mut migrated = header.clone();
     migrated.push('\n');
     for row in text.lines().skip(1) {
@@ -1025,8 +1044,8 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 #[cfg(test)]
 mod tests {
     use super::{
-        carry_curricula, csv_header, diverged, load_teachers, migrate_log, ppo, CheckpointState,
-        ReturnNormalizer,
+        carry_curricula, csv_header, csv_header_with, curriculum, diverged, load_teachers,
+        migrate_log, ppo, CheckpointState, ReturnNormalizer,
     };
     use crate::train::config::TrainConfig;
     use crate::train::curriculum::GridCurriculum;
@@ -1121,6 +1140,17 @@ mod tests {
         // Today's log is left as it is; a log of other columns is refused.
         migrate_log(&path).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+        // A log under the reference's category labels ("pace" for the bound column) is relabelled,
+        // its rows kept as they are.
+        let labelled = csv_header_with(curriculum::REFERENCE_LABELS);
+        assert_ne!(labelled, header);
+        let full_row = vec!["2.000000"; cols].join(",");
+        std::fs::write(&path, format!("{labelled}\n{full_row}\n")).unwrap();
+        migrate_log(&path).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            format!("{header}\n{full_row}\n")
+        );
         std::fs::write(&path, "iteration,something_else\n1,2\n").unwrap();
         let e = migrate_log(&path).unwrap_err();
         assert!(e.contains("not an earlier version"), "{e}");
