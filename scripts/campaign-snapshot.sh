@@ -5,6 +5,9 @@
 # run's repeated iterations keep their last row; the final iteration is always kept).
 #
 #   bash scripts/campaign-snapshot.sh OUT_DIR POLICY_DIR [LOG_NAME]
+#   TEACHER=1 bash scripts/campaign-snapshot.sh OUT_DIR policies/go1-teachers/GAIT
+# With TEACHER=1 only what a kickstart teacher needs is kept: checkpoint/param.wtwb, not the
+# optimiser states or envs.bin (not resumable), and no curves.png.
 set -euo pipefail
 out=$1 dest=$2 log=${3:-log.csv}
 mkdir -p "$dest"
@@ -17,6 +20,15 @@ import sys
 src, dst = sys.argv[1], sys.argv[2]
 lines = open(src).read().splitlines()
 header, rows = lines[0], lines[1:]
+# A log written before the gait categories were named by their gait carries the reference's
+# labels (its "pace" column before "bound"): relabel, as `--resume` does.
+cols = header.split(",")
+if "coverage_pace" in cols and cols.index("coverage_pace") < cols.index("coverage_bound"):
+    swap = {"pace": "bound", "bound": "pace"}
+    cols = [c.rsplit("_", 1)[0] + "_" + swap[c.rsplit("_", 1)[1]]
+            if c.rsplit("_", 1)[-1] in swap and c.startswith(("coverage_", "reach_vx_", "score_"))
+            else c for c in cols]
+    header = ",".join(cols)
 last = {}
 for r in rows:
     last[int(float(r.split(",")[0]))] = r
@@ -28,3 +40,7 @@ with open(dst, "w") as f:
         f.write(last[i] + "\n")
 print(f"{dst}: {len(keep)} of {len(its)} iterations")
 P
+if [ "${TEACHER:-0}" = 1 ]; then
+  find "$dest/checkpoint" -type f ! -name param.wtwb -delete
+  rm -f "$dest/curves.png"
+fi
