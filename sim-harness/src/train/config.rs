@@ -605,6 +605,19 @@ mod tests {
         }
     }
 
+    /// Leg K2's config is leg K1's with a teacher for every gait (and its own wall limit), so
+    /// the two legs differ in the teachers only.
+    #[test]
+    fn the_four_teacher_config_is_k1s_with_more_teachers() {
+        let k1 = shipped("kickstart-gaits.json");
+        let mut k2 = shipped("kickstart-gaits-4.json");
+        assert!(k2.kickstart.teachers.iter().all(|t| !t.is_empty()));
+        assert_eq!(k2.kickstart.teachers[0], k1.kickstart.teachers[0], "the same pronk teacher");
+        k2.kickstart.teachers = k1.kickstart.teachers.clone();
+        k2.run.max_wall_s = k1.run.max_wall_s;
+        assert_eq!(k2, k1);
+    }
+
     #[test]
     fn the_full_config_is_the_reference_and_small_differs_where_documented() {
         let full = shipped("full.json");

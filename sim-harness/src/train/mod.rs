@@ -1066,20 +1066,25 @@ mod tests {
         }
     }
 
-    /// `configs/kickstart-gaits.json` names committed teachers (trot, pronk) that load with its
-    /// network settings, and nothing for pace and bound.
+    /// `configs/kickstart-gaits.json` names committed teachers (pronk, trot) that load with its
+    /// network settings, and nothing for bound and pace; `kickstart-gaits-4.json` one per gait.
     #[test]
-    fn the_kickstart_config_loads_its_committed_teachers() {
+    fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-        let mut cfg =
-            TrainConfig::load(&Path::new(root).join("sim-harness/configs/kickstart-gaits.json"))
-                .unwrap();
-        for t in cfg.kickstart.teachers.iter_mut().filter(|t| !t.is_empty()) {
-            *t = format!("{root}/{t}");
+        for (name, expected) in [
+            ("kickstart-gaits.json", [true, true, false, false]),
+            ("kickstart-gaits-4.json", [true; 4]),
+        ] {
+            let mut cfg =
+                TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name))
+                    .unwrap();
+            for t in cfg.kickstart.teachers.iter_mut().filter(|t| !t.is_empty()) {
+                *t = format!("{root}/{t}");
+            }
+            let teachers = load_teachers(&cfg, 1050).unwrap();
+            let present: Vec<bool> = teachers.iter().map(Option::is_some).collect();
+            assert_eq!(present, expected, "{name}");
         }
-        let teachers = load_teachers(&cfg, 1050).unwrap();
-        let present: Vec<bool> = teachers.iter().map(Option::is_some).collect();
-        assert_eq!(present, [true, true, false, false]);
     }
 
     /// `--init-from` keeps the source's curricula when they are graded alike and leaves the
