@@ -29,6 +29,9 @@ try:
     scenarios = json.load(open(f"{folder}/acceptance.json")).get("scenarios", [])
 except FileNotFoundError:
     scenarios = []
+if scenarios:
+    about += (f" The scenarios listed ({', '.join(scenarios)}) must run to their end without a "
+              "fall, seed 0, at the training condition.")
 doc = {
     "about": about + f" Bands set from the values measured on {datetime.date.today()} (in 'measured') "
              "by scripts/acceptance-measure.sh | scripts/acceptance-write.py.",

@@ -14,7 +14,12 @@ mkdir -p "$dest"
 rm -rf "$dest/checkpoint"
 cp -r "$out/checkpoint" "$dest/checkpoint"
 cp "$out/checkpoint.json" "$out/config.json" "$out/policy.wtwb" "$dest/"
-[ -f "$out/curves.png" ] && cp "$out/curves.png" "$dest/"
+# curves.png is drawn again from the copied log (under today's gait names) where the binary is
+# built, else copied as the run drew it.
+sim=$(dirname "$0")/../target/release/wtw-sim
+if [ -f "$out/curves.png" ]; then
+  cp "$out/curves.png" "$dest/"
+fi
 python3 - "$out/log.csv" "$dest/$log" <<'P'
 import sys
 src, dst = sys.argv[1], sys.argv[2]
@@ -23,7 +28,8 @@ header, rows = lines[0], lines[1:]
 # A log written before the gait categories were named by their gait carries the reference's
 # labels (its "pace" column before "bound"): relabel, as `--resume` does.
 cols = header.split(",")
-if "coverage_pace" in cols and cols.index("coverage_pace") < cols.index("coverage_bound"):
+if "coverage_pace" in cols and ("coverage_bound" not in cols
+                               or cols.index("coverage_pace") < cols.index("coverage_bound")):
     swap = {"pace": "bound", "bound": "pace"}
     cols = [c.rsplit("_", 1)[0] + "_" + swap[c.rsplit("_", 1)[1]]
             if c.rsplit("_", 1)[-1] in swap and c.startswith(("coverage_", "reach_vx_", "score_"))
@@ -40,6 +46,9 @@ with open(dst, "w") as f:
         f.write(last[i] + "\n")
 print(f"{dst}: {len(keep)} of {len(its)} iterations")
 P
+if [ -f "$dest/curves.png" ] && [ -x "$sim" ]; then
+  "$sim" curves --log "$dest/$log" --out "$dest/curves.png"
+fi
 if [ "${TEACHER:-0}" = 1 ]; then
   find "$dest/checkpoint" -type f ! -name param.wtwb -delete
   rm -f "$dest/curves.png"

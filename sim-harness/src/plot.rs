@@ -345,7 +345,10 @@ pub fn write_training_curves(log_csv: &Path, png: &Path) -> Result<(), String> {
     ensure_font()?;
     let text = std::fs::read_to_string(log_csv).map_err(err)?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or("plot: empty log")?.split(',').collect();
+    // A log written under the reference's gait labels is drawn under today's names.
+    let header =
+        crate::train::curriculum::relabel_log_header(lines.next().ok_or("plot: empty log")?);
+    let header: Vec<&str> = header.split(',').collect();
     let rows: Vec<Vec<f64>> = lines
         .map(|l| {
             l.split(',')

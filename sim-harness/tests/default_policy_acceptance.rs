@@ -19,7 +19,7 @@ struct Acceptance {
     seconds: f64,
     runs: Vec<Run>,
     /// Built-in scenarios (`wtw-sim scenarios`) run whole, seed 0, that must end without a fall:
-    /// issue 12's gait switches (figure2 in place and while walking, leap, dance).
+    /// issue 12's gait switches (figure2 in place and while walking, leap, dance, demo).
     #[serde(default)]
     scenarios: Vec<String>,
 }

@@ -48,8 +48,9 @@ impl Default for TrainConfig {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KickstartConfig {
-    /// Per gait (pronk, trot, bound, pace, as `curriculum::GAITS`): the folder of a training run whose checkpoint
-    /// teaches it (same network settings as this config), or "" for none (no loss on its rows).
+    /// Per gait (pronk, trot, bound, pace, as `curriculum::GAITS`): the folder of a training
+    /// run whose checkpoint teaches it (same network settings as this config), or "" for none
+    /// (no loss on its rows).
     pub teachers: [String; 4],
     /// The loss's weight at iteration 0.
     pub coef: f64,
@@ -605,14 +606,18 @@ mod tests {
         }
     }
 
-    /// Leg K2's config is leg K1's with a teacher for every gait (and its own wall limit), so
-    /// the two legs differ in the teachers only.
+    /// Leg K2's config is leg K1's with a teacher for every gait (the trot teacher swapped for
+    /// the mirrored one, bound and pace added) and its own wall limit: the legs differ in the
+    /// teachers only.
     #[test]
-    fn the_four_teacher_config_is_k1s_with_more_teachers() {
+    fn the_four_teacher_config_is_k1s_with_a_teacher_per_gait() {
         let k1 = shipped("kickstart-gaits.json");
         let mut k2 = shipped("kickstart-gaits-4.json");
         assert!(k2.kickstart.teachers.iter().all(|t| !t.is_empty()));
-        assert_eq!(k2.kickstart.teachers[0], k1.kickstart.teachers[0], "the same pronk teacher");
+        assert_eq!(
+            k2.kickstart.teachers[0], k1.kickstart.teachers[0],
+            "the same pronk teacher"
+        );
         k2.kickstart.teachers = k1.kickstart.teachers.clone();
         k2.run.max_wall_s = k1.run.max_wall_s;
         assert_eq!(k2, k1);

@@ -18,6 +18,42 @@ pub const GAITS: [&str; 4] = ["pronk", "trot", "bound", "pace"];
 /// written then carry these names in their per-gait columns, and `--resume` relabels them.
 pub const REFERENCE_LABELS: [&str; 4] = ["pronk", "trot", "pace", "bound"];
 
+/// A training log's header with its per-gait columns under today's names. A header written
+/// under the reference's labels (its `coverage_pace` column before `coverage_bound`, or without
+/// one) has "pace" and "bound" swapped in those columns: the columns hold the same categories,
+/// so only the names change. Any other header comes back as it is.
+pub fn relabel_log_header(header: &str) -> String {
+    let cols: Vec<&str> = header.split(',').collect();
+    let at = |name: &str| cols.iter().position(|c| *c == name);
+    let legacy = match (at("coverage_pace"), at("coverage_bound")) {
+        (Some(pace), Some(bound)) => pace < bound,
+        (Some(_), None) => true,
+        _ => false,
+    };
+    if !legacy {
+        return header.to_string();
+    }
+    let prefixes = [
+        "coverage_",
+        "reach_vx_",
+        "score_lin_vel_",
+        "score_contacts_force_",
+    ];
+    cols.iter()
+        .map(|c| {
+            for p in prefixes {
+                match c.strip_prefix(p) {
+                    Some("pace") => return format!("{p}bound"),
+                    Some("bound") => return format!("{p}pace"),
+                    _ => {}
+                }
+            }
+            c.to_string()
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
 /// The timing offsets (θ1, θ2, θ3) each category trains on (binary phases).
 pub const GAIT_TIMING: [[f64; 3]; 4] = [
     [0.0, 0.0, 0.0],

@@ -523,9 +523,11 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     }
 }
 
-/// Brings a log written before columns were added up to today's header: the old header must
-/// be a prefix of today's; its rows get `nan` in the new columns (plots skip them). A log with
-/// any other header is refused rather than appended to with mismatched columns.
+/// Brings a log written before columns were added up to today's header: the old header, its
+/// per-gait columns relabelled if it carries the reference's labels
+/// (`curriculum::relabel_log_header`), must be a prefix of today's; its rows get `nan` in the
+/// new columns (plots skip them). A log with any other header is refused rather than appended
+/// to with mismatched columns.
 fn migrate_log(path: &Path) -> Result<(), String> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Ok(()); // no log yet: one is started
@@ -535,19 +537,15 @@ fn migrate_log(path: &Path) -> Result<(), String> {
     if old == header || old.is_empty() {
         return Ok(());
     }
-    // Columns added since (padded with nan), under today's names or, in a log from before the
-    // categories were named by their gait, the reference's labels: the columns hold the same
-    // category either way, so only the names change.
-    let added = [curriculum::GAITS, curriculum::REFERENCE_LABELS]
-        .into_iter()
-        .map(csv_header_with)
-        .find_map(|h| {
-            if h == old {
-                return Some(0);
-            }
-            let rest = h.strip_prefix(old)?.strip_prefix(',')?;
-            Some(rest.split(',').count())
-        });
+    let relabelled = curriculum::relabel_log_header(old);
+    let added = if relabelled == header {
+        Some(0)
+    } else {
+        header
+            .strip_prefix(relabelled.as_str())
+            .and_then(|r| r.strip_prefix(','))
+            .map(|rest| rest.split(',').count())
+    };
     let Some(added) = added else {
         return Err(format!(
             "{}: its columns are not an earlier version of today's; start a new --out",
@@ -1076,14 +1074,63 @@ mod tests {
             ("kickstart-gaits-4.json", [true; 4]),
         ] {
             let mut cfg =
-                TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name))
-                    .unwrap();
+                TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
             for t in cfg.kickstart.teachers.iter_mut().filter(|t| !t.is_empty()) {
                 *t = format!("{root}/{t}");
             }
             let teachers = load_teachers(&cfg, 1050).unwrap();
             let present: Vec<bool> = teachers.iter().map(Option::is_some).collect();
             assert_eq!(present, expected, "{name}");
+            // Each teacher trained the gait it teaches (the labels were once swapped).
+            for (g, folder) in cfg.kickstart.teachers.iter().enumerate() {
+                if folder.is_empty() {
+                    continue;
+                }
+                let text = std::fs::read_to_string(Path::new(folder).join("checkpoint.json"));
+                let state: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
+                let weight = state["config"]["commands"]["gait_weights"][g]
+                    .as_f64()
+                    .unwrap();
+                assert!(
+                    weight > 0.0,
+                    "{name}: the {} teacher {folder} never trained that gait",
+                    curriculum::GAITS[g]
+                );
+            }
+        }
+    }
+
+    /// Every training log committed under `policies/` has today's columns, or an earlier
+    /// version of them, under today's gait names: it reads as it says and `--resume` takes it.
+    #[test]
+    fn the_committed_logs_have_todays_column_names() {
+        fn logs(dir: &Path, found: &mut Vec<std::path::PathBuf>) {
+            for entry in std::fs::read_dir(dir).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_dir() {
+                    logs(&path, found);
+                } else if path.extension().is_some_and(|e| e == "csv")
+                    && path.file_name().unwrap().to_string_lossy().contains("log")
+                {
+                    found.push(path);
+                }
+            }
+        }
+        let mut found = Vec::new();
+        logs(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies"),
+            &mut found,
+        );
+        assert!(found.len() >= 5, "{found:?}");
+        let header = csv_header();
+        for path in found {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let old = text.lines().next().unwrap();
+            assert!(
+                header == old || header.starts_with(&format!("{old},")),
+                "{}: not today's column names",
+                path.display()
+            );
         }
     }
 
@@ -1120,7 +1167,8 @@ mod tests {
     }
 
     /// A resumed log from before the last columns were added is brought up to today's header
-    /// (its rows padded with nan, which plots skip), and one with foreign columns is refused.
+    /// (its rows padded with nan, which plots skip), one under the reference's gait labels is
+    /// relabelled too, and one with foreign columns is refused.
     #[test]
     fn a_resumed_older_log_is_migrated_to_todays_columns() {
         let dir = std::env::temp_dir().join(format!("wtw-migrate-{}", std::process::id()));
@@ -1146,7 +1194,7 @@ mod tests {
         migrate_log(&path).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
         // A log under the reference's category labels ("pace" for the bound column) is relabelled,
-        // its rows kept as they are.
+        // its rows kept as they are; one that also lacks the last columns is relabelled and padded.
         let labelled = csv_header_with(curriculum::REFERENCE_LABELS);
         assert_ne!(labelled, header);
         let full_row = vec!["2.000000"; cols].join(",");
@@ -1155,6 +1203,15 @@ mod tests {
         assert_eq!(
             std::fs::read_to_string(&path).unwrap(),
             format!("{header}\n{full_row}\n")
+        );
+        let short_labelled = labelled.rsplitn(3, ',').nth(2).unwrap();
+        assert!(short_labelled
+            .contains("score_lin_vel_pace,score_contacts_force_pace,score_lin_vel_bound"));
+        std::fs::write(&path, format!("{short_labelled}\n{row}\n")).unwrap();
+        migrate_log(&path).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            format!("{header}\n{row},nan,nan\n")
         );
         std::fs::write(&path, "iteration,something_else\n1,2\n").unwrap();
         let e = migrate_log(&path).unwrap_err();
