@@ -4,7 +4,8 @@
 //! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
 //! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
 //! sequences) without a fall. The multi-gait campaign's exports (`policies/go1-gaits`, the symmetric
-//! line's `policies/go1-gaits-sym` and the kickstarted line's `policies/go1-gaits-kick`) are
+//! line's `policies/go1-gaits-sym` and the kickstarted lines' `policies/go1-gaits-kick` and
+//! `policies/go1-gaits-k2`) are
 //! held to their own `acceptance.json` the same way, so a change that breaks their gaits fails
 //! CI too.
 
@@ -87,6 +88,15 @@ fn the_symmetric_campaign_export_passes_its_acceptance_runs() {
 #[test]
 fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
     let folder = repo().join("policies/go1-gaits-kick");
+    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
+    check(&folder, &spec);
+}
+
+/// Leg K2 (`policies/go1-gaits-k2`: kickstarted with a teacher per gait) is held to its own
+/// bands the same way: all four gaits on the clock, and its gait-switching scenarios.
+#[test]
+fn the_four_teacher_campaign_export_passes_its_acceptance_runs() {
+    let folder = repo().join("policies/go1-gaits-k2");
     let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
     check(&folder, &spec);
 }
