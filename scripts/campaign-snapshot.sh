@@ -17,7 +17,7 @@ cp "$out/checkpoint.json" "$out/config.json" "$out/policy.wtwb" "$dest/"
 # curves.png is drawn again from the copied log (under today's gait names) where the binary is
 # built, else copied as the run drew it.
 sim=$(dirname "$0")/../target/release/wtw-sim
-if [ -f "$out/curves.png" ]; then
+if [ -f "$out/curves.png" ] && [ ! -x "$sim" ]; then
   cp "$out/curves.png" "$dest/"
 fi
 python3 - "$out/log.csv" "$dest/$log" <<'P'
@@ -46,7 +46,7 @@ with open(dst, "w") as f:
         f.write(last[i] + "\n")
 print(f"{dst}: {len(keep)} of {len(its)} iterations")
 P
-if [ -f "$dest/curves.png" ] && [ -x "$sim" ]; then
+if [ -f "$out/curves.png" ] && [ -x "$sim" ]; then
   "$sim" curves --log "$dest/$log" --out "$dest/curves.png"
 fi
 if [ "${TEACHER:-0}" = 1 ]; then

@@ -69,36 +69,28 @@ fn the_default_policy_passes_its_acceptance_runs() {
 
 #[test]
 fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
-    let folder = repo().join("policies/go1-gaits");
-    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
-    check(&folder, &spec);
+    check_export("policies/go1-gaits");
 }
 
 /// The symmetric campaign line (`policies/go1-gaits-sym`, legs 7–8b: mirror rows with the
 /// symmetry loss, the action-mean bound) is held to its own bands the same way.
 #[test]
 fn the_symmetric_campaign_export_passes_its_acceptance_runs() {
-    let folder = repo().join("policies/go1-gaits-sym");
-    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
-    check(&folder, &spec);
+    check_export("policies/go1-gaits-sym");
 }
 
 /// The kickstarted line (`policies/go1-gaits-kick`, leg K1: the symmetric line taught trot and
 /// pronk by one-gait teachers) is held to its own bands the same way.
 #[test]
 fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
-    let folder = repo().join("policies/go1-gaits-kick");
-    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
-    check(&folder, &spec);
+    check_export("policies/go1-gaits-kick");
 }
 
 /// Leg K2 (`policies/go1-gaits-k2`: kickstarted with a teacher per gait) is held to its own
 /// bands the same way: all four gaits on the clock, and its gait-switching scenarios.
 #[test]
 fn the_four_teacher_campaign_export_passes_its_acceptance_runs() {
-    let folder = repo().join("policies/go1-gaits-k2");
-    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
-    check(&folder, &spec);
+    check_export("policies/go1-gaits-k2");
 }
 
 /// `--symmetrize` (docs/results.md, "Symmetrized inference"): the default policy's yaw drift at
@@ -138,6 +130,13 @@ fn the_symmetrized_default_policy_does_not_drift_in_yaw() {
         sym.mean_yaw_rate
     );
     assert!(sym.survival == 1.0 && sym.r_cf > 0.8 && (sym.step_frequency_hz - 3.0).abs() < 0.15);
+}
+
+/// A campaign folder's `policy.wtwb` held to the folder's `acceptance.json`.
+fn check_export(folder: &str) {
+    let folder = repo().join(folder);
+    let spec = PolicySpec::parse(folder.join("policy.wtwb").to_str().unwrap(), None).unwrap();
+    check(&folder, &spec);
 }
 
 /// Runs `folder/acceptance.json` on `spec` at its training condition; fails listing every miss.

@@ -14,10 +14,6 @@ use serde::{Deserialize, Serialize};
 /// not trained (docs/training.md, "The swapped labels").
 pub const GAITS: [&str; 4] = ["pronk", "trot", "bound", "pace"];
 
-/// What each category was called before it was named by its gait (the reference's labels): logs
-/// written then carry these names in their per-gait columns, and `--resume` relabels them.
-pub const REFERENCE_LABELS: [&str; 4] = ["pronk", "trot", "pace", "bound"];
-
 /// A training log's header with its per-gait columns under today's names. A header written
 /// under the reference's labels (its `coverage_pace` column before `coverage_bound`, or without
 /// one) has "pace" and "bound" swapped in those columns: the columns hold the same categories,

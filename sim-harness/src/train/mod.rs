@@ -1195,7 +1195,8 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
         // A log under the reference's category labels ("pace" for the bound column) is relabelled,
         // its rows kept as they are; one that also lacks the last columns is relabelled and padded.
-        let labelled = csv_header_with(curriculum::REFERENCE_LABELS);
+        // What each category was called before it was named by its gait: the reference's labels.
+        let labelled = csv_header_with(["pronk", "trot", "pace", "bound"]);
         assert_ne!(labelled, header);
         let full_row = vec!["2.000000"; cols].join(",");
         std::fs::write(&path, format!("{labelled}\n{full_row}\n")).unwrap();
