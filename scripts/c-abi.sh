@@ -17,9 +17,9 @@ assert case["name"] == "zeros"
 vals = ", ".join(repr(v) for v in case["actions_f64"])
 open(sys.argv[1], "w").write(f"static const double zero_history_actions[12] = {{{vals}}};\n")
 PY
-# Every policy shape: the published one (stand-in body), the 5-frame default, the 15-frame
-# campaign export.
-for policy in standin default gaits; do
+# Every policy shape: the published one (stand-in body), the 5-frame trot-small (the first
+# default), the 15-frame campaign export.
+for policy in standin trot-small gaits; do
   dir="$out/$policy"
   mkdir -p "$dir"
   cargo run --release -q -p wtw-capi --example record -- "$dir" "$policy"

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The main job: set up, then watch the simulated Go1 walk under the core controller with the
-# embedded default policy (policies/go1-trot-small). Without arguments: the 24 s `demo` scenario
-# (trot in place, 0.5 and 1.0 m/s, a 2 → 4 Hz sweep, high footswing, a turn, a stop), plots and
-# a rendered video (out/demo/demo.gif) in out/demo/. With arguments, they replace those defaults and go to `wtw-sim run`
+# embedded default policy (policies/go1-gaits-k2, four gaits). Without arguments: the 28 s `demo` scenario (trot
+# in place; at 0.5 m/s trot → pronk → bound → pace → trot, switched while walking; 1.0 m/s, a turn,
+# a stop), plots and a rendered video (out/demo/demo.gif) in out/demo/. With arguments, they replace those defaults and go to `wtw-sim run`
 # (e.g. --scenario trot --vx 1.0 --seconds 20 --plot out/trot, or --policy zero).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -2,9 +2,10 @@
 //! stand-in body in one blob) and `ticks.bin`, a recorded 300-tick session (gait switches, a NaN
 //! sensor fault, a reset) with the targets and status the Rust side produced for each tick.
 //!
-//! `cargo run -p wtw-capi --example record -- OUT_DIR [standin|default|gaits]`: the published
-//! shape with the stand-in body (default), the project's trained default policy (the 5-frame
-//! shape), or the multi-gait campaign's latest export (`policies/go1-gaits`, the 15-frame shape).
+//! `cargo run -p wtw-capi --example record -- OUT_DIR [standin|trot-small|gaits]`: the published
+//! shape with the stand-in body (default), the project's first trained policy
+//! (`policies/go1-trot-small`, the 5-frame shape), or a multi-gait campaign export
+//! (`policies/go1-gaits`, the 15-frame shape).
 //!
 //! `ticks.bin`: "WTWT", u32 LE count, then `count` × `Tick` (repr(C), host byte order).
 
@@ -34,7 +35,7 @@ fn main() {
     std::fs::create_dir_all(&out).unwrap();
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data");
     let blob = match std::env::args().nth(2).as_deref() {
-        Some("default") => {
+        Some("trot-small") => {
             std::fs::read(data.join("../../policies/go1-trot-small/policy.wtwb")).unwrap()
         }
         Some("gaits") => std::fs::read(data.join("../../policies/go1-gaits/policy.wtwb")).unwrap(),
@@ -51,7 +52,7 @@ fn main() {
             );
             all.to_blob().unwrap()
         }
-        Some(other) => panic!("record: {other:?}: expected standin, default or gaits"),
+        Some(other) => panic!("record: {other:?}: expected standin, trot-small or gaits"),
     };
     std::fs::write(out.join("policy.wtwb"), &blob).unwrap();
 

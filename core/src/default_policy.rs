@@ -1,4 +1,5 @@
-//! The project's trained default policy (`policies/go1-trot-small/`, see its README), embedded so
+//! The project's trained default policy (the four-gait campaign export named by [`SOURCE`], see
+//! its README), embedded so
 //! that every front end — `wtw-sim`, `wtw-go1`, firmware — can fly it without a file. One copy
 //! of the bytes for all of them.
 //!
@@ -8,15 +9,14 @@
 #[repr(C, align(64))]
 struct Aligned<T: ?Sized>(T);
 
-static BLOB: &Aligned<[u8]> =
-    &Aligned(*include_bytes!("../../policies/go1-trot-small/policy.wtwb"));
+static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!("../../policies/go1-gaits-k2/policy.wtwb"));
 
 /// The folder (from the repository root) the embedded bytes come from, with the policy's README,
 /// training log and acceptance runs. `include_bytes!` needs a literal, so the path is written
 /// twice; `the_source_folder_holds_these_bytes` (sim-harness) ties the two.
-pub const SOURCE: &str = "policies/go1-trot-small";
+pub const SOURCE: &str = "policies/go1-gaits-k2";
 
-/// The default policy's WTWB bytes (adaptation module + body, the reduced 5-frame shape).
+/// The default policy's WTWB bytes (adaptation module + body, the reduced 15-frame shape).
 pub fn wtwb() -> &'static [u8] {
     &BLOB.0
 }

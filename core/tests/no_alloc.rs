@@ -20,12 +20,12 @@ fn control_ticks_allocate_nothing_for_every_policy_type() {
     ticks_allocate_nothing(WtwPolicyF16::from_quantized(&a16, &b16).unwrap());
     let (a8, b8) = (a.to_int8(), b.to_int8());
     ticks_allocate_nothing(WtwPolicyI8::from_quantized(&a8, &b8).unwrap());
-    // The reduced trained shape (the embedded default policy's file).
+    // The reduced 5-frame shape (the first trained default, kept as the shape's fixture).
     let path = common::data("../../policies/go1-trot-small/policy.wtwb");
     let t = OwnedTensors::from_file(&path).unwrap();
     match AnyShape::load_modules(&t.source(), &t.source()).unwrap() {
         AnyShape::Small(p) => ticks_allocate_nothing(p),
-        _ => panic!("the default policy is the reduced 5-frame shape"),
+        _ => panic!("go1-trot-small is the reduced 5-frame shape"),
     }
     // The 15-frame shape (the multi-gait campaign's export).
     let path = common::data("../../policies/go1-gaits/policy.wtwb");

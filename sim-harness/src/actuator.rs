@@ -62,7 +62,17 @@ pub struct Actuators {
     /// [t−1, t−2] position errors and velocities, SDK order.
     err_hist: [[f32; NUM_JOINTS]; 2],
     vel_hist: [[f32; NUM_JOINTS]; 2],
+    /// Physics steps per network evaluation: the network's memory is its last two 5 ms steps
+    /// (the rate it was fitted at), so a finer physics step (the virtual bridge's 1 ms) holds
+    /// each output that long instead of feeding it 1 ms histories.
+    net_period: u32,
+    /// Steps since the last evaluation, and its output (without τ_ff).
+    since_eval: u32,
+    held: [f64; NUM_JOINTS],
 }
+
+/// The step the actuator network was fitted at [s] (legged_gym's 200 Hz physics).
+pub const NET_DT: f64 = 0.005;
 
 impl Actuators {
     pub fn new(model: ActuatorModel, torque_limit: f64) -> Result<Self, String> {
@@ -76,7 +86,26 @@ impl Actuators {
             net,
             err_hist: [[0.0; NUM_JOINTS]; 2],
             vel_hist: [[0.0; NUM_JOINTS]; 2],
+            net_period: 1,
+            since_eval: 0,
+            held: [0.0; NUM_JOINTS],
         })
+    }
+
+    /// Evaluates the network once per `NET_DT` when `torques` is called every `physics_dt`
+    /// (which must divide it; anything else is refused).
+    pub fn with_physics_dt(mut self, physics_dt: f64) -> Result<Self, String> {
+        let period = (NET_DT / physics_dt).round();
+        if !(period >= 1.0 && (period * physics_dt - NET_DT).abs() < 1e-9) {
+            if self.model == ActuatorModel::Net {
+                return Err(format!(
+                    "the actuator network runs every {NET_DT} s: the physics step ({physics_dt} s) must divide it"
+                ));
+            }
+            return Ok(self);
+        }
+        self.net_period = period as u32;
+        Ok(self)
     }
 
     pub fn model(&self) -> ActuatorModel {
@@ -97,6 +126,40 @@ impl Actuators {
     pub fn reset(&mut self) {
         self.err_hist = [[0.0; NUM_JOINTS]; 2];
         self.vel_hist = [[0.0; NUM_JOINTS]; 2];
+        self.since_eval = 0;
+    }
+
+    /// One network step: its output into `held`, and the errors and rates into its memory.
+    fn evaluate(
+        &mut self,
+        net: &ActuatorNet<'static>,
+        t: &JointTargets,
+        q: &[f64; NUM_JOINTS],
+        qd: &[f64; NUM_JOINTS],
+    ) {
+        for j in 0..NUM_JOINTS {
+            let e = (q[j] - t.q_des[j] as f64) as f32;
+            let v = qd[j] as f32;
+            let x = [
+                e,
+                self.err_hist[0][j],
+                self.err_hist[1][j],
+                v,
+                self.vel_hist[0][j],
+                self.vel_hist[1][j],
+            ];
+            let mut y = [0.0f32; 1];
+            // Input length is fixed by the types; an error cannot happen here.
+            self.held[j] = if net.forward(&x, &mut y).is_ok() {
+                y[0] as f64
+            } else {
+                0.0
+            };
+            self.err_hist[1][j] = self.err_hist[0][j];
+            self.err_hist[0][j] = e;
+            self.vel_hist[1][j] = self.vel_hist[0][j];
+            self.vel_hist[0][j] = v;
+        }
     }
 
     /// Torques [N·m], SDK order, clipped to ±torque_limit, for joint state q/qd (SDK order).
@@ -107,41 +170,22 @@ impl Actuators {
         qd: &[f64; NUM_JOINTS],
     ) -> [f64; NUM_JOINTS] {
         let lim = self.torque_limit;
-        let mut tau = [0.0; NUM_JOINTS];
-        match (self.model, self.net) {
+        let tau = match (self.model, self.net) {
             (ActuatorModel::Net, Some(net)) => {
-                for j in 0..NUM_JOINTS {
-                    let e = (q[j] - t.q_des[j] as f64) as f32;
-                    let v = qd[j] as f32;
-                    let x = [
-                        e,
-                        self.err_hist[0][j],
-                        self.err_hist[1][j],
-                        v,
-                        self.vel_hist[0][j],
-                        self.vel_hist[1][j],
-                    ];
-                    let mut y = [0.0f32; 1];
-                    // Input length is fixed by the types; an error cannot happen here.
-                    let out = if net.forward(&x, &mut y).is_ok() {
-                        y[0] as f64
-                    } else {
-                        0.0
-                    };
-                    tau[j] = out + t.tau_ff[j] as f64;
-                    self.err_hist[1][j] = self.err_hist[0][j];
-                    self.err_hist[0][j] = e;
-                    self.vel_hist[1][j] = self.vel_hist[0][j];
-                    self.vel_hist[0][j] = v;
+                if self.since_eval == 0 {
+                    self.evaluate(net, t, q, qd);
                 }
+                self.since_eval = (self.since_eval + 1) % self.net_period;
                 // The damping safe state (kp = 0) is not what the network was fitted to: use
                 // the drivers' law there so a fault still means "sink slowly".
                 if t.is_damping() {
-                    tau = pd(t, q, qd);
+                    pd(t, q, qd)
+                } else {
+                    std::array::from_fn(|j| self.held[j] + t.tau_ff[j] as f64)
                 }
             }
-            _ => tau = pd(t, q, qd),
-        }
+            _ => pd(t, q, qd),
+        };
         tau.map(|x| {
             if x.is_finite() {
                 x.clamp(-lim, lim)
@@ -178,6 +222,38 @@ mod tests {
         }
         // A target above q must push q up (positive torque), like kp·0.1 = 2 N·m roughly.
         assert!(tau.iter().all(|&x| x > 0.2 && x < 10.0), "{tau:?}");
+    }
+
+    /// At a 1 ms physics step the network still sees 5 ms histories: five calls give the
+    /// torque one call gives at 5 ms, held, and the next evaluation comes on the sixth.
+    #[test]
+    fn a_finer_physics_step_holds_the_network_output_for_its_5_ms() {
+        let mut t = JointTargets::damping(0.5);
+        t.kp = [20.0; NUM_JOINTS];
+        t.q_des = [0.1; NUM_JOINTS];
+        let (q0, q1) = ([0.0; NUM_JOINTS], [0.05; NUM_JOINTS]);
+        let qd = [0.0; NUM_JOINTS];
+        let mut coarse = Actuators::new(ActuatorModel::Net, 33.5)
+            .unwrap()
+            .with_physics_dt(0.005)
+            .unwrap();
+        let mut fine = Actuators::new(ActuatorModel::Net, 33.5)
+            .unwrap()
+            .with_physics_dt(0.001)
+            .unwrap();
+        let first = coarse.torques(&t, &q0, &qd);
+        assert_eq!(fine.torques(&t, &q0, &qd), first);
+        for _ in 0..4 {
+            // The state moves within the 5 ms; the held output does not.
+            assert_eq!(fine.torques(&t, &q1, &qd), first);
+        }
+        let second = coarse.torques(&t, &q1, &qd);
+        assert_ne!(second, first);
+        assert_eq!(fine.torques(&t, &q1, &qd), second);
+        assert!(Actuators::new(ActuatorModel::Net, 33.5)
+            .unwrap()
+            .with_physics_dt(0.002)
+            .is_err());
     }
 
     #[test]

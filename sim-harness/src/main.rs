@@ -130,6 +130,10 @@ struct BridgeArgs {
     /// PowerProtect-like level 1-10 (the WTW bridge: 9; 10 = off).
     #[arg(long, default_value_t = 9)]
     power_level: u8,
+    /// The drives: `pd` (the command's PD law) or `net` (the WTW actuator network, fitted to a
+    /// real Go1; what the campaign policies trained on).
+    #[arg(long, default_value = "pd")]
+    actuator: String,
     /// State (bridge → runner) latency, jitter [ms], loss, duplicate, reorder probabilities.
     #[arg(long, default_value_t = 0.0)]
     state_latency_ms: f64,
@@ -488,6 +492,7 @@ fn bridge(args: &BridgeArgs) -> Result<(), String> {
     cfg.physics_dt = 1.0 / args.physics_hz;
     cfg.watchdog_ms = args.watchdog_ms;
     cfg.power_level = args.power_level;
+    cfg.actuator = wtw_sim::actuator::ActuatorModel::parse(&args.actuator)?;
     cfg.seed = args.seed;
     cfg.record_trace = args.plot.is_some();
     cfg.progress = !args.json && std::io::IsTerminal::is_terminal(&std::io::stderr());

@@ -13,8 +13,8 @@ use wtw_core::weights::owned::OwnedTensors;
 /// The published WTW adaptation module, used with a body file that has none of its own.
 pub const DEFAULT_ADAPTATION: &str = "tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors";
 
-/// The trained default policy (`policies/go1-trot-small/`, see its README): a WTWB blob, the
-/// core's embedded copy (the same bytes `wtw-go1 run --policy default` flies).
+/// The trained default policy (`wtw_core::default_policy::SOURCE`, see its README): a WTWB blob,
+/// the core's embedded copy (the same bytes `wtw-go1 run --policy default` flies).
 pub fn default_policy() -> &'static [u8] {
     wtw_core::default_policy::wtwb()
 }
@@ -246,7 +246,7 @@ impl PolicySpec {
     pub fn disclaimer(&self) -> &'static str {
         match self {
             PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
-            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained trot policy (policies/go1-trot-small, 5-frame history; trained in MuJoCo only, never on a robot).",
+            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained four-gait policy (policies/go1-gaits-k2, 15-frame history; trained in MuJoCo only, never on a robot; short of the paper's figures, see docs/results.md).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }

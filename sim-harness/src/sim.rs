@@ -285,7 +285,8 @@ impl RobotSim {
         let delay_steps = (options.action_delay_s / options.physics_dt).round() as u64;
         let mut sim = RobotSim {
             data,
-            actuators: Actuators::new(options.actuator, options.torque_limit)?,
+            actuators: Actuators::new(options.actuator, options.torque_limit)?
+                .with_physics_dt(options.physics_dt)?,
             // Its own stream, distinct from anything else seeded with `seed` (the training
             // env's randomisation draws use the same seed).
             rng: SplitMix64::new(options.seed ^ NOISE_STREAM),

@@ -2,7 +2,9 @@
 //! robot bridge over real LCM sockets in a private network namespace, and the unmodified robot
 //! runner (`wtw-go1 run --policy default`, the embedded default policy) flies it. Every check is
 //! made from the bridge's summary (what the robot did, from the simulator's truth) and the
-//! runner's report. Runs in real time: each test lasts its RC script's length.
+//! runner's report. The bridge's drives and command latency are the default policy's training
+//! condition (its actuator model and action delay). Runs in real time: each test lasts its RC
+//! script's length.
 //!
 //! `wtw-go1` is found beside this package's `wtw-sim` binary: `cargo test --workspace` builds
 //! both into the same folder.
@@ -33,9 +35,33 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The runner's own share of the delay from a state to its command taking effect: the state's
+/// age at the tick (up to one 2 ms bridge period) and the step (~0.1 ms) [ms].
+const RUNNER_DELAY_MS: f64 = 2.0;
+
+/// Bridge flags that fly the default policy at its training condition: its actuator model as
+/// the drives, and its action delay, less the runner's share, as command latency.
+fn training_condition_of_the_default() -> Vec<String> {
+    let trained = wtw_sim::policy::PolicySpec::parse("default", None)
+        .unwrap()
+        .trained()
+        .expect("the default policy names its training condition");
+    let actuator = serde_json::to_value(trained.actuator).unwrap();
+    vec![
+        "--actuator".into(),
+        actuator.as_str().unwrap().into(),
+        "--cmd-latency-ms".into(),
+        format!(
+            "{}",
+            (trained.action_delay_s * 1e3 - RUNNER_DELAY_MS).max(0.0)
+        ),
+    ]
+}
+
 fn spawn_bridge(rc: &str, extra: &[&str]) -> Child {
     Command::new(wtw_sim())
         .args(["bridge", "--rc", rc, "--json"])
+        .args(training_condition_of_the_default())
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -153,17 +179,27 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     let trot = phase(&s, "trot_in_place");
     assert_eq!(trot["gait"], "trot");
     assert!(f(trot, "mean_vx").abs() < 0.2);
-    // vx 0.5 m/s from the stick (3.5·ly): measured 0.60 here; the band is the regression guard.
+    // vx 0.5 m/s from the stick (3.5·ly): measured 0.58 here; the band is the regression guard.
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
     let vx = f(walk, "mean_vx");
     assert!((0.35..0.8).contains(&vx), "walk vx {vx}");
     assert!(f(walk, "mean_vy").abs() < 0.1);
-    // B asks for a pronk: the default policy was trained to trot only and stands instead (the
-    // gait changes, it does not pronk; docs/results.md). A policy that pronks passes too.
-    let pronk = phase(&s, "pronk_button");
-    assert_ne!(pronk["gait"], "trot", "the gait button reached the policy");
-    assert!(f(pronk, "damping_fraction") == 0.0);
+    // B, X, Y: the gait buttons switch the gait while walking (the feet's contacts name the
+    // gait), near the commanded 3 Hz, and it keeps walking forward. Bands from runs of the
+    // four-gait default with a margin: step rates 2.3–3.1 Hz (the bound right after the pronk
+    // is the slowest and varies most from run to run, 2.27–3.06 Hz and 0.12–0.48 m/s).
+    for (button_phase, gait) in [
+        ("pronk_button", "pronk"),
+        ("bound_button", "bound"),
+        ("pace_button", "pace"),
+    ] {
+        let p = phase(&s, button_phase);
+        assert_eq!(p["gait"], gait, "{button_phase}: {p}");
+        assert!((2.0..4.0).contains(&f(p, "step_hz")), "{button_phase}: {p}");
+        assert!(f(p, "mean_vx") > 0.05, "{button_phase}: {p}");
+        assert!(f(p, "damping_fraction") == 0.0);
+    }
     let back = phase(&s, "trot_button");
     assert_eq!(back["gait"], "trot");
     assert!((0.35..0.8).contains(&f(back, "mean_vx")));
@@ -261,8 +297,9 @@ fn lossy_duplicating_reordering_state_link_walks_on_newest_state_only() {
         "lossy",
         "walk",
         &[
+            // The walk and the pronk (the bound that follows is not part of this drill).
             "--seconds",
-            "14.5",
+            "13.5",
             "--state-loss",
             "0.2",
             "--state-duplicate",
@@ -337,9 +374,17 @@ fn a_killed_runner_leaves_the_stock_bridge_holding_and_a_watchdog_bridge_damping
         trip - last
     );
     assert_eq!(w["watchdog_trips"], 1);
+    // Damped, the trunk sinks to the ground. (The stock bridge's hold is no safety net either:
+    // whether a held mid-stride target keeps the trunk up depends on the stride — trot-small's
+    // did, the four-gait default's tipped the robot over within a second — so its height is
+    // printed, not asserted.)
     let sunk = f(phase(&w, "runner_killed"), "mean_height");
-    let held = f(killed, "mean_height");
-    assert!(sunk < held - 0.05, "damped trunk {sunk} m vs held {held} m");
+    eprintln!(
+        "after the kill: stock bridge trunk {:.3} m (fell at {}), watchdog bridge {sunk:.3} m",
+        f(killed, "mean_height"),
+        s["fell_at"]
+    );
+    assert!(sunk < 0.15, "damped trunk at {sunk} m");
 }
 
 /// An operator sequence from a data file (the `stride` scenario), bound to d-pad up: it runs

@@ -3,11 +3,10 @@
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
 //! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
 //! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
-//! sequences) without a fall. The multi-gait campaign's exports (`policies/go1-gaits`, the symmetric
-//! line's `policies/go1-gaits-sym` and the kickstarted lines' `policies/go1-gaits-kick` and
-//! `policies/go1-gaits-k2`) are
-//! held to their own `acceptance.json` the same way, so a change that breaks their gaits fails
-//! CI too.
+//! sequences) without a fall. The first default (`policies/go1-trot-small`) and the multi-gait
+//! campaign's other exports (`policies/go1-gaits`, the symmetric line's `policies/go1-gaits-sym`
+//! and the kickstarted line's `policies/go1-gaits-kick`) are held to their own `acceptance.json`
+//! the same way, so a change that breaks their gaits fails CI too.
 
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -67,6 +66,13 @@ fn the_default_policy_passes_its_acceptance_runs() {
     );
 }
 
+/// The first default (`policies/go1-trot-small`, trot only, PD at 20 ms) stays guarded: it is
+/// the 5-frame shape's fixture and the `--symmetrize` test's policy.
+#[test]
+fn the_first_default_trot_small_passes_its_acceptance_runs() {
+    check_export("policies/go1-trot-small");
+}
+
 #[test]
 fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
     check_export("policies/go1-gaits");
@@ -86,21 +92,16 @@ fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
     check_export("policies/go1-gaits-kick");
 }
 
-/// Leg K2 (`policies/go1-gaits-k2`: kickstarted with a teacher per gait) is held to its own
-/// bands the same way: all four gaits on the clock, and its gait-switching scenarios.
-#[test]
-fn the_four_teacher_campaign_export_passes_its_acceptance_runs() {
-    check_export("policies/go1-gaits-k2");
-}
-
-/// `--symmetrize` (docs/results.md, "Symmetrized inference"): the default policy's yaw drift at
-/// a zero command (+0.06 rad/s measured) is gone once it runs mirror-equivariant, and it still
+/// `--symmetrize` (docs/results.md, "Symmetrized inference"): the trot-small policy's yaw drift
+/// at a zero command (+0.06 rad/s measured) is gone once it runs mirror-equivariant, and it still
 /// trots; without the wrapper the drift is there, so the test would notice a wrapper that does
-/// nothing.
+/// nothing. (trot-small, the first default, because it drifts: the mirror-trained campaign
+/// exports drift much less to begin with.)
 #[test]
-fn the_symmetrized_default_policy_does_not_drift_in_yaw() {
+fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
+    let file = repo().join("policies/go1-trot-small/policy.wtwb");
     let in_place = |symmetrize: bool| {
-        let spec = PolicySpec::parse("default", None)
+        let spec = PolicySpec::parse(file.to_str().unwrap(), None)
             .unwrap()
             .symmetrized(symmetrize);
         let trained = spec.trained().unwrap();

@@ -45,16 +45,23 @@ fn training_model_filters_self_collisions_and_changes_the_cone() {
     assert_eq!(mf.opt().tolerance, 1e-8);
 }
 
-/// The default policy (trained on the full model), 8 s of trot at vx 0.5 with its 20 ms
-/// training delay, on both models: survival and the tracking metrics within a few hundredths
-/// (measured: r_vx 0.975 / 0.976, r_wz 0.957 / 0.947, mean vx 0.531 / 0.529 over 20 s).
+/// A policy trained on the full model (`policies/go1-trot-small`, the first default), 8 s of
+/// trot at vx 0.5 at its training condition (PD, 20 ms), on both models: survival and the
+/// tracking metrics within a few hundredths (measured: r_vx 0.975 / 0.976, r_wz 0.957 / 0.947,
+/// mean vx 0.531 / 0.529 over 20 s).
 #[test]
 fn the_same_policy_scores_alike_on_both_models() {
-    let spec = PolicySpec::parse("default", None).unwrap();
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../policies/go1-trot-small/policy.wtwb"
+    );
+    let spec = PolicySpec::parse(file, None).unwrap();
+    let trained = spec.trained().unwrap();
     let metrics = |physics: PhysicsModel| {
         let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
         cfg.seconds = Some(8.0);
-        cfg.action_delay_s = Some(0.02);
+        cfg.actuator = trained.actuator;
+        cfg.action_delay_s = Some(trained.action_delay_s);
         cfg.overrides = CommandPatch {
             vx: Some(0.5),
             ..CommandPatch::default()

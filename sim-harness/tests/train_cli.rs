@@ -240,11 +240,23 @@ fn the_embedded_default_policy_loads_and_runs() {
     let (ok, stdout, stderr) = wtw_sim(&["run", "--scenario", "stand", "--seconds", "1", "--json"]);
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("policy default"), "{stdout}");
-    // The default policy's file carries its training condition (PD, 20 ms: its config.json),
-    // and the run took it.
+    // The default policy's file carries its training condition (its folder's config.json says
+    // which), and the run took it.
+    let config: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+                .join(wtw_core::default_policy::SOURCE)
+                .join("config.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
     let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
-    assert_eq!(last["action_delay_s"].as_f64(), Some(0.02), "{last}");
-    assert_eq!(last["actuator"].as_str(), Some("pd"), "{last}");
+    assert_eq!(
+        last["action_delay_s"], config["env"]["action_delay_s"],
+        "{last}"
+    );
+    assert_eq!(last["actuator"], config["env"]["actuator"], "{last}");
 }
 
 /// `ppo.overlap` (the next rollout during the update, one update old): runs, logs its iterations

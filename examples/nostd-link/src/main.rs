@@ -1,6 +1,7 @@
 //! Runs 50 controller ticks on a standing robot with weights embedded in the binary — with the
 //! published WTW shape (the stand-in body), the project's trained default policy (the core's
-//! `default-policy` blob, 5 frames) and the multi-gait campaign's export (15 frames) — prints the
+//! `default-policy` blob, 15 frames) and the first trained policy, `policies/go1-trot-small`
+//! (the reduced 5-frame shape) — prints the
 //! first joint targets of each, and exits 0 only if every target was finite, within limits and not the safe state.
 //! The blob's tensor shapes pick the policy type (`AnyShape`, fixed sizes, no heap). No std,
 //! no heap, no libc: the entry point, `memcpy`/`memset` and the exit are written here.
@@ -19,15 +20,16 @@ static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), 
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
 /// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy, 2: the
-/// multi-gait campaign's 15-frame export).
+/// 5-frame trot-small).
 static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 3] =
     [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
 static mut CONTROLLER: [MaybeUninit<Controller<AnyShape<'static>, 30>>; 3] =
     [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
 
-/// The 15-frame shape, as the trainer exports it (`policies/go1-gaits`).
-static GAITS: &Aligned<[u8]> =
-    &Aligned(*include_bytes!("../../../policies/go1-gaits/policy.wtwb"));
+/// The reduced 5-frame shape (`policies/go1-trot-small`, the first default), so the link proof
+/// covers every trained shape.
+static TROT_SMALL: &Aligned<[u8]> =
+    &Aligned(*include_bytes!("../../../policies/go1-trot-small/policy.wtwb"));
 
 core::arch::global_asm!(
     ".globl _start",
@@ -105,7 +107,7 @@ fn run(out: &mut Stdout) -> i32 {
     if code != 0 {
         return code;
     }
-    fly(out, 2, "15-frame gaits policy", &GAITS.0)
+    fly(out, 2, "5-frame trot-small policy", &TROT_SMALL.0)
 }
 
 /// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and

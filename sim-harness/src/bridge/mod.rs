@@ -15,7 +15,8 @@
 //!   and injected faults; latency, jitter, loss, duplication and reordering per direction
 //!   ([`link`]).
 //!
-//! Physics runs at 1 kHz under the drives' PD law (two MuJoCo steps per bridge tick). The run
+//! Physics runs at 1 kHz under the drives' PD law (two MuJoCo steps per bridge tick), or under
+//! the WTW actuator network (`actuator`, evaluated every 5 ms as it was fitted). The run
 //! ends with a [`BridgeSummary`]: survival, command statistics, the latency the bridge sees
 //! (state publish → the next command), and one entry per script phase measured from the
 //! simulator's truth.
@@ -23,6 +24,7 @@
 pub mod link;
 pub mod rc_script;
 
+use crate::actuator::ActuatorModel;
 use crate::metrics::{classify_gait, step_frequency, Percentiles};
 use crate::model::Terrain;
 use crate::runner::{TraceTick, CONTACT_FORCE_N, FALL_TILT};
@@ -64,6 +66,11 @@ pub struct BridgeConfig {
     pub command_link: LinkFaults,
     /// PowerProtect level 1–10 (the WTW bridge uses 9); 10 = no limit beyond the torque clip.
     pub power_level: u8,
+    /// How the drives turn each command into torque: the PD law the command asks for, or the
+    /// WTW actuator network (fitted to a real Go1's drives at kp 20 / kd 0.5; damping commands
+    /// still get the PD law). A policy trained on the network flies its training condition
+    /// only with it.
+    pub actuator: ActuatorModel,
     pub terrain: Terrain,
     pub seed: u64,
     /// Record a trace for plots.
@@ -82,6 +89,7 @@ impl BridgeConfig {
             state_link: LinkFaults::default(),
             command_link: LinkFaults::default(),
             power_level: 9,
+            actuator: ActuatorModel::Pd,
             terrain: Terrain::default(),
             seed: 0,
             record_trace: false,
@@ -128,6 +136,8 @@ pub struct BridgeSummary {
     pub fell_at: Option<f64>,
     pub seconds: f64,
     pub ticks: u64,
+    /// The drives' model the run used.
+    pub actuator: ActuatorModel,
     /// Ticks that started more than one bridge period late (the machine could not keep up).
     pub late_ticks: u64,
     pub commands_received: u64,
@@ -275,6 +285,7 @@ fn run_checked(
         &cfg.terrain,
         SimOptions {
             physics_dt: cfg.physics_dt,
+            actuator: cfg.actuator,
             seed: cfg.seed,
             ..SimOptions::default()
         },
@@ -515,6 +526,7 @@ fn run_checked(
         fell_at,
         seconds,
         ticks: n_ticks,
+        actuator: cfg.actuator,
         late_ticks,
         commands_received: arrivals.len() as u64,
         commands_undecodable: undecodable,

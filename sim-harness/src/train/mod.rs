@@ -793,6 +793,11 @@ fn run<const F: usize, const LEN: usize>(
         }
         let updates = state.iteration;
         ppo.kickstart_coef = cfg.kickstart.coef_at(state.iteration);
+        if ppo.kickstart_coef == 0.0 {
+            // The weight never rises again (`coef_at` does not increase), so the teachers'
+            // forward passes would only cost time from here on.
+            collector.teachers = Default::default();
+        }
         let collected = match pending.take() {
             Some(c) => c,
             None => collector.collect(&acting, updates),
