@@ -142,7 +142,7 @@ pub fn fault_code(f: Option<Fault>) -> i32 {
 
 /// The opaque handle. Field order matters: the controller (which borrows the blob) drops first.
 /// The blob may hold either policy shape the project uses — the published WTW one (30 × 70
-/// history) or the reduced one the trainer exports (5 frames; the embedded default policy) —
+/// history) or the reduced ones the trainer exports (5 or 15 frames; the embedded default is 15) —
 /// and the blob's tensor shapes decide (fixed-size types, no heap at run time).
 pub struct WtwController {
     controller: Controller<AnyShape<'static>, 30>,

@@ -117,9 +117,12 @@ impl Actuators {
         [self.err_hist, self.vel_hist]
     }
 
-    /// Restores a [`Actuators::memory`].
+    /// Restores a [`Actuators::memory`]. The next call evaluates the network (a snapshot keeps
+    /// the 5 ms histories, not the position within a hold: exact at the training model's 5 ms
+    /// step, where every call evaluates).
     pub fn set_memory(&mut self, m: [[[f32; NUM_JOINTS]; 2]; 2]) {
         [self.err_hist, self.vel_hist] = m;
+        self.since_eval = 0;
     }
 
     /// Clears the network's memory (the sim does at reset).

@@ -124,7 +124,7 @@ struct BridgeArgs {
     /// bridge, which holds the last command forever.
     #[arg(long)]
     watchdog_ms: Option<f64>,
-    /// Physics rate [Hz] (a multiple of the bridge's 500 Hz).
+    /// Physics rate [Hz] (a multiple of the bridge's 500 Hz; of 1000 Hz with `--actuator net`).
     #[arg(long, default_value_t = 1000.0)]
     physics_hz: f64,
     /// PowerProtect-like level 1-10 (the WTW bridge: 9; 10 = off).
@@ -168,7 +168,7 @@ struct BridgeArgs {
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 struct PolicyArgs {
-    /// `default` (the project's trained trot policy, embedded), `zero` (every action 0: the
+    /// `default` (the project's trained four-gait policy, embedded), `zero` (every action 0: the
     /// default pose under PD; stands, does not walk), or a weights file (blob/safetensors/.jit):
     /// a WTW body, or a whole policy with adaptation.* and body.* (WTW or the small trained shape).
     #[arg(long, default_value = "default")]
@@ -513,9 +513,11 @@ fn bridge(args: &BridgeArgs) -> Result<(), String> {
     };
     cfg.validate()?;
     eprintln!(
-        "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s); start `wtw-go1 run --policy default` beside it",
+        "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s), drives {:?}, command latency {} ms; start `wtw-go1 run --policy default` beside it (its training condition: --actuator net --cmd-latency-ms 28)",
         args.rc,
-        cfg.seconds.unwrap_or(cfg.script.seconds)
+        cfg.seconds.unwrap_or(cfg.script.seconds),
+        args.actuator,
+        args.cmd_latency_ms
     );
     let (summary, trace) = run_bridge(&cfg)?;
     let json = serde_json::to_string(&summary).map_err(|e| e.to_string())?;

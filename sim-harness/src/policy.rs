@@ -281,6 +281,18 @@ mod tests {
         }
     }
 
+    /// The default's disclaimer names the folder the embedded bytes come from (it is written
+    /// out, so a switch of the default must change it too).
+    #[test]
+    fn the_default_disclaimer_names_the_embedded_folder() {
+        let spec = PolicySpec::parse("default", None).unwrap();
+        assert!(
+            spec.disclaimer().contains(wtw_core::default_policy::SOURCE),
+            "{}",
+            spec.disclaimer()
+        );
+    }
+
     #[test]
     fn the_training_condition_round_trips_through_a_blob() {
         for (delay, actuator) in [(0.02, ActuatorModel::Pd), (0.03, ActuatorModel::Net)] {

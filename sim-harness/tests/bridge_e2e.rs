@@ -36,7 +36,8 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// The runner's own share of the delay from a state to its command taking effect: the state's
-/// age at the tick (up to one 2 ms bridge period) and the step (~0.1 ms) [ms].
+/// age at the tick (up to one 2 ms bridge period) and the step (~0.1 ms) [ms]. (The actuator
+/// network's 5 ms hold adds 0–4 ms more, as the training model's 5 ms step adds up to 5.)
 const RUNNER_DELAY_MS: f64 = 2.0;
 
 /// Bridge flags that fly the default policy at its training condition: its actuator model as
@@ -152,8 +153,8 @@ fn f(v: &Value, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
 }
 
-/// The operator run: R2, R2, stick forward 5 s, a gait button, back to trot, faster
-/// steps, sticks to zero, R2 to the default pose.
+/// The operator run: R2, R2, stick forward 5 s, the pronk, bound and pace buttons, back
+/// to trot, faster steps, sticks to zero, R2 to the default pose.
 #[test]
 fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     if !common::enter_netns("the_runner_flies_the_virtual_go1_through_the_operator_sequence") {

@@ -116,6 +116,12 @@ fn negative_numbers_are_values_and_bad_values_are_named() {
         (&["run", "--drop-prob", "-0.1"][..], "drop probability"),
         (&["bridge", "--state-latency-ms", "-1"][..], "latency"),
         (&["bridge", "--physics-hz", "-1000"][..], "physics-hz"),
+        (&["bridge", "--actuator", "hydraulic"][..], "actuator"),
+        // The actuator network runs every 5 ms: 1.5 kHz physics cannot hold it.
+        (
+            &["bridge", "--actuator", "net", "--physics-hz", "1500"][..],
+            "actuator net",
+        ),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
             .args(args)

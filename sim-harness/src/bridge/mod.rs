@@ -263,6 +263,16 @@ impl BridgeConfig {
                 cfg.physics_dt
             ));
         }
+        if cfg.actuator == ActuatorModel::Net {
+            let per_eval = crate::actuator::NET_DT / cfg.physics_dt;
+            if (per_eval - per_eval.round()).abs() > 1e-9 {
+                return Err(format!(
+                    "--actuator net runs every {} s: the physics step ({} s) must divide it (e.g. --physics-hz 1000)",
+                    crate::actuator::NET_DT,
+                    cfg.physics_dt
+                ));
+            }
+        }
         if let Some(w) = cfg.watchdog_ms {
             if !(w.is_finite() && w > 0.0) {
                 return Err("--watchdog-ms must be > 0".into());
