@@ -192,6 +192,32 @@ mod tests {
         }
     }
 
+    /// The main job's `demo` shows every gait while walking (README, issue 12 § 3): each of the
+    /// four is commanded at ≥ 0.5 m/s for at least 3 s.
+    #[test]
+    fn the_demo_walks_each_of_the_four_gaits() {
+        let s = Scenario::load("demo").unwrap();
+        let gaits = [
+            ("trot", (0.5, 0.0, 0.0)),
+            ("pronk", (0.0, 0.0, 0.0)),
+            ("bound", (0.0, 0.5, 0.0)),
+            ("pace", (0.0, 0.0, 0.5)),
+        ];
+        let mut walked = [0.0f64; 4];
+        let dt = 0.02;
+        for k in 0..(s.seconds / dt) as usize {
+            let c = s.command_at(k as f64 * dt).unwrap();
+            for (g, (_, offsets)) in gaits.iter().enumerate() {
+                if (c.phase, c.offset, c.bound) == *offsets && c.vx >= 0.5 {
+                    walked[g] += dt;
+                }
+            }
+        }
+        for ((name, _), t) in gaits.iter().zip(walked) {
+            assert!(t >= 3.0, "demo walks {name} for {t:.2} s only");
+        }
+    }
+
     #[test]
     fn ramps_interpolate_and_steps_jump() {
         let s = Scenario::from_json(
