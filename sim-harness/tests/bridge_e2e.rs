@@ -180,7 +180,7 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     let trot = phase(&s, "trot_in_place");
     assert_eq!(trot["gait"], "trot");
     assert!(f(trot, "mean_vx").abs() < 0.2);
-    // vx 0.5 m/s from the stick (3.5·ly): measured 0.58 here; the band is the regression guard.
+    // vx 0.5 m/s from the stick (3.5·ly): measured 0.47 here; the band is the regression guard.
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
     let vx = f(walk, "mean_vx");
@@ -188,8 +188,8 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     assert!(f(walk, "mean_vy").abs() < 0.1);
     // B, X, Y: the gait buttons switch the gait while walking (the feet's contacts name the
     // gait), near the commanded 3 Hz, and it keeps walking forward. Bands from runs of the
-    // four-gait default with a margin: step rates 2.3–3.1 Hz (the bound right after the pronk
-    // is the slowest and varies most from run to run, 2.27–3.06 Hz and 0.12–0.48 m/s).
+    // four-gait exports with a margin: step rates 2.27–3.06 Hz, the bound the slowest walker
+    // (0.12–0.48 m/s).
     for (button_phase, gait) in [
         ("pronk_button", "pronk"),
         ("bound_button", "bound"),

@@ -5,8 +5,8 @@
 //! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
 //! sequences) without a fall. The first default (`policies/go1-trot-small`) and the multi-gait
 //! campaign's other exports (`policies/go1-gaits`, the symmetric line's `policies/go1-gaits-sym`
-//! and the kickstarted line's `policies/go1-gaits-kick`) are held to their own `acceptance.json`
-//! the same way, so a change that breaks their gaits fails CI too.
+//! and the kickstarted lines' `policies/go1-gaits-kick` and `policies/go1-gaits-k2`) are held to
+//! their own `acceptance.json` the same way, so a change that breaks their gaits fails CI too.
 
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -71,6 +71,14 @@ fn the_default_policy_passes_its_acceptance_runs() {
 #[test]
 fn the_first_default_trot_small_passes_its_acceptance_runs() {
     check_export("policies/go1-trot-small");
+}
+
+/// Leg K2 (`policies/go1-gaits-k2`: kickstarted with a teacher per gait; the default before
+/// K5) is held to its own bands the same way: all four gaits on the clock, and its
+/// gait-switching scenarios.
+#[test]
+fn the_four_teacher_campaign_export_passes_its_acceptance_runs() {
+    check_export("policies/go1-gaits-k2");
 }
 
 #[test]

@@ -1071,7 +1071,7 @@ mod tests {
 
     /// `configs/kickstart-gaits.json` names committed teachers (pronk, trot) that load with its
     /// network settings, and nothing for bound and pace; `kickstart-gaits-4.json` one per gait;
-    /// `kickstart-bound.json` the bound's only.
+    /// `kickstart-bound.json` and `kickstart-bound-light.json` the bound's only.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1079,6 +1079,7 @@ mod tests {
             ("kickstart-gaits.json", [true, true, false, false]),
             ("kickstart-gaits-4.json", [true; 4]),
             ("kickstart-bound.json", [false, false, true, false]),
+            ("kickstart-bound-light.json", [false, false, true, false]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
