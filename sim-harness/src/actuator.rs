@@ -29,6 +29,14 @@ impl ActuatorModel {
             other => Err(format!("unknown actuator model {other:?} (pd | net)")),
         }
     }
+
+    /// The name [`ActuatorModel::parse`] reads (and the CLI's `--actuator` takes).
+    pub fn name(self) -> &'static str {
+        match self {
+            ActuatorModel::Pd => "pd",
+            ActuatorModel::Net => "net",
+        }
+    }
 }
 
 fn actuator_net() -> Result<&'static ActuatorNet<'static>, String> {
@@ -74,6 +82,13 @@ pub struct Actuators {
 /// The step the actuator network was fitted at [s] (legged_gym's 200 Hz physics).
 pub const NET_DT: f64 = 0.005;
 
+/// Physics steps per network evaluation at `physics_dt`, or `None` if it does not divide
+/// [`NET_DT`].
+pub fn net_period(physics_dt: f64) -> Option<u32> {
+    let period = (NET_DT / physics_dt).round();
+    (period >= 1.0 && (period * physics_dt - NET_DT).abs() < 1e-9).then_some(period as u32)
+}
+
 impl Actuators {
     pub fn new(model: ActuatorModel, torque_limit: f64) -> Result<Self, String> {
         let net = match model {
@@ -95,16 +110,15 @@ impl Actuators {
     /// Evaluates the network once per `NET_DT` when `torques` is called every `physics_dt`
     /// (which must divide it; anything else is refused).
     pub fn with_physics_dt(mut self, physics_dt: f64) -> Result<Self, String> {
-        let period = (NET_DT / physics_dt).round();
-        if !(period >= 1.0 && (period * physics_dt - NET_DT).abs() < 1e-9) {
-            if self.model == ActuatorModel::Net {
+        match (net_period(physics_dt), self.model) {
+            (Some(period), _) => self.net_period = period,
+            (None, ActuatorModel::Net) => {
                 return Err(format!(
                     "the actuator network runs every {NET_DT} s: the physics step ({physics_dt} s) must divide it"
-                ));
+                ))
             }
-            return Ok(self);
+            (None, ActuatorModel::Pd) => {}
         }
-        self.net_period = period as u32;
         Ok(self)
     }
 

@@ -512,11 +512,21 @@ fn bridge(args: &BridgeArgs) -> Result<(), String> {
         ..LinkFaults::default()
     };
     cfg.validate()?;
+    let hint = wtw_sim::policy::PolicySpec::parse("default", None)?
+        .trained()
+        .map(|t| {
+            let (actuator, latency_ms) = wtw_sim::bridge::drives_for(&t);
+            format!(
+                " (its training condition: --actuator {} --cmd-latency-ms {latency_ms})",
+                actuator.name()
+            )
+        })
+        .unwrap_or_default();
     eprintln!(
-        "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s), drives {:?}, command latency {} ms; start `wtw-go1 run --policy default` beside it (its training condition: --actuator net --cmd-latency-ms 28)",
+        "wtw-sim bridge: virtual Go1 on {url}, RC script {:?} ({} s), drives {}, command latency {} ms; start `wtw-go1 run --policy default` beside it{hint}",
         args.rc,
         cfg.seconds.unwrap_or(cfg.script.seconds),
-        args.actuator,
+        cfg.actuator.name(),
         args.cmd_latency_ms
     );
     let (summary, trace) = run_bridge(&cfg)?;

@@ -196,25 +196,20 @@ mod tests {
     /// four is commanded at ≥ 0.5 m/s for at least 3 s.
     #[test]
     fn the_demo_walks_each_of_the_four_gaits() {
+        use wtw_core::gait::GaitPreset;
         let s = Scenario::load("demo").unwrap();
-        let gaits = [
-            ("trot", (0.5, 0.0, 0.0)),
-            ("pronk", (0.0, 0.0, 0.0)),
-            ("bound", (0.0, 0.5, 0.0)),
-            ("pace", (0.0, 0.0, 0.5)),
-        ];
         let mut walked = [0.0f64; 4];
         let dt = 0.02;
         for k in 0..(s.seconds / dt) as usize {
             let c = s.command_at(k as f64 * dt).unwrap();
-            for (g, (_, offsets)) in gaits.iter().enumerate() {
-                if (c.phase, c.offset, c.bound) == *offsets && c.vx >= 0.5 {
+            for (g, gait) in GaitPreset::ALL.iter().enumerate() {
+                if (c.phase, c.offset, c.bound) == gait.offsets() && c.vx >= 0.5 {
                     walked[g] += dt;
                 }
             }
         }
-        for ((name, _), t) in gaits.iter().zip(walked) {
-            assert!(t >= 3.0, "demo walks {name} for {t:.2} s only");
+        for (gait, t) in GaitPreset::ALL.iter().zip(walked) {
+            assert!(t >= 3.0, "demo walks {} for {t:.2} s only", gait.name());
         }
     }
 

@@ -35,27 +35,20 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// The runner's own share of the delay from a state to its command taking effect: the state's
-/// age at the tick (up to one 2 ms bridge period) and the step (~0.1 ms) [ms]. (The actuator
-/// network's 5 ms hold adds 0–4 ms more, as the training model's 5 ms step adds up to 5.)
-const RUNNER_DELAY_MS: f64 = 2.0;
-
-/// Bridge flags that fly the default policy at its training condition: its actuator model as
-/// the drives, and its action delay, less the runner's share, as command latency.
+/// Bridge flags that fly the default policy at its training condition
+/// (`wtw_sim::bridge::drives_for`: its actuator model as the drives, its action delay less the
+/// runner's share as command latency).
 fn training_condition_of_the_default() -> Vec<String> {
     let trained = wtw_sim::policy::PolicySpec::parse("default", None)
         .unwrap()
         .trained()
         .expect("the default policy names its training condition");
-    let actuator = serde_json::to_value(trained.actuator).unwrap();
+    let (actuator, latency_ms) = wtw_sim::bridge::drives_for(&trained);
     vec![
         "--actuator".into(),
-        actuator.as_str().unwrap().into(),
+        actuator.name().into(),
         "--cmd-latency-ms".into(),
-        format!(
-            "{}",
-            (trained.action_delay_s * 1e3 - RUNNER_DELAY_MS).max(0.0)
-        ),
+        format!("{latency_ms}"),
     ]
 }
 

@@ -43,6 +43,20 @@ use wtw_lcm::{LegControlData, PdTauTargets, RcCommand, StateEstimator};
 
 /// The bridge's loop period [s] (`lcm_position.cpp`: dt = 0.002).
 pub const BRIDGE_DT: f64 = 0.002;
+
+/// The runner's own share of the delay from a state to its command taking effect: the state's
+/// age at the tick (up to one 2 ms bridge period) and the step (~0.1 ms) [ms]. (The actuator
+/// network's 5 ms hold adds 0–4 ms more, as the training model's 5 ms step adds up to 5.)
+pub const RUNNER_DELAY_MS: f64 = 2.0;
+
+/// The drives and command latency [ms] that fly a policy at its training condition: its
+/// actuator model, and its action delay less the runner's share.
+pub fn drives_for(trained: &crate::policy::TrainingCondition) -> (ActuatorModel, f64) {
+    (
+        trained.actuator,
+        (trained.action_delay_s * 1e3 - RUNNER_DELAY_MS).max(0.0),
+    )
+}
 /// Bridge ticks per 50 Hz control period (metrics are sampled at this rate).
 const TICKS_PER_SAMPLE: u64 = 10;
 /// Peak torque of the Go1 drives [N·m] (hip, thigh, calf): PowerProtect level L limits each
@@ -263,15 +277,14 @@ impl BridgeConfig {
                 cfg.physics_dt
             ));
         }
-        if cfg.actuator == ActuatorModel::Net {
-            let per_eval = crate::actuator::NET_DT / cfg.physics_dt;
-            if (per_eval - per_eval.round()).abs() > 1e-9 {
-                return Err(format!(
-                    "--actuator net runs every {} s: the physics step ({} s) must divide it (e.g. --physics-hz 1000)",
-                    crate::actuator::NET_DT,
-                    cfg.physics_dt
-                ));
-            }
+        if cfg.actuator == ActuatorModel::Net
+            && crate::actuator::net_period(cfg.physics_dt).is_none()
+        {
+            return Err(format!(
+                "--actuator net runs every {} s: the physics step ({} s) must divide it (e.g. --physics-hz 1000)",
+                crate::actuator::NET_DT,
+                cfg.physics_dt
+            ));
         }
         if let Some(w) = cfg.watchdog_ms {
             if !(w.is_finite() && w > 0.0) {
