@@ -29,6 +29,8 @@ pub struct EvalConfig {
     /// Length of the trot acceptance runs (vx 0, 0.5, 1.0) [s].
     pub acceptance_seconds: f64,
     pub footswing_heights: Vec<f32>,
+    /// Yaw-rate commands of the turning table (each gait at vx 0.5) [rad/s].
+    pub yaw_commands: Vec<f32>,
     /// Body-height commands of the goals' height sweep (trot, vx 0.5) [m].
     pub goal_heights: Vec<f32>,
     /// Also render the key scenarios (one flat clip per gait, the platforms course) to GIFs
@@ -69,6 +71,7 @@ impl Default for EvalConfig {
             action_delay_s: 0.0,
             acceptance_seconds: 20.0,
             footswing_heights: vec![0.04, 0.08, 0.12, 0.16, 0.20],
+            yaw_commands: vec![-1.0, -0.5, 0.5, 1.0],
             goal_heights: vec![-0.15, -0.10, -0.05, 0.0, 0.05, 0.10],
             videos: false,
             video_seconds: 6.0,
@@ -309,6 +312,84 @@ fn goal_runs(
     Ok(())
 }
 
+/// Least-squares slope of `y` against `x` (with an intercept); NaN for fewer than two distinct x.
+pub fn fitted_slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (mx, my) = (
+        points.iter().map(|p| p.0).sum::<f64>() / n,
+        points.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    if sxx > 0.0 {
+        sxy / sxx
+    } else {
+        f64::NAN
+    }
+}
+
+/// Does the robot turn when told to? Each gait at vx 0.5 m/s, 3 Hz, for every yaw-rate
+/// command in `cfg.yaw_commands`: the measured yaw rate (mean over seeds) and its fitted slope
+/// against the command (1 = follows it; 0 = ignores it). Not one of issue 12's goals (those take
+/// r_wz at a zero yaw command only), which is how the campaign's policies came to walk straight
+/// whatever the yaw stick said (docs/training.md, "Turning and the action σ").
+fn turning_table(
+    policy: Go1Policy<'_>,
+    cfg: &EvalConfig,
+    progress: &dyn Fn(&str),
+) -> Result<(String, String), String> {
+    let mut md = String::new();
+    let mut csv = String::from("gait,yaw_cmd,mean_yaw_rate,r_wz,mean_vx,survival\n");
+    let _ = writeln!(
+        md,
+        "## Yaw-rate command (vx 0.5 m/s, 3 Hz, mean over seeds)\n"
+    );
+    let heads: Vec<String> = cfg.yaw_commands.iter().map(|w| format!("ωz {w}")).collect();
+    let _ = writeln!(
+        md,
+        "| gait | {} | slope | worst survival |",
+        heads.join(" | ")
+    );
+    let _ = writeln!(md, "|---|{}---:|---:|", "---:|".repeat(heads.len()));
+    let seeds = cfg.seeds.max(1);
+    for gait in &cfg.gaits {
+        progress(&format!("turning: {gait}"));
+        let preset = wtw_core::gait::GaitPreset::from_name(gait)
+            .ok_or_else(|| format!("unknown gait {gait:?}"))?;
+        let (mut points, mut cells, mut worst) = (Vec::new(), Vec::new(), 1.0f64);
+        for &w in &cfg.yaw_commands {
+            let patch = CommandPatch {
+                gait: Some(preset),
+                vx: Some(0.5),
+                yaw: Some(w),
+                freq: Some(3.0),
+                ..CommandPatch::default()
+            };
+            let (mut yaw, mut r_wz, mut vx, mut survival) = (0.0, 0.0, 0.0, 0.0);
+            for seed in 0..seeds {
+                let m = one_run(policy, cfg, &Terrain::default(), patch, seed)?;
+                let k = 1.0 / seeds as f64;
+                yaw += m.mean_yaw_rate * k;
+                r_wz += m.r_wz * k;
+                vx += m.mean_vx * k;
+                survival += m.survival * k;
+            }
+            worst = worst.min(survival);
+            points.push((w as f64, yaw));
+            cells.push(format!("{yaw:+.2}"));
+            let _ = writeln!(csv, "{gait},{w},{yaw:.5},{r_wz:.5},{vx:.5},{survival:.5}");
+        }
+        let _ = writeln!(
+            md,
+            "| {gait} | {} | {:.2} | {worst:.2} |",
+            cells.join(" | "),
+            fitted_slope(&points)
+        );
+    }
+    let _ = writeln!(md);
+    Ok((md, csv))
+}
+
 /// One `goals.csv` row: the run's key columns, then its metrics.
 fn goal_csv_row(csv: &mut String, key: &str, m: &Metrics) {
     let v = [
@@ -427,6 +508,9 @@ pub fn run_eval(
     let (behaviour, csv) = behaviour_tables(policy, cfg, &mut goals, progress)?;
     md.push_str(&behaviour);
     write(out, "behaviour.csv", &csv)?;
+    let (turning, csv) = turning_table(policy, cfg, progress)?;
+    md.push_str(&turning);
+    write(out, "yaw.csv", &csv)?;
 
     // Robustness table.
     let terrains = [
@@ -663,4 +747,21 @@ pub fn run_eval(
 fn write(dir: &Path, name: &str, text: &str) -> Result<(), String> {
     let p = dir.join(name);
     std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fitted_slope;
+
+    #[test]
+    fn the_fitted_slope_is_that_of_the_line_through_the_points() {
+        let line: Vec<(f64, f64)> = [-1.0, -0.5, 0.5, 1.0]
+            .iter()
+            .map(|&x| (x, 0.8 * x + 0.1))
+            .collect();
+        assert!((fitted_slope(&line) - 0.8).abs() < 1e-12);
+        // A robot that ignores the command: slope 0 whatever its offset.
+        assert_eq!(fitted_slope(&[(-1.0, 0.2), (1.0, 0.2)]), 0.0);
+        assert!(fitted_slope(&[(0.5, 0.1), (0.5, 0.3)]).is_nan());
+    }
 }

@@ -146,6 +146,11 @@ fn train_writes_everything_resumes_and_exports_a_runnable_policy() {
         "{stdout}"
     );
     assert!(out.join("eval/eval.md").exists() && out.join("eval/behaviour.csv").exists());
+    // ... with the turning table: one row per evaluated gait and yaw-rate command.
+    assert!(stdout.contains("## Yaw-rate command"), "{stdout}");
+    let yaw = std::fs::read_to_string(out.join("eval/yaw.csv")).unwrap();
+    assert_eq!(yaw.lines().count(), 1 + 4, "{yaw}");
+    assert!(yaw.lines().skip(1).all(|l| l.starts_with("trot,")), "{yaw}");
     // ... and clips of the key scenarios to watch.
     for clip in ["video_trot.gif", "video_platforms.gif"] {
         let (w, h, frames) = wtw_sim::video::read_gif(&out.join("eval").join(clip)).unwrap();

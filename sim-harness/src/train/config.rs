@@ -384,6 +384,12 @@ pub struct PpoConfig {
     /// "The action-mean bound"). Zero while μ stays inside the clip, so it changes nothing in a
     /// healthy run. Not in the reference; rl_games' `bounds_loss_coef` is the same idea.
     pub bound_coef: f64,
+    /// Upper bound on the action σ (0 = none): after every optimiser step, and once when a run
+    /// starts or resumes, each joint's σ is clipped to it. Not in the reference; the campaign's
+    /// σ sat at 0.7 for 40 M env-steps (the entropy bonus against too little data), and its
+    /// policies never learned to turn, where trot-small learned it as its σ fell through
+    /// 0.6 → 0.5 (docs/training.md, "Turning and the action σ").
+    pub max_std: f64,
 }
 
 impl Default for PpoConfig {
@@ -409,6 +415,7 @@ impl Default for PpoConfig {
             mirror: false,
             symmetry_coef: 0.0,
             bound_coef: 1.0,
+            max_std: 0.0,
         }
     }
 }

@@ -729,6 +729,7 @@ fn run<const F: usize, const LEN: usize>(
             *c = saved.clone();
         }
     }
+    ppo.cap_std();
     collector.action_rngs = (0..envs)
         .map(|e| SplitMix64::new(cfg.seed ^ (state.iteration << 20) ^ (e as u64 * 0x2545_f491)))
         .collect();
@@ -1071,7 +1072,8 @@ mod tests {
 
     /// `configs/kickstart-gaits.json` names committed teachers (pronk, trot) that load with its
     /// network settings, and nothing for bound and pace; `kickstart-gaits-4.json` one per gait;
-    /// `kickstart-bound.json` and `kickstart-bound-light.json` the bound's only.
+    /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
+    /// bound's only.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1080,6 +1082,7 @@ mod tests {
             ("kickstart-gaits-4.json", [true; 4]),
             ("kickstart-bound.json", [false, false, true, false]),
             ("kickstart-bound-light.json", [false, false, true, false]),
+            ("kickstart-bound-sigma.json", [false, false, true, false]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();

@@ -761,6 +761,19 @@ impl Ppo {
         }
     }
 
+    /// Clips σ to `ppo.max_std` (a no-op without one). The trainer calls it once the
+    /// parameters are in place (new, `--init-from` or `--resume`), so the first rollout already
+    /// acts with the bound; [`Ppo::update`] calls it after every optimiser step.
+    pub fn cap_std(&mut self) {
+        let cap = self.cfg.max_std;
+        if cap > 0.0 {
+            let range = self.model.std.range();
+            for s in &mut self.model.params[range] {
+                *s = s.min(cap as f32);
+            }
+        }
+    }
+
     /// `epochs × minibatches` PPO steps on the rollout, each followed by one adaptation step.
     /// `stale`: the rollout was collected by an earlier policy than the current one (the
     /// overlapped rollout, one update old). The surrogate's ratio is always against the policy
@@ -863,6 +876,7 @@ impl Ppo {
                 };
                 self.optimizer
                     .step(&mut self.model.params, &g.ppo, self.learning_rate, scale);
+                self.cap_std();
                 // Its own optimiser and rate, on the gradient taken before either step.
                 let a = self.model.adaptation_len();
                 self.adaptation_optimizer.step(
@@ -977,6 +991,44 @@ mod tests {
         let model =
             ActorCritic::new(wtw_core::observation::FRAME_LEN, &net, 3).expect("a valid network");
         Ppo::new(model, cfg, 1)
+    }
+
+    /// `ppo.max_std` holds σ under its bound through updates whose entropy bonus alone pushes
+    /// σ up (zero rewards), and the same updates without the bound take σ past it.
+    #[test]
+    fn max_std_bounds_the_action_sigma() {
+        let sigma_after = |max_std: f64| -> f32 {
+            let cfg = PpoConfig {
+                minibatches: 1,
+                epochs: 20,
+                schedule: "fixed".into(),
+                entropy_coef: 1.0,
+                max_std,
+                ..PpoConfig::default()
+            };
+            let mut ppo = one_frame_ppo(&cfg);
+            ppo.cap_std();
+            let n = 32;
+            let obs = random_frames(n, 5, 1.0);
+            let privileged = vec![0.0f32; n * PRIVILEGED_LEN];
+            let (ro, _) = acted_zero_reward_rollout(&ppo, &obs, &privileged);
+            let (adv, ret) = (vec![0.0f32; n], vec![0.0f32; n]);
+            for _ in 0..3 {
+                ppo.update(&ro, &adv, &ret, false);
+            }
+            ppo.model.std().iter().fold(0.0f32, |a, &s| a.max(s))
+        };
+        let free = sigma_after(0.0);
+        assert!(
+            free > 1.0,
+            "the entropy bonus alone should raise sigma from 1.0: {free}"
+        );
+        let capped = sigma_after(0.6);
+        assert!(capped <= 0.6, "sigma {capped} above its bound 0.6");
+        assert!(
+            capped > 0.59,
+            "the bound clips, it does not shrink sigma further: {capped}"
+        );
     }
 
     /// A rollout of one step per env with no rewards, from `act`'s outputs.
