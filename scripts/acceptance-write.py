@@ -1,6 +1,7 @@
 """Writes a policy folder's acceptance.json from `scripts/acceptance-measure.sh` output (stdin):
 bands from each measured value with a margin — mean vx ± 0.12 m/s, r_cf floor 0.04 below the
-measurement, step-frequency tolerance the measured error + 3 points (at least 5 %).
+measurement, step-frequency tolerance the measured error + 3 points (at least 5 %), and for a run
+with a yaw-rate command its yaw rate ± 0.15 rad/s.
 
     bash scripts/acceptance-measure.sh P.wtwb | python3 scripts/acceptance-write.py FOLDER "ABOUT"
 """
@@ -9,21 +10,28 @@ import json, math, re, sys, datetime
 folder, about = sys.argv[1], sys.argv[2]
 runs = []
 for line in sys.stdin:
-    m = re.match(r"(\w+) vx (-?[\d.]+) ([\d.]+) Hz: survival ([\d.]+), vx (-?[\d.]+), ([\d.]+) Hz, r_cf ([\d.]+)", line)
+    m = re.match(r"(\w+) vx (-?[\d.]+) yaw (-?[\d.]+) ([\d.]+) Hz: survival ([\d.]+), vx (-?[\d.]+), "
+                 r"yaw rate (-?[\d.]+), ([\d.]+) Hz, r_cf ([\d.]+)", line)
     if not m:
         continue
-    gait, vx, f, surv, mvx, hz, rcf = m.groups()
-    vx, f, mvx, hz, rcf = float(vx), float(f), float(mvx), float(hz), float(rcf)
+    gait, vx, yaw, f, surv, mvx, myaw, hz, rcf = m.groups()
+    vx, yaw, f, mvx, myaw, hz, rcf = map(float, (vx, yaw, f, mvx, myaw, hz, rcf))
     if float(surv) < 1.0:
         sys.exit(f"{line.strip()}: the robot fell; not an acceptance run")
     err = abs(hz - f) / f
-    runs.append({
+    run = {
         "gait": gait, "vx": vx, "freq": f,
         "mean_vx": [round(mvx - 0.12, 2), round(mvx + 0.12, 2)],
         "r_cf_min": math.floor((rcf - 0.04) * 100) / 100,
         "step_hz_tolerance": max(0.05, math.ceil((err + 0.03) * 100) / 100),
         "measured": f"vx {mvx:.3f}, {hz:.2f} Hz, r_cf {rcf:.3f}",
-    })
+    }
+    if yaw != 0.0:
+        # A turning run: its yaw rate within ±0.15 rad/s of the measurement.
+        run["yaw"] = yaw
+        run["yaw_rate"] = [round(myaw - 0.15, 2), round(myaw + 0.15, 2)]
+        run["measured"] += f", yaw rate {myaw:.3f}"
+    runs.append(run)
 # The gait-switching scenarios a folder lists are kept: they are chosen by hand, not measured here.
 try:
     scenarios = json.load(open(f"{folder}/acceptance.json")).get("scenarios", [])

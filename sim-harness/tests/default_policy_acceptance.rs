@@ -1,7 +1,8 @@
 //! Acceptance of the embedded default policy, so that a regression of it fails CI: the runs its
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
-//! own `step_hz_tolerance`), and an r_cf floor — at the condition the policy file says it was
+//! own `step_hz_tolerance`), an r_cf floor and, where a run gives a yaw-rate command and a
+//! `yaw_rate` band, the measured yaw rate in it — at the condition the policy file says it was
 //! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
 //! sequences) without a fall. The first default (`policies/go1-trot-small`) and the multi-gait
 //! campaign's other exports (`policies/go1-gaits`, the symmetric line's `policies/go1-gaits-sym`
@@ -34,6 +35,12 @@ struct Run {
     /// Allowed |measured − commanded| step frequency, as a fraction of the command.
     #[serde(default = "five_percent")]
     step_hz_tolerance: f64,
+    /// Yaw-rate command [rad/s] (0 when absent).
+    #[serde(default)]
+    yaw: f32,
+    /// Band on the measured mean yaw rate [rad/s], where the folder guards turning.
+    #[serde(default)]
+    yaw_rate: Option<[f64; 2]>,
 }
 
 fn five_percent() -> f64 {
@@ -166,15 +173,24 @@ fn check(folder: &std::path::Path, spec: &PolicySpec) {
         cfg.overrides = CommandPatch {
             gait: Some(wtw_core::gait::GaitPreset::from_name(&r.gait).unwrap()),
             vx: Some(r.vx),
+            yaw: Some(r.yaw),
             freq: Some(r.freq),
             ..CommandPatch::default()
         };
         let m = run(spec.policy().unwrap(), &cfg).unwrap().metrics;
-        let label = format!("{} vx {} at {} Hz", r.gait, r.vx, r.freq);
+        let label = format!("{} vx {} yaw {} at {} Hz", r.gait, r.vx, r.yaw, r.freq);
         eprintln!(
-            "{label}: survival {:.3}, mean vx {:.3}, step {:.3} Hz, r_cf {:.3}",
-            m.survival, m.mean_vx, m.step_frequency_hz, m.r_cf
+            "{label}: survival {:.3}, mean vx {:.3}, yaw rate {:.3}, step {:.3} Hz, r_cf {:.3}",
+            m.survival, m.mean_vx, m.mean_yaw_rate, m.step_frequency_hz, m.r_cf
         );
+        if let Some(band) = r.yaw_rate {
+            if !(band[0]..=band[1]).contains(&m.mean_yaw_rate) {
+                failures.push(format!(
+                    "{label}: mean yaw rate {:.3} outside {band:?}",
+                    m.mean_yaw_rate
+                ));
+            }
+        }
         if m.survival < 1.0 {
             failures.push(format!("{label}: survival {}", m.survival));
         }

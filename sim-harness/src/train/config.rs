@@ -56,9 +56,19 @@ pub struct KickstartConfig {
     pub coef: f64,
     /// The weight falls linearly to 0 at this iteration (0: it stays at `coef`).
     pub decay_iterations: u64,
+    /// Per gait a multiplier of the weight (absent: 1 each), so one teacher can pull harder
+    /// than another: the turning teacher for trot against the bound's light hold (leg K7).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gait_coef: Option<[f64; 4]>,
 }
 
 impl KickstartConfig {
+    /// The multiplier of gait `g`'s loss (`gait_coef`, 1 without).
+    pub fn gait_weight(&self, g: usize) -> f64 {
+        self.gait_coef
+            .map_or(1.0, |w| w.get(g).copied().unwrap_or(1.0))
+    }
+
     /// The loss's weight at `iteration` (0 without teachers).
     pub fn coef_at(&self, iteration: u64) -> f64 {
         if self.teachers.iter().all(|t| t.is_empty()) {

@@ -325,6 +325,8 @@ struct Collector<const F: usize, const LEN: usize> {
     gait_scores: [VecDeque<curriculum::IntervalScore>; 4],
     /// Kickstarting: per gait the teacher whose means the rollout records (`kickstart`).
     teachers: [Option<ActorCritic>; 4],
+    /// Per gait the multiplier of its teacher's loss (`kickstart.gait_coef`; None = 1 each).
+    teacher_weights: Option<[f32; 4]>,
     steps_per_env: usize,
 }
 
@@ -341,10 +343,12 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             if rows.is_empty() {
                 continue;
             }
-            let mut obs = Vec::with_capacity(rows.len() * LEN);
+            // A teacher with fewer frames reads the newest ones (a history is oldest first).
+            let len = teacher.obs_len.min(LEN);
+            let mut obs = Vec::with_capacity(rows.len() * len);
             let mut privileged = Vec::with_capacity(rows.len() * PRIVILEGED_LEN);
             for &e in &rows {
-                obs.extend_from_slice(&self.obs[e * LEN..(e + 1) * LEN]);
+                obs.extend_from_slice(&self.obs[(e + 1) * LEN - len..(e + 1) * LEN]);
                 privileged.extend_from_slice(
                     &self.privileged[e * PRIVILEGED_LEN..(e + 1) * PRIVILEGED_LEN],
                 );
@@ -472,6 +476,10 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             if self.teachers.iter().any(Option::is_some) {
                 let means = self.teacher_means(envs);
                 ro.teacher_means.extend_from_slice(&means);
+                if let Some(w) = self.teacher_weights {
+                    ro.teacher_weights
+                        .extend((0..envs).map(|e| w[self.venv.envs[e].gait()]));
+                }
             }
             inference_s += ti.elapsed().as_secs_f64();
             ro.obs.extend_from_slice(&self.obs);
@@ -650,8 +658,74 @@ fn carry_curricula(
     true
 }
 
+/// A kickstart teacher from an exported policy file (`.wtwb`: adaptation module and body, no
+/// critic, no σ — the teacher gives only its means), of any layer sizes and of at most
+/// `max_obs_len` inputs: a teacher with fewer history frames reads the newest of the student's
+/// (`Collector::teacher_means`). Why: the one policy that turns on command, trot-small, is a
+/// 5-frame export without a checkpoint (docs/training.md, "Turning and the action σ").
+fn teacher_from_policy_file(
+    path: &Path,
+    max_obs_len: usize,
+    seed: u64,
+) -> Result<ActorCritic, String> {
+    use wtw_core::observation::FRAME_LEN;
+    let file = OwnedTensors::from_file(path)?;
+    let tensor = |name: &str| file.tensors.iter().find(|t| t.name == name);
+    // Each module's layers (out, in), named `<prefix><2k>.weight` as the exporter writes them.
+    let layers = |prefix: &str| -> Vec<(usize, usize)> {
+        (0..)
+            .map_while(|k| tensor(&format!("{prefix}{}.weight", 2 * k)))
+            .map(|t| match t.shape.as_slice() {
+                [o, i] => (*o, *i),
+                _ => (0, 0),
+            })
+            .collect()
+    };
+    let (adaptation, body) = (layers("adaptation."), layers("body."));
+    let bad = |why: String| err(format!("kickstart teacher {}: {why}", path.display()));
+    let (Some(first), Some(last)) = (adaptation.first(), body.last()) else {
+        return Err(bad(
+            "not a policy export (no adaptation.0 / body.0 weights)".into(),
+        ));
+    };
+    let obs_len = first.1;
+    if obs_len == 0 || obs_len % FRAME_LEN != 0 || obs_len > max_obs_len {
+        return Err(bad(format!(
+            "{obs_len} inputs: not a whole number of {FRAME_LEN}-value frames up to this \
+             config's {max_obs_len}"
+        )));
+    }
+    if body[0].1 != obs_len + PRIVILEGED_LEN || last.0 != NUM_JOINTS {
+        return Err(bad(format!(
+            "body layers {body:?} do not fit its {obs_len} inputs"
+        )));
+    }
+    let hidden = |l: &[(usize, usize)]| l[..l.len() - 1].iter().map(|d| d.0).collect::<Vec<_>>();
+    let net = config::NetworkConfig {
+        history_frames: obs_len / FRAME_LEN,
+        actor_hidden: hidden(&body),
+        critic_hidden: hidden(&body),
+        adaptation_hidden: hidden(&adaptation),
+        init_std: 1.0,
+    };
+    let mut model = ActorCritic::new(obs_len, &net, seed)?;
+    for (prefix, mlp) in [("adaptation.", &model.adaptation), ("body.", &model.actor)] {
+        for (k, (w, b)) in mlp.layers.iter().enumerate() {
+            for (name, slot) in [("weight", w), ("bias", b)] {
+                let full = format!("{prefix}{}.{name}", 2 * k);
+                let t = tensor(&full).ok_or_else(|| bad(format!("no tensor {full}")))?;
+                if t.shape.as_slice() != slot.dims.as_slice() || t.data.len() != slot.len() {
+                    return Err(bad(format!("tensor {full} has the wrong shape")));
+                }
+                model.params[slot.range()].copy_from_slice(&t.data);
+            }
+        }
+    }
+    Ok(model)
+}
+
 /// The kickstart teachers (`kickstart.teachers`): each a training run's checkpoint with this
-/// config's network settings.
+/// config's network settings, or an exported policy file (`.wtwb`, [`teacher_from_policy_file`]).
 fn load_teachers(cfg: &TrainConfig, obs_len: usize) -> Result<[Option<ActorCritic>; 4], String> {
     let mut teachers: [Option<ActorCritic>; 4] = Default::default();
     for (g, dir) in cfg.kickstart.teachers.iter().enumerate() {
@@ -659,6 +733,15 @@ fn load_teachers(cfg: &TrainConfig, obs_len: usize) -> Result<[Option<ActorCriti
             continue;
         }
         let from = Path::new(dir);
+        if dir.ends_with(".wtwb") {
+            teachers[g] = Some(teacher_from_policy_file(from, obs_len, cfg.seed)?);
+            eprintln!(
+                "train: kickstart teacher for {}: {dir} (a policy export, {} frames)",
+                curriculum::GAITS[g],
+                teachers[g].as_ref().map_or(0, |t| t.obs_len) / wtw_core::observation::FRAME_LEN
+            );
+            continue;
+        }
         let source = load_state(from).map_err(|e| format!("kickstart teacher {dir}: {e}"))?;
         if source.config.network != cfg.network {
             return Err(format!(
@@ -719,6 +802,10 @@ fn run<const F: usize, const LEN: usize>(
         episodes: VecDeque::new(),
         gait_scores: Default::default(),
         teachers: load_teachers(cfg, LEN)?,
+        teacher_weights: cfg
+            .kickstart
+            .gait_coef
+            .map(|_| std::array::from_fn(|g| cfg.kickstart.gait_weight(g) as f32)),
         steps_per_env: cfg.ppo.steps_per_env,
     };
     if resume {
@@ -1049,7 +1136,7 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 mod tests {
     use super::{
         carry_curricula, csv_header, csv_header_with, curriculum, diverged, load_teachers,
-        migrate_log, ppo, CheckpointState, ReturnNormalizer,
+        migrate_log, ppo, teacher_from_policy_file, CheckpointState, ReturnNormalizer,
     };
     use crate::train::config::TrainConfig;
     use crate::train::curriculum::GridCurriculum;
@@ -1070,10 +1157,49 @@ mod tests {
         }
     }
 
+    /// A teacher read from a policy export computes the exported network's means: the trainer's
+    /// own export of a one-frame model, read back, agrees with the model; a file with more
+    /// frames than the student's history, or one that is no policy, is refused.
+    #[test]
+    fn a_teacher_from_a_policy_export_computes_its_means() {
+        use crate::train::config::NetworkConfig;
+        use wtw_core::observation::FRAME_LEN;
+        let net = NetworkConfig {
+            history_frames: 2,
+            actor_hidden: vec![16, 8],
+            critic_hidden: vec![4],
+            adaptation_hidden: vec![8],
+            init_std: 0.7,
+        };
+        let model = ppo::ActorCritic::new(2 * FRAME_LEN, &net, 11).unwrap();
+        let blob =
+            wtw_core::weights::blob::to_vec(&model.export_policy().unwrap().source()).unwrap();
+        let dir = std::env::temp_dir().join(format!("wtw-teacher-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("policy.wtwb");
+        std::fs::write(&path, &blob).unwrap();
+        let teacher = teacher_from_policy_file(&path, 5 * FRAME_LEN, 99).unwrap();
+        assert_eq!(teacher.obs_len, 2 * FRAME_LEN);
+        let rows = 3;
+        let mut g = crate::rng::SplitMix64::new(5);
+        let obs: Vec<f32> = (0..rows * 2 * FRAME_LEN)
+            .map(|_| g.uniform() as f32)
+            .collect();
+        let privileged = vec![0.0f32; rows * 2];
+        let want = model.forward(&obs, &privileged, rows).means().to_vec();
+        let got = teacher.forward(&obs, &privileged, rows).means().to_vec();
+        assert_eq!(want, got);
+        let refused = teacher_from_policy_file(&path, FRAME_LEN, 99).unwrap_err();
+        assert!(refused.contains("frames"), "{refused}");
+        std::fs::write(&path, b"not a blob").unwrap();
+        assert!(teacher_from_policy_file(&path, 5 * FRAME_LEN, 99).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// `configs/kickstart-gaits.json` names committed teachers (pronk, trot) that load with its
     /// network settings, and nothing for bound and pace; `kickstart-gaits-4.json` one per gait;
     /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
-    /// bound's only.
+    /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1083,6 +1209,7 @@ mod tests {
             ("kickstart-bound.json", [false, false, true, false]),
             ("kickstart-bound-light.json", [false, false, true, false]),
             ("kickstart-bound-sigma.json", [false, false, true, false]),
+            ("kickstart-turn.json", [false, true, true, false]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
@@ -1097,11 +1224,19 @@ mod tests {
                 if folder.is_empty() {
                     continue;
                 }
-                let text = std::fs::read_to_string(Path::new(folder).join("checkpoint.json"));
-                let state: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
-                let weight = state["config"]["commands"]["gait_weights"][g]
-                    .as_f64()
-                    .unwrap();
+                // A policy export's training run keeps its config beside it.
+                let weight = if folder.ends_with(".wtwb") {
+                    let text =
+                        std::fs::read_to_string(Path::new(folder).with_file_name("config.json"));
+                    let config: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
+                    config["commands"]["gait_weights"][g].as_f64().unwrap()
+                } else {
+                    let text = std::fs::read_to_string(Path::new(folder).join("checkpoint.json"));
+                    let state: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
+                    state["config"]["commands"]["gait_weights"][g]
+                        .as_f64()
+                        .unwrap()
+                };
                 assert!(
                     weight > 0.0,
                     "{name}: the {} teacher {folder} never trained that gait",

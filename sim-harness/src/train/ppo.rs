@@ -190,6 +190,7 @@ impl ActorCritic {
 }
 
 /// One rollout: `steps × envs` transitions, row-major by step.
+#[derive(Clone)]
 pub struct Rollout {
     pub obs: Vec<f32>,
     pub privileged: Vec<f32>,
@@ -205,6 +206,9 @@ pub struct Rollout {
     /// Kickstarting (`kickstart` in the config): per row the mean of its gait's teacher at the
     /// row's observation (`rows × 12`), NaN for a row whose gait has no teacher; empty without.
     pub teacher_means: Vec<f32>,
+    /// Per row the weight of its teacher's loss (`kickstart.gait_coef` of the row's gait);
+    /// empty = 1 for every row.
+    pub teacher_weights: Vec<f32>,
 }
 
 impl Rollout {
@@ -221,6 +225,7 @@ impl Rollout {
             timeouts: Vec::new(),
             log_std: vec![0.0; NUM_JOINTS],
             teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
         }
     }
     pub fn clear(&mut self) {
@@ -401,6 +406,8 @@ pub struct Minibatch {
     /// Kickstarting: each row's teacher mean (`rows × 12`, NaN = no teacher; empty = none) and
     /// the loss's weight this update.
     pub teacher_means: Vec<f32>,
+    /// Each row's weight of the kickstart loss (empty = 1).
+    pub teacher_weights: Vec<f32>,
     pub kickstart_coef: f64,
 }
 
@@ -440,6 +447,11 @@ impl Minibatch {
                 Vec::new()
             } else {
                 gather(&ro.teacher_means, NUM_JOINTS, idx)
+            },
+            teacher_weights: if ro.teacher_weights.is_empty() {
+                Vec::new()
+            } else {
+                gather(&ro.teacher_weights, 1, idx)
             },
             kickstart_coef,
         }
@@ -569,15 +581,21 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         }
     }
 
-    // Kickstart: c_k · Σ_j (μ_j − μ_teacher,j)², mean over all rows (a row without a teacher
-    // adds 0), the teacher's mean held fixed (`kickstart` in the config).
+    // Kickstart: c_k · w_row · Σ_j (μ_j − μ_teacher,j)², mean over all rows (a row without a
+    // teacher adds 0), the teacher's mean held fixed (`kickstart` in the config; w_row its
+    // gait's `gait_coef`, 1 without).
     let mut kickstart = 0.0f64;
     if mb.kickstart_coef > 0.0 && mb.teacher_means.len() == mu.len() {
         for (k, (&u, &t)) in mu.iter().zip(&mb.teacher_means).enumerate() {
             if t.is_finite() {
+                let w = mb
+                    .teacher_weights
+                    .get(k / NUM_JOINTS)
+                    .map_or(1.0, |&w| w as f64);
+                let c = mb.kickstart_coef * w;
                 let diff = (u - t) as f64;
-                kickstart += mb.kickstart_coef * diff * diff * inv_m;
-                dmu[k] += (2.0 * mb.kickstart_coef * diff * inv_m) as f32;
+                kickstart += c * diff * diff * inv_m;
+                dmu[k] += (2.0 * c * diff * inv_m) as f32;
             }
         }
     }
@@ -720,6 +738,7 @@ pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
         } else {
             cat(&ro.teacher_means, joints(&ro.teacher_means))
         },
+        teacher_weights: ro.teacher_weights.repeat(2),
     }
 }
 
@@ -970,6 +989,7 @@ mod tests {
             timeouts: vec![false; n],
             log_std: vec![0.0; 12],
             teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
         };
         let ret = values;
         let stats = ppo.update(&ro, &adv, &ret, false);
@@ -1052,6 +1072,7 @@ mod tests {
             timeouts: vec![false; n],
             log_std: ppo.model.log_std(),
             teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
         }
     }
 
@@ -1320,6 +1341,50 @@ mod tests {
         assert!(moved < 0.05, "zero weight, zero advantages: moved {moved}");
     }
 
+    /// `kickstart.gait_coef`: each row's kickstart loss is scaled by its weight (2 doubles it,
+    /// 0 removes it), and no weights at all means 1 for every row.
+    #[test]
+    fn the_kickstart_loss_is_weighted_per_row() {
+        let cfg = PpoConfig::default();
+        let ppo = one_frame_ppo(&cfg);
+        let n = 8;
+        let obs = random_frames(n, 3, 0.5);
+        let privileged = vec![0.0f32; n * PRIVILEGED_LEN];
+        let (mut ro, _) = acted_zero_reward_rollout(&ppo, &obs, &privileged);
+        ro.teacher_means = vec![1.5; n * NUM_JOINTS];
+        let loss = |weights: Vec<f32>| {
+            let mut ro = Rollout {
+                teacher_weights: weights,
+                ..ro.clone()
+            };
+            ro.log_std = ppo.model.log_std();
+            let log_std = ro.log_std.repeat(n);
+            let idx: Vec<usize> = (0..n).collect();
+            let zeros = vec![0.0f32; n];
+            let mb = Minibatch::gather(
+                &ro,
+                ppo.model.obs_len,
+                (&zeros, &zeros),
+                (&ro.means, &log_std),
+                false,
+                0.5,
+                &idx,
+            );
+            gradients(&ppo.model, &mb, &cfg).losses.kickstart
+        };
+        let plain = loss(Vec::new());
+        assert!(plain > 0.0);
+        assert!((loss(vec![1.0; n]) - plain).abs() < 1e-9 * plain.max(1.0));
+        assert!((loss(vec![2.0; n]) - 2.0 * plain).abs() < 1e-6 * plain);
+        assert_eq!(loss(vec![0.0; n]), 0.0);
+        // Half the rows at 0: about half the loss (the rows differ only in their noise).
+        let half = loss((0..n).map(|r| (r % 2) as f32).collect());
+        assert!(
+            half > 0.2 * plain && half < 0.8 * plain,
+            "{half} of {plain}"
+        );
+    }
+
     #[test]
     fn mirrored_rows_are_the_mirrors_of_the_originals() {
         use wtw_core::observation::FRAME_LEN;
@@ -1339,6 +1404,7 @@ mod tests {
             timeouts: vec![false; n],
             log_std: v(12),
             teacher_means: v(n * 12),
+            teacher_weights: Vec::new(),
         };
         let m = mirror_augmented(&ro, obs_len);
         assert_eq!(m.len(), 2 * n);

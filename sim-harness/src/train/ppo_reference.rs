@@ -205,6 +205,7 @@ fn learner_matches_candle_autodiff() {
         returns: u(rows, 1.0),
         mirrored_half: false,
         teacher_means: Vec::new(),
+        teacher_weights: Vec::new(),
         kickstart_coef: 0.0,
     };
     let old_ls = vec![0.8f32.ln() + 0.01; NUM_JOINTS];
@@ -221,6 +222,7 @@ fn learner_matches_candle_autodiff() {
     }
     let mb_kick = Minibatch {
         teacher_means: teacher,
+        teacher_weights: Vec::new(),
         kickstart_coef: 0.8,
         ..mb.clone()
     };
@@ -295,6 +297,7 @@ fn learner_matches_candle_autodiff() {
         returns: mb.returns[..half].to_vec(),
         mirrored_half: false,
         teacher_means: Vec::new(),
+        teacher_weights: Vec::new(),
         kickstart_coef: 0.0,
     };
     let alone = gradients(&model, &real, &cfg).losses.kl;
