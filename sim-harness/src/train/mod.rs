@@ -1210,6 +1210,7 @@ mod tests {
             ("kickstart-bound-light.json", [false, false, true, false]),
             ("kickstart-bound-sigma.json", [false, false, true, false]),
             ("kickstart-turn.json", [false, true, true, false]),
+            ("kickstart-turn-light.json", [false, true, true, false]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
