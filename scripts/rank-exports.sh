@@ -8,13 +8,15 @@
 # command, averaged over the four gaits (the goals are pass/fail and too coarse to rank by); per
 # gait the mean vx and r_cf; the worst zero-command |vx|; and the mean vx of trot commanded at 1
 # and 2 m/s (power.csv, seed 0): the goals are all taken at 0.5 m/s or standing, so an export
-# that stops at speed would otherwise rank high. Each eval's files stay in OUT_DIR/<export name>/.
+# that stops at speed would otherwise rank high; trot's body height on flat ground (a crouch
+# shows here first); and per gait the fitted slope of the measured yaw rate against the yaw
+# command (yaw.csv: 1 follows, 0 ignores). Each eval's files stay in OUT_DIR/<export name>/.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
 mkdir -p "$out"
-echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s |"
-echo "|---|---:|---:|---:|---|---|---|---|---:|---|"
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
@@ -37,7 +39,18 @@ def trot_vx(cmd):
     r = [p for p in power if p["gait"] == "trot" and float(p["vx"]) == cmd and float(p["freq"]) == 3
          and float(p["height"]) == 0]
     return f"{float(r[0]['mean_vx']):.2f}" if r else "—"
+trot_flat = [r for r in rows if r["run"] == "flat" and r["gait"] == "trot"]
+height = f"{float(trot_flat[0]['height_m']):.3f}" if trot_flat else "—"
+yaw = list(csv.DictReader(open(f"{d}/yaw.csv")))
+def slope(g):
+    pts = [(float(r["yaw_cmd"]), float(r["mean_yaw_rate"])) for r in yaw if r["gait"] == g]
+    if len(pts) < 2:
+        return "—"
+    mx, my = mean([x for x, _ in pts]), mean([y for _, y in pts])
+    sxx = sum((x - mx) ** 2 for x, _ in pts)
+    return f"{sum((x - mx) * (y - my) for x, y in pts) / sxx:.2f}" if sxx > 0 else "—"
 print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
-      + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} |")
+      + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} | {height} | "
+      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + " |")
 P
 done
