@@ -9,12 +9,12 @@
 #[repr(C, align(64))]
 struct Aligned<T: ?Sized>(T);
 
-static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!("../../policies/go1-gaits-k5/policy.wtwb"));
+static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!("../../policies/go1-gaits-k10/policy.wtwb"));
 
 /// The folder (from the repository root) the embedded bytes come from, with the policy's README,
 /// training log and acceptance runs. `include_bytes!` needs a literal, so the path is written
 /// twice; `the_source_folder_holds_these_bytes` (sim-harness) ties the two.
-pub const SOURCE: &str = "policies/go1-gaits-k5";
+pub const SOURCE: &str = "policies/go1-gaits-k10";
 
 /// The default policy's WTWB bytes (adaptation module + body, the reduced 15-frame shape).
 pub fn wtwb() -> &'static [u8] {

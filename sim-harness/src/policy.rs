@@ -246,7 +246,7 @@ impl PolicySpec {
     pub fn disclaimer(&self) -> &'static str {
         match self {
             PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
-            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained four-gait policy (policies/go1-gaits-k5, 15-frame history; trained in MuJoCo only, never on a robot; short of the paper's figures, see docs/results.md).",
+            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained four-gait policy (policies/go1-gaits-k10, 15-frame history; trained in MuJoCo only, never on a robot; short of the paper's figures, see docs/results.md).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }

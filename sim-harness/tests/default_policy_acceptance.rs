@@ -88,6 +88,14 @@ fn the_four_teacher_campaign_export_passes_its_acceptance_runs() {
     check_export("policies/go1-gaits-k2");
 }
 
+/// Leg K5 (`policies/go1-gaits-k5`: the bound's teacher alone at 0.05; the default before
+/// K10) stays guarded the same way: all four gaits on the clock, and its five gait-switching
+/// scenarios.
+#[test]
+fn the_bound_teacher_campaign_export_passes_its_acceptance_runs() {
+    check_export("policies/go1-gaits-k5");
+}
+
 #[test]
 fn the_multi_gait_campaign_export_passes_its_acceptance_runs() {
     check_export("policies/go1-gaits");
