@@ -10,16 +10,29 @@
 # and 2 m/s (power.csv, seed 0): the goals are all taken at 0.5 m/s or standing, so an export
 # that stops at speed would otherwise rank high; trot's body height on flat ground (a crouch
 # shows here first); and per gait the fitted slope of the measured yaw rate against the yaw
-# command (yaw.csv: 1 follows, 0 ignores). Each eval's files stay in OUT_DIR/<export name>/.
+# command (yaw.csv: 1 follows, 0 ignores); and how many of the five gait-switching scenarios
+# (figure2, figure2-walk, leap, dance, demo) it runs through without a fall under four
+# conditions (the training condition, 20 and 40 ms action delay, PD), with the falls named:
+# exports 50 iterations apart swing between falling and not (docs/training.md, legs K9-K10).
+# Each eval's files stay in OUT_DIR/<export name>/.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
 mkdir -p "$out"
-echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound |"
-echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|"
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
+  : >"$out/$name/scenarios.txt"
+  for s in figure2 figure2-walk leap dance demo; do
+    for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
+      # shellcheck disable=SC2086 # the condition's flags split on purpose
+      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null \
+        | python3 -c "import json, sys; t = sys.stdin.read(); m = json.loads(t[t.index('{'):]); print(m.get('metrics', m)['survival'])")
+      echo "$s ${c%%:*} $surv" >>"$out/$name/scenarios.txt"
+    done
+  done
   python3 - "$name" "$out/$name" <<'P'
 import csv, re, sys
 name, d = sys.argv[1], sys.argv[2]
@@ -49,8 +62,11 @@ def slope(g):
     mx, my = mean([x for x, _ in pts]), mean([y for _, y in pts])
     sxx = sum((x - mx) ** 2 for x, _ in pts)
     return f"{sum((x - mx) * (y - my) for x, y in pts) / sxx:.2f}" if sxx > 0 else "—"
+runs = [l.split() for l in open(f"{d}/scenarios.txt").read().splitlines()]
+falls = [f"{s} {c} {float(v):.2f}" for s, c, v in runs if float(v) < 1.0]
+scen = f"{len(runs) - len(falls)} of {len(runs)}" + (f" ({', '.join(falls)})" if falls else "")
 print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
       + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} | {height} | "
-      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + " |")
+      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + f" | {scen} |")
 P
 done
