@@ -15,6 +15,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use wtw_testkit as common;
 
+/// The default policy's trot at the stick's 0.5 m/s through the bridge: measured 0.34–0.36 m/s
+/// with leg K10's 600 on 2026-12-20 (walk, rc_back, the sequence), with a margin.
+const WALK_VX: std::ops::Range<f64> = 0.22..0.8;
+
 fn wtw_sim() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_wtw-sim"))
 }
@@ -173,11 +177,13 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     let trot = phase(&s, "trot_in_place");
     assert_eq!(trot["gait"], "trot");
     assert!(f(trot, "mean_vx").abs() < 0.2);
-    // vx 0.5 m/s from the stick (3.5·ly): measured 0.47 here; the band is the regression guard.
+    // vx 0.5 m/s from the stick (3.5·ly): measured 0.35 here with leg K10's 600, the default
+    // since 2026-12-20, which trots slowly (0.47 with K5's 1100); the band is the regression
+    // guard, the measurement ± ~0.12 as in the acceptance runs (WALK_VX).
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
     let vx = f(walk, "mean_vx");
-    assert!((0.35..0.8).contains(&vx), "walk vx {vx}");
+    assert!(WALK_VX.contains(&vx), "walk vx {vx}");
     assert!(f(walk, "mean_vy").abs() < 0.1);
     // B, X, Y: the gait buttons switch the gait while walking (the feet's contacts name the
     // gait), near the commanded 3 Hz, and it keeps walking forward. Bands from runs of the
@@ -196,7 +202,7 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     }
     let back = phase(&s, "trot_button");
     assert_eq!(back["gait"], "trot");
-    assert!((0.35..0.8).contains(&f(back, "mean_vx")));
+    assert!(WALK_VX.contains(&f(back, "mean_vx")), "{back}");
     // Right stick up: step frequency 4 Hz against 3 Hz.
     let fast = phase(&s, "fast_steps");
     assert!(
@@ -273,12 +279,15 @@ fn a_lost_remote_stops_the_walk_and_its_return_resumes_it() {
     }
     let (s, r) = fly("rc", "rc-unplug", &[]);
     assert_eq!(s["fell_at"], Value::Null);
-    assert!(f(phase(&s, "walk"), "mean_vx") > 0.35);
+    assert!(f(phase(&s, "walk"), "mean_vx") > WALK_VX.start);
     let lost = phase(&s, "rc_unplugged");
     assert!(f(lost, "mean_vx").abs() < 0.2, "stopped walking");
     assert_eq!(lost["gait"], "trot", "still balancing");
     assert_eq!(f(lost, "damping_fraction"), 0.0);
-    assert!(f(phase(&s, "rc_back"), "mean_vx") > 0.35, "walking again");
+    assert!(
+        f(phase(&s, "rc_back"), "mean_vx") > WALK_VX.start,
+        "walking again"
+    );
     assert_eq!(r["rc_losses"], 1);
 }
 
@@ -323,7 +332,7 @@ fn lossy_duplicating_reordering_state_link_walks_on_newest_state_only() {
     assert_eq!(s["fell_at"], Value::Null);
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
-    assert!((0.35..0.8).contains(&f(walk, "mean_vx")));
+    assert!(WALK_VX.contains(&f(walk, "mean_vx")), "{walk}");
 }
 
 /// Kills the runner (SIGKILL: no exit damping) at about 7 s of the bridge's clock.
@@ -393,7 +402,7 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
     assert_eq!(s["fell_at"], Value::Null);
     let run = phase(&s, "sequence");
     assert!(
-        (0.3..0.8).contains(&f(run, "mean_vx")),
+        WALK_VX.contains(&f(run, "mean_vx")),
         "the sequence walks (sticks idle)"
     );
     assert_eq!(run["gait"], "trot");

@@ -1,7 +1,11 @@
 //! One direction of the virtual bridge's wire, with injected faults: latency, jitter, loss,
 //! duplication and reordering. Items are released in order of their release time, so a held-back
 //! (reordered) datagram arrives after later ones — with its original sequence number, as on a
-//! real network.
+//! real network. Jitter alone never reorders: a wire's queue is first in, first out, so an item
+//! is never released before one offered earlier (except a reordered or duplicated one, which are
+//! the faults that reorder). Without that, two datagrams of one channel offered close together —
+//! the bridge catching up after a late tick — swapped now and then, and the runner's (correct)
+//! refusal of the older one was counted against injected faults that did not cause it.
 
 use crate::rng::SplitMix64;
 use serde::Serialize;
@@ -11,7 +15,7 @@ use serde::Serialize;
 pub struct LinkFaults {
     /// Added to every item [ms].
     pub latency_ms: f64,
-    /// Uniform extra delay in [0, jitter] [ms].
+    /// Uniform extra delay in [0, jitter] [ms], first in first out (it does not reorder).
     pub jitter_ms: f64,
     /// Probability an item is dropped.
     pub loss: f64,
@@ -58,6 +62,9 @@ pub struct Link<T> {
     /// (release time, arrival order, item).
     queue: Vec<(f64, u64, T)>,
     order: u64,
+    /// The latest release time of an in-order item: the next in-order item is not released
+    /// before it (jitter does not reorder).
+    fifo_at: f64,
     stats: LinkStats,
 }
 
@@ -68,6 +75,7 @@ impl<T: Clone> Link<T> {
             rng: SplitMix64::new(seed),
             queue: Vec::new(),
             order: 0,
+            fifo_at: f64::NEG_INFINITY,
             stats: LinkStats::default(),
         }
     }
@@ -85,16 +93,19 @@ impl<T: Clone> Link<T> {
             self.stats.dropped += 1;
             return;
         }
-        let mut delay = f.latency_ms + f.jitter_ms * self.rng.uniform();
+        let mut at = now + (f.latency_ms + f.jitter_ms * self.rng.uniform()) / 1000.0;
         if f.reorder > 0.0 && self.rng.uniform() < f.reorder {
-            delay += f.reorder_ms;
+            at += f.reorder_ms / 1000.0;
             self.stats.reordered += 1;
+        } else {
+            at = at.max(self.fifo_at);
+            self.fifo_at = at;
         }
         if f.duplicate > 0.0 && self.rng.uniform() < f.duplicate {
             self.stats.duplicated += 1;
-            self.push(now + (delay + 0.5) / 1000.0, item.clone());
+            self.push(at + 0.5 / 1000.0, item.clone());
         }
-        self.push(now + delay / 1000.0, item);
+        self.push(at, item);
     }
 
     /// The items due at `now`, in release order (ties in arrival order).
@@ -159,6 +170,26 @@ mod tests {
             "some arrive out of order"
         );
         assert!((70..130).contains(&m.stats().reordered));
+    }
+
+    /// Items offered 0.1 ms apart (the bridge catching up after a late tick) with 1 ms of
+    /// jitter: without reordering faults they come out in the order offered.
+    #[test]
+    fn jitter_delays_but_does_not_reorder() {
+        let f = LinkFaults {
+            latency_ms: 1.0,
+            jitter_ms: 1.0,
+            ..LinkFaults::default()
+        };
+        let mut l = Link::new(f, 5);
+        for k in 0..1000 {
+            l.send(k as f64 * 0.0001, k);
+        }
+        let mut out = l.due(0.0015);
+        assert!(out.len() < 1000, "held back by latency and jitter");
+        out.extend(l.due(1.0));
+        assert_eq!(out.len(), 1000);
+        assert!(out.windows(2).all(|w| w[0] < w[1]), "in order");
     }
 
     #[test]
