@@ -8,19 +8,19 @@
 set -euo pipefail
 policy=$1 out=$2
 cd "$(dirname "$0")/.."
+. scripts/scenarios.sh
 sim=target/release/wtw-sim
 mkdir -p "$out"
 "$sim" eval --policy "$policy" --out "$out/eval"
 "$sim" eval --policy "$policy" --actuator pd --out "$out/eval-pd"
 echo "| scenario | survival | r_vx | r_wz | r_cf | r_cv | mean vx [m/s] | mean yaw rate [rad/s] |" >"$out/scenarios.md"
 echo "|---|---|---|---|---|---|---|---|" >>"$out/scenarios.md"
-for s in figure2 figure2-walk leap dance demo; do
-  "$sim" run --policy "$policy" --scenario "$s" --plot "$out/$s" --json >"$out/$s.json" 2>/dev/null
+for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
+  "$sim" run --policy "$policy" --scenario "$s" --plot "$out/$s" --json 2>/dev/null | scenario_metrics >"$out/$s.json"
   python3 - "$s" "$out/$s.json" >>"$out/scenarios.md" <<'P'
 import json, sys
 name, path = sys.argv[1], sys.argv[2]
-t = open(path).read(); m = json.loads(t[t.index('{'):])
-m = m.get('metrics', m)
+m = json.load(open(path))
 print(f"| {name} | {m['survival']:.3f} | {m['r_vx']:.3f} | {m['r_wz']:.3f} | {m['r_cf']:.3f} "
       f"| {m['r_cv']:.3f} | {m['mean_vx']:.2f} | {m['mean_yaw_rate']:+.3f} |")
 P

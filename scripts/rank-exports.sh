@@ -18,6 +18,7 @@
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
+. scripts/scenarios.sh
 mkdir -p "$out"
 echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall |"
 echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|"
@@ -25,11 +26,11 @@ for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
   : >"$out/$name/scenarios.txt"
-  for s in figure2 figure2-walk leap dance demo; do
+  for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
     for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
       # shellcheck disable=SC2086 # the condition's flags split on purpose
       surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null \
-        | python3 -c "import json, sys; t = sys.stdin.read(); m = json.loads(t[t.index('{'):]); print(m.get('metrics', m)['survival'])")
+        | scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])")
       echo "$s ${c%%:*} $surv" >>"$out/$name/scenarios.txt"
     done
   done

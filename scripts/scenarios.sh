@@ -1,0 +1,9 @@
+# Sourced by scripts/gaits-report.sh and scripts/rank-exports.sh: issue 12's gait-switching
+# scenarios (the same five as the campaign folders' acceptance.json `scenarios`), and one reader
+# of `wtw-sim run --json`'s metrics, so the two scripts cannot drift apart.
+GAIT_SWITCH_SCENARIOS=(figure2 figure2-walk leap dance demo)
+
+# scenario_metrics < RUN_JSON: the run's metrics object as one JSON line.
+scenario_metrics() {
+  python3 -c "import json, sys; t = sys.stdin.read(); m = json.loads(t[t.index('{'):]); print(json.dumps(m.get('metrics', m)))"
+}
