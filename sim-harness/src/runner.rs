@@ -201,6 +201,11 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     )?;
     let mut controller = Controller::<P, 30>::new(policy, GO1_WTW, cfg.controller)
         .map_err(|e| format!("controller: {e:?}"))?;
+    // Seed 0 starts at rest in the layout's pose (the scenarios' and the acceptance runs'
+    // start); any other seed from a start perturbed by it (`RobotSim::perturb_start`).
+    if cfg.seed != 0 {
+        sim.perturb_start(cfg.seed);
+    }
     let mut drops = SplitMix64::new(cfg.seed ^ 0xd20b_7ee5);
 
     let ticks = (seconds / CONTROL_DT).round() as u64;

@@ -216,6 +216,12 @@ struct Ids {
 const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
 /// Mixed into the seed of the sensor-noise generator.
 const NOISE_STREAM: u64 = 0x6e6f_6973_655f_7374;
+/// Mixed into the seed of [`RobotSim::perturb_start`]'s draws.
+const START_STREAM: u64 = 0x7374_6172_745f_7374;
+/// [`RobotSim::perturb_start`]: each joint off its start angle by up to this [rad] …
+pub const START_JOINT_SPREAD: f64 = 0.1;
+/// … and the base moving by up to this [m/s] along x and y, and [rad/s] about z.
+pub const START_VELOCITY_SPREAD: f64 = 0.2;
 /// Radius of the Go1 foot sphere [m] (the MJCF's foot geom).
 pub const FOOT_RADIUS: f64 = 0.02;
 
@@ -552,6 +558,28 @@ impl RobotSim {
         s.foot_force = t.foot_force;
         s.trunk_contact = t.trunk_touch;
         s
+    }
+
+    /// A seeded start: after [`RobotSim::reset`], each joint off its start angle by
+    /// U(±[`START_JOINT_SPREAD`]) and the base moving by U(±[`START_VELOCITY_SPREAD`]) in vx, vy
+    /// and yaw rate, drawn from `seed`. Why: on flat ground without sensor noise nothing else
+    /// depends on the seed, so an evaluation's "mean over seeds" was one run repeated; with this
+    /// each seed is a different start of the same trial. The base's pose and height stay the
+    /// layout's.
+    pub fn perturb_start(&mut self, seed: u64) {
+        let mut rng = SplitMix64::new(seed ^ START_STREAM);
+        let mut spread = |a: f64| a * (2.0 * rng.uniform() - 1.0);
+        let joints: [f64; NUM_JOINTS] = std::array::from_fn(|_| spread(START_JOINT_SPREAD));
+        let base = [0, 1, 5].map(|_| spread(START_VELOCITY_SPREAD));
+        let qpos = self.data.qpos_mut();
+        for (&adr, dq) in self.layout.qpos_adr.iter().zip(joints) {
+            qpos[adr] += dq;
+        }
+        let qvel = self.data.qvel_mut();
+        for (i, v) in [0, 1, 5].into_iter().zip(base) {
+            qvel[i] += v;
+        }
+        self.data.forward();
     }
 
     /// Training resets: joints at `q` (SDK order), base at `(x, y)` with `yaw`, at the initial

@@ -76,6 +76,32 @@ fn same_seed_gives_identical_trajectory() {
     );
 }
 
+/// Without sensor noise or dropped ticks the seed still matters: a seed other than 0 starts
+/// from its own perturbed pose and base velocity (so an evaluation's runs over seeds are
+/// different trials), while seed 0 starts at rest in the default pose, as before.
+#[test]
+fn a_nonzero_seed_perturbs_the_start_and_seed_zero_does_not() {
+    let start = |seed: u64| {
+        let mut cfg = stand_config(0.1);
+        cfg.seed = seed;
+        run(Go1Policy::Zero, &cfg).unwrap().trace[0].clone()
+    };
+    let (zero, one, two) = (start(0), start(1), start(2));
+    let pose = wtw_core::GO1_WTW.default_pose_sdk();
+    // Seed 0: at the default pose (the first tick is 20 ms in, so allow the PD's settling).
+    for j in 0..NUM_JOINTS {
+        assert!(
+            (zero.q[j] - pose[j] as f64).abs() < 0.05,
+            "seed 0 joint {j}: {}",
+            zero.q[j]
+        );
+    }
+    let differs = |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| (x - y).abs() > 1e-3);
+    assert!(differs(&zero.q, &one.q), "seed 1 starts like seed 0");
+    assert!(differs(&one.q, &two.q), "seeds 1 and 2 start alike");
+    assert_eq!(start(1).q, one.q, "one seed, one start");
+}
+
 /// A target on one SDK joint moves exactly that joint: the sim's actuator and sensor indices
 /// are the SDK order the controller and the bridge use.
 #[test]

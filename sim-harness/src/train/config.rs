@@ -400,6 +400,16 @@ pub struct PpoConfig {
     /// policies never learned to turn, where trot-small learned it as its σ fell through
     /// 0.6 → 0.5 (docs/training.md, "Turning and the action σ").
     pub max_std: f64,
+    /// Per-command learning-rate gain, in command order (vx, vy, ωz, height, frequency, phase,
+    /// offset, bound, duration, footswing, pitch, roll, stance width, stance length, aux): both
+    /// optimisers step the first-layer weights that read command k, in every history frame and
+    /// in all three networks, at gain[k] × the learning rate. Adam is blind to a gradient's
+    /// scale, so this trains as an observation scaled by gain[k] would, while the observation
+    /// and the exported weights stay the reference's (`ppo::command_lr_gains`). Why: footswing
+    /// enters the frame × 0.15 (0.005–0.04 over its range) and the campaign's policies never
+    /// followed it (apex 0.073 m for 0.04–0.20 m commands); docs/training.md, "Footswing's
+    /// learning-rate gain". Not in the reference; all 1 = off.
+    pub command_lr_gain: [f64; 15],
 }
 
 impl Default for PpoConfig {
@@ -426,6 +436,7 @@ impl Default for PpoConfig {
             symmetry_coef: 0.0,
             bound_coef: 1.0,
             max_std: 0.0,
+            command_lr_gain: [1.0; 15],
         }
     }
 }
@@ -517,6 +528,9 @@ impl TrainConfig {
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
             return e("ppo.bound_coef must be a finite number ≥ 0");
         }
+        if !p.command_lr_gain.iter().all(|g| g.is_finite() && *g > 0.0) {
+            return e("ppo.command_lr_gain: each gain must be a finite number > 0");
+        }
         if p.symmetry_coef > 0.0 && !p.mirror {
             return e("ppo.symmetry_coef needs ppo.mirror (it acts on the mirrored rows)");
         }
@@ -590,6 +604,34 @@ mod tests {
     fn shipped(name: &str) -> TrainConfig {
         let path = format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"));
         TrainConfig::load(std::path::Path::new(&path)).unwrap()
+    }
+
+    /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
+    /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
+    /// footswing's learning-rate gain: the experiment's one variable.
+    #[test]
+    fn the_footswing_gain_legs_differ_only_in_the_gain() {
+        let k12_path = format!(
+            "{}/../policies/go1-gaits-k12/config.json",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let k12 = TrainConfig::load(std::path::Path::new(&k12_path)).unwrap();
+        let gain = shipped("footswing-gain.json");
+        let mut control = shipped("height-stage.json");
+        assert_eq!(control.ppo.command_lr_gain, [1.0; 15]);
+        assert_eq!(control.commands.body_height, [-0.15, 0.10]);
+        let mut expected_gain = [1.0; 15];
+        expected_gain[9] = 6.667;
+        assert_eq!(gain.ppo.command_lr_gain, expected_gain);
+        control.ppo.command_lr_gain = expected_gain;
+        assert_eq!(control, gain);
+        control.ppo.command_lr_gain = [1.0; 15];
+        control.commands.body_height = k12.commands.body_height;
+        control.run.max_wall_s = k12.run.max_wall_s;
+        assert_eq!(
+            control, k12,
+            "height-stage.json differs from K12's config elsewhere"
+        );
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign

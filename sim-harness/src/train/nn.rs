@@ -292,6 +292,8 @@ pub struct Adam {
     beta1: f64,
     beta2: f64,
     eps: f64,
+    /// Per-parameter learning-rate multipliers (`ppo.command_lr_gain`); empty = 1 for all.
+    pub gains: Vec<f32>,
 }
 
 impl Adam {
@@ -303,6 +305,7 @@ impl Adam {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            gains: Vec::new(),
         }
     }
 
@@ -318,16 +321,18 @@ impl Adam {
             lr as f32,
             scale as f32,
         );
-        for (((p, &g), m), v) in params
+        let gains = self.gains.iter().copied().chain(std::iter::repeat(1.0));
+        for ((((p, &g), m), v), gain) in params
             .iter_mut()
             .zip(grads)
             .zip(self.m.iter_mut())
             .zip(self.v.iter_mut())
+            .zip(gains)
         {
             let g = g * scale;
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= lr * ((*m / c1) / ((*v / c2).sqrt() + eps));
+            *p -= gain * lr * ((*m / c1) / ((*v / c2).sqrt() + eps));
         }
     }
 }

@@ -14,6 +14,7 @@ use super::env::PRIVILEGED_LEN;
 pub use super::nn::Slot;
 use super::nn::{Adam, Mlp, Tape};
 use crate::rng::SplitMix64;
+use wtw_core::observation::{layout, FRAME_LEN};
 use wtw_core::symmetry::{mirror_frames_in_place, mirror_joints};
 use wtw_core::types::NUM_JOINTS;
 use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
@@ -742,6 +743,37 @@ pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
     }
 }
 
+/// The per-parameter learning-rate multipliers of `ppo.command_lr_gain`: gain[k] on every
+/// first-layer weight that reads command k of any history frame (adaptation, actor, critic),
+/// 1 elsewhere; empty when every gain is 1. Stepping W at g × lr under Adam is stepping the
+/// reparameterised W = g·V, V at lr, on an input scaled by g (Adam normalises away the g in
+/// V's gradient): the network learns as if that command were observed g times larger, and the
+/// exported W reads the reference's observation unchanged.
+pub fn command_lr_gains(model: &ActorCritic, gain: &[f64; 15]) -> Vec<f32> {
+    if gain.iter().all(|&g| g == 1.0) {
+        return Vec::new();
+    }
+    let mut gains = vec![1.0f32; model.params.len()];
+    let frames = model.obs_len / FRAME_LEN;
+    for mlp in [&model.adaptation, &model.actor, &model.critic] {
+        let Some((w, _)) = mlp.layers.first() else {
+            continue;
+        };
+        let (outputs, inputs) = (w.dims[0], w.dims[1]);
+        for o in 0..outputs {
+            for f in 0..frames {
+                for (k, &g) in gain.iter().enumerate() {
+                    let column = f * FRAME_LEN + layout::COMMANDS.start + k;
+                    if g != 1.0 && column < inputs {
+                        gains[w.offset + o * inputs + column] = g as f32;
+                    }
+                }
+            }
+        }
+    }
+    gains
+}
+
 /// The learner: model, both optimisers, the adaptive learning rate.
 pub struct Ppo {
     pub model: ActorCritic,
@@ -767,8 +799,14 @@ impl Ppo {
     }
 
     pub fn new(model: ActorCritic, cfg: &PpoConfig, seed: u64) -> Self {
-        let optimizer = Adam::new(model.params.len());
-        let adaptation_optimizer = Adam::new(model.adaptation_len());
+        let mut optimizer = Adam::new(model.params.len());
+        let mut adaptation_optimizer = Adam::new(model.adaptation_len());
+        optimizer.gains = command_lr_gains(&model, &cfg.command_lr_gain);
+        adaptation_optimizer.gains = optimizer
+            .gains
+            .get(..model.adaptation_len())
+            .map(<[f32]>::to_vec)
+            .unwrap_or_default();
         Ppo {
             model,
             optimizer,
@@ -997,6 +1035,100 @@ mod tests {
         let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         let shift: f32 = (0..n).map(|e| after[e * 12] - means[e * 12]).sum::<f32>() / n as f32;
         assert!(shift > 0.05, "mean of joint 0 moved by {shift}");
+    }
+
+    /// `ppo.command_lr_gain`: footswing's gain lands on exactly the first-layer weights that
+    /// read footswing (both frames, three networks), and one Adam step moves those by gain × lr
+    /// where the rest of the actor's first layer moves by lr at most.
+    #[test]
+    fn command_lr_gain_steps_the_weights_that_read_its_command_faster() {
+        let net = NetworkConfig {
+            history_frames: 2,
+            actor_hidden: vec![16],
+            critic_hidden: vec![16],
+            adaptation_hidden: vec![8],
+            init_std: 1.0,
+        };
+        let obs_len = 2 * FRAME_LEN;
+        let model = ActorCritic::new(obs_len, &net, 5).unwrap();
+        let mut gain = [1.0; 15];
+        gain[9] = 5.0;
+        let gains = command_lr_gains(&model, &gain);
+        assert_eq!(gains.len(), model.params.len());
+        assert_eq!(
+            gains.iter().filter(|&&g| g == 5.0).count(),
+            2 * (8 + 16 + 16)
+        );
+        let footswing = |f: usize| f * FRAME_LEN + layout::COMMANDS.start + 9;
+        let w = model.actor.layers[0].0.clone();
+        let inputs = w.dims[1];
+        for o in 0..w.dims[0] {
+            for i in 0..inputs {
+                let expected = if i == footswing(0) || i == footswing(1) {
+                    5.0
+                } else {
+                    1.0
+                };
+                assert_eq!(
+                    gains[w.offset + o * inputs + i],
+                    expected,
+                    "output {o} input {i}"
+                );
+            }
+        }
+        assert!(command_lr_gains(&model, &[1.0; 15]).is_empty());
+
+        let lr = 1e-3;
+        let cfg = PpoConfig {
+            minibatches: 1,
+            epochs: 1,
+            schedule: "fixed".into(),
+            learning_rate: lr,
+            command_lr_gain: gain,
+            ..PpoConfig::default()
+        };
+        let mut ppo = Ppo::new(model, &cfg, 1);
+        let before = ppo.model.params.clone();
+        let n = 32;
+        let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
+        let obs: Vec<f32> = (0..n * obs_len)
+            .map(|i| 0.1 + ((i % 11) as f32) * 0.05)
+            .collect();
+        let privileged = vec![0.5f32; n * PRIVILEGED_LEN];
+        let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
+        let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
+        let ro = Rollout {
+            obs,
+            privileged,
+            actions,
+            log_probs: lp,
+            values: values.clone(),
+            means,
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            timeouts: vec![false; n],
+            log_std: vec![0.0; 12],
+            teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
+        };
+        ppo.update(&ro, &adv, &values, false);
+        let (mut fast, mut slow) = (0.0f32, 0.0f32);
+        for o in 0..w.dims[0] {
+            for i in 0..inputs {
+                let k = w.offset + o * inputs + i;
+                let step = (ppo.model.params[k] - before[k]).abs();
+                if i == footswing(0) || i == footswing(1) {
+                    fast = fast.max(step);
+                } else {
+                    slow = slow.max(step);
+                }
+            }
+        }
+        assert!(slow <= 1.01 * lr as f32, "ungained step {slow}");
+        assert!(
+            (fast - 5.0 * lr as f32).abs() < 0.05 * lr as f32,
+            "gained step {fast}"
+        );
     }
 
     /// The small one-frame actor-critic the mirror tests train (seed 3).
