@@ -608,7 +608,7 @@ mod tests {
 
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
-    /// footswing's learning-rate gain: the experiment's one variable.
+    /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains.
     #[test]
     fn the_footswing_gain_legs_differ_only_in_the_gain() {
         let k12_path = format!(
@@ -631,6 +631,17 @@ mod tests {
         assert_eq!(
             control, k12,
             "height-stage.json differs from K12's config elsewhere"
+        );
+        // Leg K16: K14's with larger gains (footswing 25, height 5) and its own wall limit.
+        let mut k16 = shipped("footswing-gain-25.json");
+        let mut gains = [1.0; 15];
+        (gains[3], gains[9]) = (5.0, 25.0);
+        assert_eq!(k16.ppo.command_lr_gain, gains);
+        k16.ppo.command_lr_gain = gain.ppo.command_lr_gain;
+        k16.run.max_wall_s = gain.run.max_wall_s;
+        assert_eq!(
+            k16, gain,
+            "footswing-gain-25.json differs from K14's elsewhere"
         );
     }
 
