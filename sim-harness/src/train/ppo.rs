@@ -991,6 +991,34 @@ mod tests {
         assert!((ret[0] - (adv[0] + 1.0)).abs() < 1e-6);
     }
 
+    /// One rollout of `n` rows acted by `model` on `obs`, and advantages that reward joint 0
+    /// above its mean: an update must move that mean up.
+    fn joint0_rollout(
+        model: &ActorCritic,
+        obs: &[f32],
+        privileged: &[f32],
+        n: usize,
+        rngs: &mut [SplitMix64],
+    ) -> (Rollout, Vec<f32>) {
+        let (actions, log_probs, means, values) = act(model, obs, privileged, n, rngs);
+        let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
+        let ro = Rollout {
+            obs: obs.to_vec(),
+            privileged: privileged.to_vec(),
+            actions,
+            log_probs,
+            values,
+            means,
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            timeouts: vec![false; n],
+            log_std: vec![0.0; 12],
+            teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
+        };
+        (ro, adv)
+    }
+
     #[test]
     fn an_update_raises_the_likelihood_of_advantaged_actions() {
         let net = NetworkConfig {
@@ -1012,25 +1040,9 @@ mod tests {
         let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
         let obs: Vec<f32> = (0..n * 4).map(|i| ((i % 7) as f32) * 0.1).collect();
         let privileged = vec![0.0f32; n * 2];
-        let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-        // Reward joint 0 being above the mean: the update must move the mean up there.
-        let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
-        let ro = Rollout {
-            obs: obs.clone(),
-            privileged: privileged.clone(),
-            actions,
-            log_probs: lp,
-            values: values.clone(),
-            means: means.clone(),
-            rewards: vec![0.0; n],
-            dones: vec![false; n],
-            timeouts: vec![false; n],
-            log_std: vec![0.0; 12],
-            teacher_means: Vec::new(),
-            teacher_weights: Vec::new(),
-        };
-        let ret = values;
-        let stats = ppo.update(&ro, &adv, &ret, false);
+        let (ro, adv) = joint0_rollout(&ppo.model, &obs, &privileged, n, &mut rngs);
+        let means = ro.means.clone();
+        let stats = ppo.update(&ro, &adv, &ro.values, false);
         assert!(stats.surrogate.is_finite() && stats.value.is_finite());
         let (_, _, after, _) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
         let shift: f32 = (0..n).map(|e| after[e * 12] - means[e * 12]).sum::<f32>() / n as f32;
@@ -1095,23 +1107,8 @@ mod tests {
             .map(|i| 0.1 + ((i % 11) as f32) * 0.05)
             .collect();
         let privileged = vec![0.5f32; n * PRIVILEGED_LEN];
-        let (actions, lp, means, values) = act(&ppo.model, &obs, &privileged, n, &mut rngs);
-        let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
-        let ro = Rollout {
-            obs,
-            privileged,
-            actions,
-            log_probs: lp,
-            values: values.clone(),
-            means,
-            rewards: vec![0.0; n],
-            dones: vec![false; n],
-            timeouts: vec![false; n],
-            log_std: vec![0.0; 12],
-            teacher_means: Vec::new(),
-            teacher_weights: Vec::new(),
-        };
-        ppo.update(&ro, &adv, &values, false);
+        let (ro, adv) = joint0_rollout(&ppo.model, &obs, &privileged, n, &mut rngs);
+        ppo.update(&ro, &adv, &ro.values, false);
         let (mut fast, mut slow) = (0.0f32, 0.0f32);
         for o in 0..w.dims[0] {
             for i in 0..inputs {
