@@ -991,43 +991,35 @@ mod tests {
         assert!((ret[0] - (adv[0] + 1.0)).abs() < 1e-6);
     }
 
-    /// One rollout of `n` rows acted by `model` on `obs`, and advantages that reward joint 0
-    /// above its mean: an update must move that mean up.
+    /// One rollout of `n` rows acted by `ppo` on `obs` (`zero_reward_rollout`), and advantages
+    /// that reward joint 0 above its mean: an update must move that mean up.
     fn joint0_rollout(
-        model: &ActorCritic,
+        ppo: &Ppo,
         obs: &[f32],
         privileged: &[f32],
         n: usize,
         rngs: &mut [SplitMix64],
     ) -> (Rollout, Vec<f32>) {
-        let (actions, log_probs, means, values) = act(model, obs, privileged, n, rngs);
+        let (actions, log_probs, means, values) = act(&ppo.model, obs, privileged, n, rngs);
         let adv: Vec<f32> = (0..n).map(|e| actions[e * 12] - means[e * 12]).collect();
-        let ro = Rollout {
-            obs: obs.to_vec(),
-            privileged: privileged.to_vec(),
-            actions,
-            log_probs,
-            values,
-            means,
-            rewards: vec![0.0; n],
-            dones: vec![false; n],
-            timeouts: vec![false; n],
-            log_std: vec![0.0; 12],
-            teacher_means: Vec::new(),
-            teacher_weights: Vec::new(),
-        };
+        let ro = zero_reward_rollout(ppo, obs, privileged, (actions, log_probs, values), means);
         (ro, adv)
     }
 
-    #[test]
-    fn an_update_raises_the_likelihood_of_advantaged_actions() {
-        let net = NetworkConfig {
-            history_frames: 1,
+    /// Actor and critic 16 wide, adaptation 8, over `history_frames` frames.
+    fn tiny_net(history_frames: usize) -> NetworkConfig {
+        NetworkConfig {
+            history_frames,
             actor_hidden: vec![16],
             critic_hidden: vec![16],
             adaptation_hidden: vec![8],
             init_std: 1.0,
-        };
+        }
+    }
+
+    #[test]
+    fn an_update_raises_the_likelihood_of_advantaged_actions() {
+        let net = tiny_net(1);
         let model = ActorCritic::new(4, &net, 7).unwrap();
         let cfg = PpoConfig {
             minibatches: 1,
@@ -1040,7 +1032,7 @@ mod tests {
         let mut rngs: Vec<SplitMix64> = (0..n).map(|i| SplitMix64::new(i as u64)).collect();
         let obs: Vec<f32> = (0..n * 4).map(|i| ((i % 7) as f32) * 0.1).collect();
         let privileged = vec![0.0f32; n * 2];
-        let (ro, adv) = joint0_rollout(&ppo.model, &obs, &privileged, n, &mut rngs);
+        let (ro, adv) = joint0_rollout(&ppo, &obs, &privileged, n, &mut rngs);
         let means = ro.means.clone();
         let stats = ppo.update(&ro, &adv, &ro.values, false);
         assert!(stats.surrogate.is_finite() && stats.value.is_finite());
@@ -1054,13 +1046,7 @@ mod tests {
     /// where the rest of the actor's first layer moves by lr at most.
     #[test]
     fn command_lr_gain_steps_the_weights_that_read_its_command_faster() {
-        let net = NetworkConfig {
-            history_frames: 2,
-            actor_hidden: vec![16],
-            critic_hidden: vec![16],
-            adaptation_hidden: vec![8],
-            init_std: 1.0,
-        };
+        let net = tiny_net(2);
         let obs_len = 2 * FRAME_LEN;
         let model = ActorCritic::new(obs_len, &net, 5).unwrap();
         let mut gain = [1.0; 15];
@@ -1107,7 +1093,7 @@ mod tests {
             .map(|i| 0.1 + ((i % 11) as f32) * 0.05)
             .collect();
         let privileged = vec![0.5f32; n * PRIVILEGED_LEN];
-        let (ro, adv) = joint0_rollout(&ppo.model, &obs, &privileged, n, &mut rngs);
+        let (ro, adv) = joint0_rollout(&ppo, &obs, &privileged, n, &mut rngs);
         ppo.update(&ro, &adv, &ro.values, false);
         let (mut fast, mut slow) = (0.0f32, 0.0f32);
         for o in 0..w.dims[0] {
