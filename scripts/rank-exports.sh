@@ -13,15 +13,18 @@
 # command (yaw.csv: 1 follows, 0 ignores); and how many of the five gait-switching scenarios
 # (figure2, figure2-walk, leap, dance, demo) it runs through without a fall under four
 # conditions (the training condition, 20 and 40 ms action delay, PD), with the falls named:
-# exports 50 iterations apart swing between falling and not (docs/training.md, legs K9-K10).
+# exports 50 iterations apart swing between falling and not (docs/training.md, legs K9-K10);
+# and how many of 16 speed runs (each gait commanded 1 and 2 m/s, 10 s, seed 0, at the training
+# condition from eval's power.csv and under PD) end without a fall, the falls named: leg K12's
+# 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed.
 # Each eval's files stay in OUT_DIR/<export name>/.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
 mkdir -p "$out"
-echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall |"
-echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|"
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall | speed runs without a fall |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
@@ -32,6 +35,14 @@ for p in "$@"; do
       surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null \
         | scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])")
       echo "$s ${c%%:*} $surv" >>"$out/$name/scenarios.txt"
+    done
+  done
+  : >"$out/$name/speed.txt"
+  for g in trot pronk pace bound; do
+    for v in 1 2; do
+      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
+        2>/dev/null | scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])")
+      echo "$g $v pd $surv" >>"$out/$name/speed.txt"
     done
   done
   python3 - "$name" "$out/$name" <<'P'
@@ -66,8 +77,13 @@ def slope(g):
 runs = [l.split() for l in open(f"{d}/scenarios.txt").read().splitlines()]
 falls = [f"{s} {c} {float(v):.2f}" for s, c, v in runs if float(v) < 1.0]
 scen = f"{len(runs) - len(falls)} of {len(runs)}" + (f" ({', '.join(falls)})" if falls else "")
+speed = [(p["gait"], p["vx"], "train", p["survival"]) for p in power
+         if float(p["vx"]) in (1, 2) and float(p["freq"]) == 3 and float(p["height"]) == 0]
+speed += [tuple(l.split()) for l in open(f"{d}/speed.txt").read().splitlines()]
+speed_falls = [f"{g} {v} {c} {float(x):.2f}" for g, v, c, x in speed if float(x) < 1.0]
+fast = f"{len(speed) - len(speed_falls)} of {len(speed)}" + (f" ({', '.join(speed_falls)})" if speed_falls else "")
 print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
       + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} | {height} | "
-      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + f" | {scen} |")
+      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + f" | {scen} | {fast} |")
 P
 done
