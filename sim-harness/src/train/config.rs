@@ -608,7 +608,8 @@ mod tests {
 
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
-    /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains.
+    /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
+    /// is K12's with 1 024 envs.
     #[test]
     fn the_footswing_gain_legs_differ_only_in_the_gain() {
         let k12_path = format!(
@@ -642,6 +643,15 @@ mod tests {
         assert_eq!(
             k16, gain,
             "footswing-gain-25.json differs from K14's elsewhere"
+        );
+        // Leg K17: K12's with four times the envs per update (the export-swing question).
+        let mut k17 = shipped("bigger-batch.json");
+        assert_eq!((k17.env.num_envs, k12.env.num_envs), (1024, 256));
+        k17.env.num_envs = k12.env.num_envs;
+        k17.run.max_wall_s = k12.run.max_wall_s;
+        assert_eq!(
+            k17, k12,
+            "bigger-batch.json differs from K12's config elsewhere"
         );
     }
 
