@@ -609,7 +609,7 @@ mod tests {
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
-    /// is K12's with 1 024 envs.
+    /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3.
     #[test]
     fn the_footswing_gain_legs_differ_only_in_the_gain() {
         let k12_path = format!(
@@ -652,6 +652,15 @@ mod tests {
         assert_eq!(
             k17, k12,
             "bigger-batch.json differs from K12's config elsewhere"
+        );
+        // Leg K18: K12's with the footswing penalty three times the reference's.
+        let mut k18 = shipped("footswing-weight.json");
+        assert_eq!(k18.rewards.feet_clearance_cmd_linear, -90.0);
+        k18.rewards.feet_clearance_cmd_linear = k12.rewards.feet_clearance_cmd_linear;
+        k18.run.max_wall_s = k12.run.max_wall_s;
+        assert_eq!(
+            k18, k12,
+            "footswing-weight.json differs from K12's config elsewhere"
         );
     }
 
