@@ -626,13 +626,14 @@ mod tests {
         assert_eq!(gain.ppo.command_lr_gain, expected_gain);
         control.ppo.command_lr_gain = expected_gain;
         assert_eq!(control, gain);
+        // Each config, its own changes undone, is K12's but for the wall limit.
+        let is_k12_elsewhere = |mut c: TrainConfig, name: &str| {
+            c.run.max_wall_s = k12.run.max_wall_s;
+            assert_eq!(c, k12, "{name} differs from K12's config elsewhere");
+        };
         control.ppo.command_lr_gain = [1.0; 15];
         control.commands.body_height = k12.commands.body_height;
-        control.run.max_wall_s = k12.run.max_wall_s;
-        assert_eq!(
-            control, k12,
-            "height-stage.json differs from K12's config elsewhere"
-        );
+        is_k12_elsewhere(control, "height-stage.json");
         // Leg K16: K14's with larger gains (footswing 25, height 5) and its own wall limit.
         let mut k16 = shipped("footswing-gain-25.json");
         let mut gains = [1.0; 15];
@@ -648,20 +649,12 @@ mod tests {
         let mut k17 = shipped("bigger-batch.json");
         assert_eq!((k17.env.num_envs, k12.env.num_envs), (1024, 256));
         k17.env.num_envs = k12.env.num_envs;
-        k17.run.max_wall_s = k12.run.max_wall_s;
-        assert_eq!(
-            k17, k12,
-            "bigger-batch.json differs from K12's config elsewhere"
-        );
+        is_k12_elsewhere(k17, "bigger-batch.json");
         // Leg K18: K12's with the footswing penalty three times the reference's.
         let mut k18 = shipped("footswing-weight.json");
         assert_eq!(k18.rewards.feet_clearance_cmd_linear, -90.0);
         k18.rewards.feet_clearance_cmd_linear = k12.rewards.feet_clearance_cmd_linear;
-        k18.run.max_wall_s = k12.run.max_wall_s;
-        assert_eq!(
-            k18, k12,
-            "footswing-weight.json differs from K12's config elsewhere"
-        );
+        is_k12_elsewhere(k18, "footswing-weight.json");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
