@@ -7,22 +7,18 @@ falling and not (docs/training.md, legs K9-K13), and a mean of them may sit betw
 
 Every input must hold the same tensors (names, dtypes, shapes): exports of one network. Each f32
 tensor of the output is the element-wise mean; the training-condition `meta.*` tensors must agree
-and are copied. Reads and writes with scripts/blob-set-meta.py's reader and writer.
+and are copied. Reads and writes with scripts/wtwb.py.
 """
-import importlib.util, os, struct, sys
+import struct, sys
 
-spec = importlib.util.spec_from_file_location(
-    "blob", os.path.join(os.path.dirname(os.path.abspath(__file__)), "blob-set-meta.py"))
-blob = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(blob)
-F32 = 0
+import wtwb
 
 
 def main():
     if len(sys.argv) < 4:
         sys.exit(__doc__)
     out, paths = sys.argv[1], sys.argv[2:]
-    inputs = [blob.read(p) for p in paths]
+    inputs = [wtwb.read(p) for p in paths]
     first = inputs[0]
     for p, tensors in zip(paths[1:], inputs[1:]):
         if [(n, d, tuple(s)) for n, d, s, _ in tensors] != [(n, d, tuple(s)) for n, d, s, _ in first]:
@@ -34,7 +30,7 @@ def main():
                 sys.exit(f"{name} differs between the inputs: exports of different conditions")
             averaged.append((name, dtype, dims, payload))
             continue
-        if dtype != F32:
+        if dtype != wtwb.F32:
             sys.exit(f"{name}: dtype {dtype}, only f32 tensors can be averaged")
         count = len(payload) // 4
         sums = [0.0] * count
@@ -42,7 +38,7 @@ def main():
             for k, v in enumerate(struct.unpack(f"<{count}f", t[i][3])):
                 sums[k] += v
         averaged.append((name, dtype, dims, struct.pack(f"<{count}f", *(s / len(inputs) for s in sums))))
-    blob.write(out, averaged)
+    wtwb.write(out, averaged)
     print(f"{out}: the mean of {len(paths)} exports, {len(averaged)} tensors")
 
 

@@ -9,15 +9,11 @@ adaptation module.
 
 A command the policy was never trained on stays at its initialisation (~0.7); footswing,
 observed ×0.15, needs a far larger column than frequency for the same effect
-(docs/training.md, "Footswing's learning-rate gain"). Reads blobs with scripts/blob-set-meta.py's
-reader (written from core/src/weights/blob.rs' format table).
+(docs/training.md, "Footswing's learning-rate gain"). Reads blobs with scripts/wtwb.py.
 """
-import importlib.util, os, struct, sys
+import os, struct, sys
 
-spec = importlib.util.spec_from_file_location(
-    "blob", os.path.join(os.path.dirname(os.path.abspath(__file__)), "blob-set-meta.py"))
-blob = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(blob)
+import wtwb
 
 FRAME_LEN, COMMANDS = 70, 3
 # (name, index in the command vector, observation scale, the span the eval sweeps)
@@ -27,7 +23,7 @@ SHOWN = [("vx", 0, 2.0, 1.0), ("yaw", 2, 0.25, 2.0), ("height", 3, 2.0, 0.25),
 
 
 def column_norms(path, tensor):
-    t = {name: (dims, payload) for name, _, dims, payload in blob.read(path)}
+    t = {name: (dims, payload) for name, _, dims, payload in wtwb.read(path)}
     (rows, cols), payload = t[tensor]
     w = struct.unpack(f"<{rows * cols}f", payload[:4 * rows * cols])
     frames = cols // FRAME_LEN
