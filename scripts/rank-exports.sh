@@ -32,8 +32,7 @@ for p in "$@"; do
   for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
     for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
       # shellcheck disable=SC2086 # the condition's flags split on purpose
-      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null \
-        | scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])")
+      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null | run_survival)
       echo "$s ${c%%:*} $surv" >>"$out/$name/scenarios.txt"
     done
   done
@@ -41,7 +40,7 @@ for p in "$@"; do
   for g in trot pronk pace bound; do
     for v in 1 2; do
       surv=$(target/release/wtw-sim run --policy "$p" --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
-        2>/dev/null | scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])")
+        2>/dev/null | run_survival)
       echo "$g $v pd $surv" >>"$out/$name/speed.txt"
     done
   done

@@ -7,3 +7,8 @@ GAIT_SWITCH_SCENARIOS=(figure2 figure2-walk leap dance demo)
 scenario_metrics() {
   python3 -c "import json, sys; t = sys.stdin.read(); m = json.loads(t[t.index('{'):]); print(json.dumps(m.get('metrics', m)))"
 }
+
+# run_survival < RUN_JSON: the run's survival (the fraction of its time before a fall).
+run_survival() {
+  scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])"
+}

@@ -569,15 +569,14 @@ impl RobotSim {
     pub fn perturb_start(&mut self, seed: u64) {
         let mut rng = SplitMix64::new(seed ^ START_STREAM);
         let mut spread = |a: f64| a * (2.0 * rng.uniform() - 1.0);
-        let joints: [f64; NUM_JOINTS] = std::array::from_fn(|_| spread(START_JOINT_SPREAD));
-        let base = [0, 1, 5].map(|_| spread(START_VELOCITY_SPREAD));
         let qpos = self.data.qpos_mut();
-        for (&adr, dq) in self.layout.qpos_adr.iter().zip(joints) {
-            qpos[adr] += dq;
+        for &adr in &self.layout.qpos_adr {
+            qpos[adr] += spread(START_JOINT_SPREAD);
         }
+        // The free joint's vx, vy (world) and yaw rate (body).
         let qvel = self.data.qvel_mut();
-        for (i, v) in [0, 1, 5].into_iter().zip(base) {
-            qvel[i] += v;
+        for i in [0, 1, 5] {
+            qvel[i] += spread(START_VELOCITY_SPREAD);
         }
         self.data.forward();
     }

@@ -802,11 +802,9 @@ impl Ppo {
         let mut optimizer = Adam::new(model.params.len());
         let mut adaptation_optimizer = Adam::new(model.adaptation_len());
         optimizer.gains = command_lr_gains(&model, &cfg.command_lr_gain);
-        adaptation_optimizer.gains = optimizer
-            .gains
-            .get(..model.adaptation_len())
-            .map(<[f32]>::to_vec)
-            .unwrap_or_default();
+        // The adaptation module's parameters come first, so its share is the prefix.
+        adaptation_optimizer.gains = optimizer.gains.clone();
+        adaptation_optimizer.gains.truncate(model.adaptation_len());
         Ppo {
             model,
             optimizer,
