@@ -10,7 +10,7 @@
 //! their own `acceptance.json` the same way, so a change that breaks their gaits fails CI too.
 
 use serde::Deserialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use wtw_sim::policy::PolicySpec;
 use wtw_sim::runner::{run, RunConfig};
 use wtw_sim::scenario::{CommandPatch, Scenario};
@@ -123,23 +123,8 @@ fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
 #[test]
 fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
     let file = repo().join("policies/go1-trot-small/policy.wtwb");
-    let in_place = |symmetrize: bool| {
-        let spec = PolicySpec::parse(file.to_str().unwrap(), None)
-            .unwrap()
-            .symmetrized(symmetrize);
-        let trained = spec.trained().unwrap();
-        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
-        cfg.seconds = Some(10.0);
-        cfg.actuator = trained.actuator;
-        cfg.action_delay_s = Some(trained.action_delay_s);
-        cfg.overrides = CommandPatch {
-            vx: Some(0.0),
-            ..CommandPatch::default()
-        };
-        run(spec.policy().unwrap(), &cfg).unwrap().metrics
-    };
-    let plain = in_place(false);
-    let sym = in_place(true);
+    let plain = zero_command_run(&file, "trot", false);
+    let sym = zero_command_run(&file, "trot", true);
     eprintln!(
         "yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized (r_cf {:.3} / {:.3})",
         plain.mean_yaw_rate, sym.mean_yaw_rate, plain.r_cf, sym.r_cf
@@ -154,6 +139,52 @@ fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
         sym.mean_yaw_rate
     );
     assert!(sym.survival == 1.0 && sym.r_cf > 0.8 && (sym.step_frequency_hz - 3.0).abs() < 0.15);
+}
+
+/// The same wrapper on the embedded default (docs/results.md, "Symmetrized inference"): pronk
+/// and pace turn at a zero command (~0.2 rad/s), and symmetrized they do not, still on the
+/// clock and standing.
+#[test]
+fn the_symmetrized_default_does_not_turn_at_a_zero_command() {
+    let file = repo()
+        .join(wtw_core::default_policy::SOURCE)
+        .join("policy.wtwb");
+    for gait in ["pronk", "pace"] {
+        let plain = zero_command_run(&file, gait, false);
+        let sym = zero_command_run(&file, gait, true);
+        eprintln!(
+            "{gait} yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized",
+            plain.mean_yaw_rate, sym.mean_yaw_rate
+        );
+        assert!(
+            plain.mean_yaw_rate.abs() > 0.1,
+            "{gait}: the plain default no longer turns: retire this test's premise"
+        );
+        assert!(
+            sym.mean_yaw_rate.abs() < 0.05,
+            "{gait}: {}",
+            sym.mean_yaw_rate
+        );
+        assert!(sym.survival == 1.0 && sym.r_cf > 0.8, "{gait}: {sym:?}");
+    }
+}
+
+/// `file`'s built-in `gait` scenario at a zero command, 10 s, seed 0, at its training
+/// condition, plain or symmetrized.
+fn zero_command_run(file: &Path, gait: &str, symmetrize: bool) -> wtw_sim::metrics::Metrics {
+    let spec = PolicySpec::parse(file.to_str().unwrap(), None)
+        .unwrap()
+        .symmetrized(symmetrize);
+    let trained = spec.trained().unwrap();
+    let mut cfg = RunConfig::new(Scenario::load(gait).unwrap());
+    cfg.seconds = Some(10.0);
+    cfg.actuator = trained.actuator;
+    cfg.action_delay_s = Some(trained.action_delay_s);
+    cfg.overrides = CommandPatch {
+        vx: Some(0.0),
+        ..CommandPatch::default()
+    };
+    run(spec.policy().unwrap(), &cfg).unwrap().metrics
 }
 
 /// A campaign folder's `policy.wtwb` held to the folder's `acceptance.json`.
