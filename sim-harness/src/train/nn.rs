@@ -112,12 +112,47 @@ impl Tape {
     }
 }
 
+/// ELU, branch-free so the element-wise pass vectorises: the learner's and the rollout's
+/// forward passes spent ~5 % of all trainer CPU time in scalar `expf` calls (perf, `small.json`).
+#[inline(always)]
 fn elu(x: f32) -> f32 {
-    if x > 0.0 {
+    let e = exp_nonpositive(x.min(0.0)) - 1.0;
+    // NaN passes through (a diverged network must show in the losses, not read as 0).
+    if x > 0.0 || x.is_nan() {
         x
     } else {
-        x.exp() - 1.0
+        e
     }
+}
+
+/// e^x for x ≤ 0 (x > 0 is not used), to within 2 ulp of `f32::exp` down to x = −87 (below
+/// that e^x < 2⁻¹²⁵ and this returns about that: ELU's output is −1 either way). Cody–Waite
+/// reduction x = n·ln2 + r with |r| ≤ ln2/2, a degree-7 Taylor polynomial for e^r, and 2ⁿ
+/// built from its exponent bits; no branch, no call, no table.
+#[inline(always)]
+fn exp_nonpositive(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // 1.5·2²³: adding and subtracting it rounds to the nearest integer (SSE2 has no round).
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.max(-87.0);
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Horner from the highest term: 1/7!, 1/6!, … 1/1!, 1/0!.
+    const TAYLOR: [f32; 8] = [
+        1.0 / 5040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    let p = TAYLOR[1..].iter().fold(TAYLOR[0], |acc, &c| acc * r + c);
+    // n ∈ [−126, 0]: 2ⁿ is a normal float with biased exponent n + 127.
+    f32::from_bits(((n as i32 + 127) as u32) << 23) * p
 }
 
 /// ELU's derivative from its output: 1 above zero, e^z = y + 1 below.
@@ -365,6 +400,28 @@ mod tests {
     }
 
     #[test]
+    /// The branch-free exp behind ELU agrees with `f32::exp` to 2 ulp over the range ELU
+    /// feeds it, and ELU with it is ELU.
+    #[test]
+    fn fast_exp_matches_libm_on_nonpositive_inputs() {
+        let mut worst = 0u32;
+        let mut x = 0.0f32;
+        while x > -87.0 {
+            let (ours, libm) = (exp_nonpositive(x), x.exp());
+            let ulps = (ours.to_bits() as i64 - libm.to_bits() as i64).unsigned_abs() as u32;
+            worst = worst.max(ulps);
+            x -= 0.000_37;
+        }
+        assert!(worst <= 2, "worst error {worst} ulp");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert!(exp_nonpositive(-200.0) < 1e-37 && exp_nonpositive(-200.0) >= 0.0);
+        assert_eq!(elu(3.5), 3.5);
+        assert_eq!(elu(0.0), 0.0);
+        assert!((elu(-1.0) - ((-1.0f32).exp() - 1.0)).abs() < 1e-7);
+        assert_eq!(elu(-1000.0), -1.0);
+        assert!(elu(f32::NAN).is_nan());
+    }
+
     #[should_panic(expected = "exceed")]
     fn matmul_refuses_operands_larger_than_their_buffers() {
         let mut c = vec![0.0; 4];
