@@ -399,7 +399,6 @@ mod tests {
         }
     }
 
-    #[test]
     /// The branch-free exp behind ELU agrees with `f32::exp` to 2 ulp over the range ELU
     /// feeds it, and ELU with it is ELU.
     #[test]
@@ -422,6 +421,7 @@ mod tests {
         assert!(elu(f32::NAN).is_nan());
     }
 
+    #[test]
     #[should_panic(expected = "exceed")]
     fn matmul_refuses_operands_larger_than_their_buffers() {
         let mut c = vec![0.0; 4];
