@@ -111,6 +111,13 @@ pub enum PhysicsModel {
 pub const TRAINING_SOLVER: &str =
     r#"cone="pyramidal" impratio="100" tolerance="1e-6" ls_iterations="5""#;
 
+/// The training model's `<flag>` attributes: no mid-phase (the bounding-volume tree MuJoCo
+/// builds per body pair to prune geom pairs). With at most eight primitive geoms per body and
+/// only robot–terrain pairs left, testing every geom pair's bounding spheres is cheaper than
+/// the tree (`mj_collideTree`/`mj_collideOBB` were ~4 % of trainer CPU); the contacts found are
+/// the same (`tests/physics_model.rs`).
+pub const TRAINING_FLAGS: &str = r#"midphase="disable""#;
+
 impl PhysicsModel {
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
@@ -134,7 +141,13 @@ impl PhysicsModel {
         if extra.contains(['<', '>', '/']) {
             return Err(format!("physics option {extra:?} must be bare attributes"));
         }
-        let xml = xml.replacen(OPTION, &format!(r#"<option timestep="0.005" {extra}/>"#), 1);
+        let option = match self {
+            PhysicsModel::Training => {
+                format!(r#"<option timestep="0.005" {extra}><flag {TRAINING_FLAGS}/></option>"#)
+            }
+            _ => format!(r#"<option timestep="0.005" {extra}/>"#),
+        };
+        let xml = xml.replacen(OPTION, &option, 1);
         if matches!(self, PhysicsModel::Training) {
             // contype 2 / conaffinity 1 on the robot, 1/1 on the terrain: robot–terrain pairs
             // pass MuJoCo's filter (1 & 1), robot–robot pairs do not (2 & 1 both ways).

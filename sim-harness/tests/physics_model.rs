@@ -21,7 +21,7 @@ fn sim(physics: PhysicsModel) -> RobotSim {
 
 /// The training model keeps every geom and drops only robot–robot contact pairs (contype 2 /
 /// conaffinity 1 on the robot, 1/1 on the terrain), with the pyramidal cone; the full model is
-/// the derived MJCF unchanged.
+/// the derived MJCF unchanged. The training model also skips MuJoCo's mid-phase.
 #[test]
 fn training_model_filters_self_collisions_and_changes_the_cone() {
     let (full, training) = (sim(PhysicsModel::Full), sim(PhysicsModel::Training));
@@ -43,6 +43,10 @@ fn training_model_filters_self_collisions_and_changes_the_cone() {
     assert_ne!(mf.opt().cone, mt.opt().cone);
     assert_eq!(mt.opt().tolerance, 1e-6);
     assert_eq!(mf.opt().tolerance, 1e-8);
+    // No mid-phase on the training model only (MuJoCo's mjDSBL_MIDPHASE bit).
+    const MIDPHASE_OFF: i32 = 1 << 14;
+    assert_eq!(mt.opt().disableflags & MIDPHASE_OFF, MIDPHASE_OFF);
+    assert_eq!(mf.opt().disableflags & MIDPHASE_OFF, 0);
 }
 
 /// A policy trained on the full model (`policies/go1-trot-small`, the first default), 8 s of
