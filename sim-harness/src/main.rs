@@ -746,6 +746,7 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
         "mean_power_w": m.mean_power_w,
         "mean_base_height_m": m.mean_base_height_m,
         "mean_vx": m.mean_vx,
+        "mean_vy": m.mean_vy,
         "mean_yaw_rate": m.mean_yaw_rate,
         "step_frequency_hz": m.step_frequency_hz,
         "swing_apex_m": m.swing_apex_m,

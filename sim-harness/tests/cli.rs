@@ -65,6 +65,32 @@ fn run_json_last_line_has_the_issue_keys_and_plots_are_written() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The default policy trots sideways on a lateral command, in its sign (measured over 6 s:
+/// mean vy 0.18 for +0.3, −0.14 for −0.3; about half the command, docs/results.md "Lateral
+/// velocity"), and `run --json` reports vy.
+#[test]
+fn a_lateral_command_moves_the_default_trot_sideways() {
+    for (vy, sign) in [("0.3", 1.0), ("-0.3", -1.0)] {
+        let (ok, stdout) = wtw_sim(&[
+            "run",
+            "--scenario",
+            "trot",
+            "--vx",
+            "0",
+            "--vy",
+            vy,
+            "--seconds",
+            "6",
+            "--json",
+        ]);
+        assert!(ok, "{stdout}");
+        let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        let mean_vy = v["mean_vy"].as_f64().expect("mean_vy in run --json");
+        assert_eq!(v["survival"], 1.0);
+        assert!(sign * mean_vy > 0.08, "vy command {vy}: mean vy {mean_vy}");
+    }
+}
+
 #[test]
 fn overrides_reach_the_command_and_bad_input_fails_cleanly() {
     let (ok, stdout) = wtw_sim(&[
