@@ -609,7 +609,7 @@ mod tests {
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
-    /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3.
+    /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25.
     #[test]
     fn the_footswing_gain_legs_differ_only_in_the_gain() {
         let k12_path = format!(
@@ -655,6 +655,17 @@ mod tests {
         assert_eq!(k18.rewards.feet_clearance_cmd_linear, -90.0);
         k18.rewards.feet_clearance_cmd_linear = k12.rewards.feet_clearance_cmd_linear;
         is_k12_elsewhere(k18, "footswing-weight.json");
+        // Leg K19: K13's (K12's with the usual learning-rate cap, 2e-3) with σ capped at 0.25
+        // in place of 0.5: the exploration noise as the cause of the export swing.
+        let mut k19 = shipped("low-sigma.json");
+        assert_eq!((k19.ppo.max_std, k12.ppo.max_std), (0.25, 0.5));
+        assert_eq!(k19.ppo.lr_bounds, [1e-5, 2e-3]);
+        k19.ppo.max_std = k12.ppo.max_std;
+        k19.ppo.lr_bounds = k12.ppo.lr_bounds;
+        // Two threads: it ran alone (K12 and K13 shared the cores).
+        assert_eq!((k19.run.threads, k12.run.threads), (2, 1));
+        k19.run.threads = k12.run.threads;
+        is_k12_elsewhere(k19, "low-sigma.json");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
