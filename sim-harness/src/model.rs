@@ -114,8 +114,9 @@ pub const TRAINING_SOLVER: &str =
 /// The training model's `<flag>` attributes: no mid-phase (the bounding-volume tree MuJoCo
 /// builds per body pair to prune geom pairs). With at most eight primitive geoms per body and
 /// only robot–terrain pairs left, testing every geom pair's bounding spheres is cheaper than
-/// the tree (`mj_collideTree`/`mj_collideOBB` were ~4 % of trainer CPU); the contacts found are
-/// the same (`tests/physics_model.rs`).
+/// the tree (`mj_collideTree`/`mj_collideOBB` were ~4 % of trainer CPU). It prunes pairs
+/// only, so the contacts found are the same: `wtw-sim physics-ceiling`'s open-loop trot gives the
+/// same contacts per step and final height with and without it (docs/training.md, "Throughput").
 pub const TRAINING_FLAGS: &str = r#"midphase="disable""#;
 
 impl PhysicsModel {
