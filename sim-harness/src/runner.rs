@@ -70,6 +70,15 @@ impl RunConfig {
             physics: crate::model::PhysicsModel::Full,
         }
     }
+
+    /// Simulates `trained`'s actuator model and action delay, the delay taking precedence over
+    /// the scenario's latency (tests and measurements that hold a policy to its training
+    /// condition; `wtw-sim run` instead lets a scenario's latency override it).
+    pub fn at_training_condition(mut self, trained: crate::policy::TrainingCondition) -> Self {
+        self.actuator = trained.actuator;
+        self.action_delay_s = Some(trained.action_delay_s);
+        self
+    }
 }
 
 /// Per-tick record for plots and determinism checks. Foot and joint arrays in SDK order.

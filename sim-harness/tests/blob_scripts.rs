@@ -2,6 +2,7 @@
 //! reader: what they write must load, and hold what they say. The reader and writer share no
 //! code with the Rust side, so this is a check of both.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
@@ -21,12 +22,23 @@ fn tensor<'a>(t: &'a OwnedTensors, name: &str) -> &'a OwnedTensor {
         .unwrap_or_else(|| panic!("no tensor {name}"))
 }
 
-fn script(name: &str, args: &[&Path]) -> std::process::Output {
+fn script<S: AsRef<OsStr>>(name: &str, args: &[S]) -> std::process::Output {
     Command::new("python3")
         .arg(repo().join("scripts").join(name))
         .args(args)
         .output()
         .expect("python3 runs")
+}
+
+/// [`script`], which must succeed (its stderr is the failure message).
+fn script_ok<S: AsRef<OsStr>>(name: &str, args: &[S]) -> std::process::Output {
+    let out = script(name, args);
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -45,21 +57,11 @@ fn averaged_exports_load_and_hold_the_element_wise_mean() {
     let (ta, tb) = (tensors(&a), tensors(&b));
 
     let same = scratch("same.wtwb");
-    let out = script("average-exports.py", &[&same, &a, &a]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    script_ok("average-exports.py", &[&same, &a, &a]);
     assert_eq!(tensors(&same), ta);
 
     let mid = scratch("mid.wtwb");
-    let out = script("average-exports.py", &[&mid, &a, &b]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    script_ok("average-exports.py", &[&mid, &a, &b]);
     let tm = tensors(&mid);
     assert_eq!(tm.tensors.len(), ta.tensors.len());
     for x in &ta.tensors {
@@ -96,17 +98,9 @@ fn blob_set_meta_writes_the_training_condition_the_reader_sees() {
     let a = repo().join("policies/go1-gaits-k10/policy.wtwb");
     let copy = scratch("meta.wtwb");
     std::fs::copy(&a, &copy).unwrap();
-    let out = Command::new("python3")
-        .arg(repo().join("scripts/blob-set-meta.py"))
-        .arg(&copy)
-        .args(["--delay-s", "0.02", "--actuator", "pd"])
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let flags = ["--delay-s", "0.02", "--actuator", "pd"].map(OsStr::new);
+    let args: Vec<&OsStr> = std::iter::once(copy.as_os_str()).chain(flags).collect();
+    script_ok("blob-set-meta.py", &args);
     let (before, after) = (tensors(&a), tensors(&copy));
     assert_eq!(tensor(&after, "meta.train_action_delay_s").data, [0.02]);
     assert_eq!(tensor(&after, "meta.train_actuator").data, [0.0]);
@@ -130,12 +124,7 @@ fn blob_set_meta_writes_the_training_condition_the_reader_sees() {
 #[test]
 fn command_columns_show_footswing_far_weaker_than_frequency_in_k12() {
     let k12 = repo().join("policies/go1-gaits-k12/policy.wtwb");
-    let out = script("command-columns.py", &[&k12]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = script_ok("command-columns.py", &[&k12]);
     let text = String::from_utf8(out.stdout).unwrap();
     let header: Vec<&str> = text
         .lines()

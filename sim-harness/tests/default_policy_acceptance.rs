@@ -175,11 +175,9 @@ fn zero_command_run(file: &Path, gait: &str, symmetrize: bool) -> wtw_sim::metri
     let spec = PolicySpec::parse(file.to_str().unwrap(), None)
         .unwrap()
         .symmetrized(symmetrize);
-    let trained = spec.trained().unwrap();
-    let mut cfg = RunConfig::new(Scenario::load(gait).unwrap());
+    let mut cfg = RunConfig::new(Scenario::load(gait).unwrap())
+        .at_training_condition(spec.trained().unwrap());
     cfg.seconds = Some(10.0);
-    cfg.actuator = trained.actuator;
-    cfg.action_delay_s = Some(trained.action_delay_s);
     cfg.overrides = CommandPatch {
         vx: Some(0.0),
         ..CommandPatch::default()
@@ -205,10 +203,9 @@ fn check(folder: &std::path::Path, spec: &PolicySpec) {
         .expect("the policy file names its training condition");
     let mut failures = Vec::new();
     for r in &acceptance.runs {
-        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
+        let mut cfg =
+            RunConfig::new(Scenario::load("trot").unwrap()).at_training_condition(trained);
         cfg.seconds = Some(acceptance.seconds);
-        cfg.actuator = trained.actuator;
-        cfg.action_delay_s = Some(trained.action_delay_s);
         cfg.overrides = CommandPatch {
             gait: Some(wtw_core::gait::GaitPreset::from_name(&r.gait).unwrap()),
             vx: Some(r.vx),

@@ -62,10 +62,9 @@ fn the_same_policy_scores_alike_on_both_models() {
     let spec = PolicySpec::parse(file, None).unwrap();
     let trained = spec.trained().unwrap();
     let metrics = |physics: PhysicsModel| {
-        let mut cfg = RunConfig::new(Scenario::load("trot").unwrap());
+        let mut cfg =
+            RunConfig::new(Scenario::load("trot").unwrap()).at_training_condition(trained);
         cfg.seconds = Some(8.0);
-        cfg.actuator = trained.actuator;
-        cfg.action_delay_s = Some(trained.action_delay_s);
         cfg.overrides = CommandPatch {
             vx: Some(0.5),
             ..CommandPatch::default()
