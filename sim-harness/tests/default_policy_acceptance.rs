@@ -123,21 +123,7 @@ fn the_kickstarted_campaign_export_passes_its_acceptance_runs() {
 #[test]
 fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
     let file = repo().join("policies/go1-trot-small/policy.wtwb");
-    let plain = zero_command_run(&file, "trot", false);
-    let sym = zero_command_run(&file, "trot", true);
-    eprintln!(
-        "yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized (r_cf {:.3} / {:.3})",
-        plain.mean_yaw_rate, sym.mean_yaw_rate, plain.r_cf, sym.r_cf
-    );
-    assert!(
-        plain.mean_yaw_rate.abs() > 0.03,
-        "the plain policy no longer drifts: retire this test's premise"
-    );
-    assert!(
-        sym.mean_yaw_rate.abs() < 0.015,
-        "symmetrized yaw rate {}",
-        sym.mean_yaw_rate
-    );
+    let sym = symmetrize_removes_the_yaw_drift(&file, "trot", 0.03, 0.015);
     assert!(sym.survival == 1.0 && sym.r_cf > 0.8 && (sym.step_frequency_hz - 3.0).abs() < 0.15);
 }
 
@@ -150,23 +136,35 @@ fn the_symmetrized_default_does_not_turn_at_a_zero_command() {
         .join(wtw_core::default_policy::SOURCE)
         .join("policy.wtwb");
     for gait in ["pronk", "pace"] {
-        let plain = zero_command_run(&file, gait, false);
-        let sym = zero_command_run(&file, gait, true);
-        eprintln!(
-            "{gait} yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized",
-            plain.mean_yaw_rate, sym.mean_yaw_rate
-        );
-        assert!(
-            plain.mean_yaw_rate.abs() > 0.1,
-            "{gait}: the plain default no longer turns: retire this test's premise"
-        );
-        assert!(
-            sym.mean_yaw_rate.abs() < 0.05,
-            "{gait}: {}",
-            sym.mean_yaw_rate
-        );
+        let sym = symmetrize_removes_the_yaw_drift(&file, gait, 0.1, 0.05);
         assert!(sym.survival == 1.0 && sym.r_cf > 0.8, "{gait}: {sym:?}");
     }
+}
+
+/// At a zero command, `file`'s plain `gait` turns faster than `plain_min` rad/s (the premise)
+/// and its symmetrized one slower than `sym_max`; returns the symmetrized run's metrics.
+fn symmetrize_removes_the_yaw_drift(
+    file: &Path,
+    gait: &str,
+    plain_min: f64,
+    sym_max: f64,
+) -> wtw_sim::metrics::Metrics {
+    let plain = zero_command_run(file, gait, false);
+    let sym = zero_command_run(file, gait, true);
+    eprintln!(
+        "{gait} yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized (r_cf {:.3} / {:.3})",
+        plain.mean_yaw_rate, sym.mean_yaw_rate, plain.r_cf, sym.r_cf
+    );
+    assert!(
+        plain.mean_yaw_rate.abs() > plain_min,
+        "{gait}: the plain policy no longer turns: retire this test's premise"
+    );
+    assert!(
+        sym.mean_yaw_rate.abs() < sym_max,
+        "{gait}: symmetrized yaw rate {}",
+        sym.mean_yaw_rate
+    );
+    sym
 }
 
 /// `file`'s built-in `gait` scenario at a zero command, 10 s, seed 0, at its training
