@@ -12,28 +12,40 @@
 # shows here first); and per gait the fitted slope of the measured yaw rate against the yaw
 # command (yaw.csv: 1 follows, 0 ignores); and how many of the five gait-switching scenarios
 # (figure2, figure2-walk, leap, dance, demo) it runs through without a fall under four
-# conditions (the training condition, 20 and 40 ms action delay, PD), with the falls named:
+# conditions (the training condition, 20 and 40 ms action delay, PD) and three seeds
+# (SCENARIO_SEEDS), with the falls named:
 # exports 50 iterations apart swing between falling and not (docs/training.md, legs K9-K10);
 # and how many of 16 speed runs (each gait commanded 1 and 2 m/s, 10 s, seed 0, at the training
 # condition from eval's power.csv and under PD) end without a fall, the falls named: leg K12's
-# 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed.
+# 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed;
+# and per gait the mean vx and r_cf at 2 Hz for a 1 m/s command (10 s, the training condition):
+# the low end of the frequency range, where leg K19's exports bounded in place and
+# `figure2-walk` fell (its bound at 2 Hz and 1 m/s).
 # Each eval's files stay in OUT_DIR/<export name>/.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
 mkdir -p "$out"
-echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall | speed runs without a fall |"
-echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|"
+# Each scenario runs under each condition with these seeds (a seed other than 0 starts the
+# robot perturbed: joint angles and base velocity, `RobotSim::perturb_start`). One seed let an
+# export that falls in a third of the seeds pass as fall-free: leg K19's 1750 ran figure2-walk
+# at the training condition through in seed 0 and fell in seeds 3 and 5.
+SCENARIO_SEEDS=${SCENARIO_SEEDS:-0 1 2}
+echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall | speed runs without a fall | 2 Hz at 1 m/s: vx / r_cf trot, pronk, pace, bound |"
+echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
   target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
   : >"$out/$name/scenarios.txt"
   for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
     for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
-      # shellcheck disable=SC2086 # the condition's flags split on purpose
-      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --json 2>/dev/null | run_survival)
-      echo "$s ${c%%:*} $surv" >>"$out/$name/scenarios.txt"
+      for seed in $SCENARIO_SEEDS; do
+        # shellcheck disable=SC2086 # the condition's flags split on purpose
+        surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --seed "$seed" --json 2>/dev/null |
+          run_survival)
+        echo "$s ${c%%:*} s$seed $surv" >>"$out/$name/scenarios.txt"
+      done
     done
   done
   : >"$out/$name/speed.txt"
@@ -43,6 +55,12 @@ for p in "$@"; do
         2>/dev/null | run_survival)
       echo "$g $v pd $surv" >>"$out/$name/speed.txt"
     done
+  done
+  : >"$out/$name/slow.txt"
+  for g in trot pronk pace bound; do
+    target/release/wtw-sim run --policy "$p" --scenario "$g" --vx 1 --freq 2 --seconds 10 --json 2>/dev/null |
+      scenario_metrics | python3 -c "import json, sys; m = json.load(sys.stdin); print('$g', m['mean_vx'], m['r_cf'], m['survival'])" \
+        >>"$out/$name/slow.txt"
   done
   python3 - "$name" "$out/$name" <<'P'
 import csv, re, sys
@@ -74,15 +92,18 @@ def slope(g):
     sxx = sum((x - mx) ** 2 for x, _ in pts)
     return f"{sum((x - mx) * (y - my) for x, y in pts) / sxx:.2f}" if sxx > 0 else "—"
 runs = [l.split() for l in open(f"{d}/scenarios.txt").read().splitlines()]
-falls = [f"{s} {c} {float(v):.2f}" for s, c, v in runs if float(v) < 1.0]
+falls = [f"{s} {c} {seed} {float(v):.2f}" for s, c, seed, v in runs if float(v) < 1.0]
 scen = f"{len(runs) - len(falls)} of {len(runs)}" + (f" ({', '.join(falls)})" if falls else "")
 speed = [(p["gait"], p["vx"], "train", p["survival"]) for p in power
          if float(p["vx"]) in (1, 2) and float(p["freq"]) == 3 and float(p["height"]) == 0]
 speed += [tuple(l.split()) for l in open(f"{d}/speed.txt").read().splitlines()]
 speed_falls = [f"{g} {v} {c} {float(x):.2f}" for g, v, c, x in speed if float(x) < 1.0]
 fast = f"{len(speed) - len(speed_falls)} of {len(speed)}" + (f" ({', '.join(speed_falls)})" if speed_falls else "")
+slow = [l.split() for l in open(f"{d}/slow.txt").read().splitlines()]
+slow = ", ".join(f"{float(v):.2f} / {float(c):.2f}" + ("" if float(x) >= 1.0 else f" (falls {float(x):.2f})")
+                 for _, v, c, x in slow)
 print(f"| {name} | {met.group(1)} of {met.group(2)} | {mean(rvx):.3f} | {mean(rcf):.3f} | " + " | ".join(cells)
       + f" | {max(drift) if drift else float('nan'):.2f} | {trot_vx(1)} / {trot_vx(2)} | {height} | "
-      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + f" | {scen} | {fast} |")
+      + " / ".join(slope(g) for g in ["trot", "pronk", "pace", "bound"]) + f" | {scen} | {fast} | {slow} |")
 P
 done

@@ -609,9 +609,10 @@ mod tests {
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
-    /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25.
+    /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
+    /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher.
     #[test]
-    fn the_footswing_gain_legs_differ_only_in_the_gain() {
+    fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
             "{}/../policies/go1-gaits-k12/config.json",
             env!("CARGO_MANIFEST_DIR")
@@ -666,6 +667,27 @@ mod tests {
         assert_eq!((k19.run.threads, k12.run.threads), (2, 1));
         k19.run.threads = k12.run.threads;
         is_k12_elsewhere(k19, "low-sigma.json");
+        // Leg K20: K19's with the gait frequency sampled from 1.5 Hz in place of 2 (K19's
+        // exports walk at 2 Hz worst), and its own wall limit.
+        let k19 = shipped("low-sigma.json");
+        let mut k20 = shipped("low-freq.json");
+        assert_eq!(
+            (k20.commands.frequency, k19.commands.frequency),
+            ([1.5, 4.0], [2.0, 4.0])
+        );
+        k20.commands.frequency = k19.commands.frequency;
+        k20.run.max_wall_s = k19.run.max_wall_s;
+        assert_eq!(k20, k19, "low-freq.json differs from K19's elsewhere");
+        // Leg K21: K20's without the bound's teacher (it bounds in place: 0.06 m/s at a 1 m/s
+        // command), and its own wall limit.
+        let k20 = shipped("low-freq.json");
+        let mut k21 = shipped("no-teacher.json");
+        assert_eq!(k21.kickstart.teachers, [""; 4].map(String::from));
+        assert_eq!(k21.kickstart.coef_at(0), 0.0);
+        assert_eq!(k20.kickstart.teachers[2], "policies/go1-teachers/bound");
+        k21.kickstart.teachers = k20.kickstart.teachers.clone();
+        k21.run.max_wall_s = k20.run.max_wall_s;
+        assert_eq!(k21, k20, "no-teacher.json differs from K20's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
