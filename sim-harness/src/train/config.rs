@@ -610,7 +610,8 @@ mod tests {
     /// config with body height trained over [−0.15, 0.10] m, and differ from each other only in
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
     /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
-    /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher.
+    /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
+    /// K20's with the teacher fading out.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -688,6 +689,21 @@ mod tests {
         k21.kickstart.teachers = k20.kickstart.teachers.clone();
         k21.run.max_wall_s = k20.run.max_wall_s;
         assert_eq!(k21, k20, "no-teacher.json differs from K20's elsewhere");
+        // Leg K22: K20's with the bound's teacher fading out over 500 iterations (K10's way to
+        // its default), and its own wall limit.
+        let mut k22 = shipped("fade-teacher.json");
+        assert_eq!(
+            (
+                k22.kickstart.decay_iterations,
+                k20.kickstart.decay_iterations
+            ),
+            (500, 0)
+        );
+        assert_eq!(k22.kickstart.coef_at(250), k20.kickstart.coef / 2.0);
+        assert_eq!(k22.kickstart.coef_at(500), 0.0);
+        k22.kickstart.decay_iterations = 0;
+        k22.run.max_wall_s = k20.run.max_wall_s;
+        assert_eq!(k22, k20, "fade-teacher.json differs from K20's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
