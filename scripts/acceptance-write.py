@@ -34,12 +34,15 @@ for line in sys.stdin:
     runs.append(run)
 # The gait-switching scenarios a folder lists are kept: they are chosen by hand, not measured here.
 try:
-    scenarios = json.load(open(f"{folder}/acceptance.json")).get("scenarios", [])
+    previous = json.load(open(f"{folder}/acceptance.json"))
 except FileNotFoundError:
-    scenarios = []
+    previous = {}
+scenarios = previous.get("scenarios", [])
+seeds = previous.get("scenario_seeds", [0])
 if scenarios:
     about += (f" The scenarios listed ({', '.join(scenarios)}) must run to their end without a "
-              "fall, seed 0, at the training condition.")
+              f"fall, seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, at the "
+              "training condition.")
 doc = {
     "about": about + f" Bands set from the values measured on {datetime.date.today()} (in 'measured') "
              "by scripts/acceptance-measure.sh | scripts/acceptance-write.py.",
@@ -54,4 +57,6 @@ with open(f"{folder}/acceptance.json", "w") as out:
     out.write("\n  ]")
     if scenarios:
         out.write(f',\n  "scenarios": {json.dumps(scenarios)}')
+        if seeds != [0]:
+            out.write(f',\n  "scenario_seeds": {json.dumps(seeds)}')
     out.write("\n}\n")

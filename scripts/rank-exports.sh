@@ -58,9 +58,9 @@ for p in "$@"; do
   done
   : >"$out/$name/slow.txt"
   for g in trot pronk pace bound; do
-    target/release/wtw-sim run --policy "$p" --scenario "$g" --vx 1 --freq 2 --seconds 10 --json 2>/dev/null |
-      scenario_metrics | python3 -c "import json, sys; m = json.load(sys.stdin); print('$g', m['mean_vx'], m['r_cf'], m['survival'])" \
-        >>"$out/$name/slow.txt"
+    fields=$(target/release/wtw-sim run --policy "$p" --scenario "$g" --vx 1 --freq 2 --seconds 10 --json \
+      2>/dev/null | run_fields mean_vx r_cf survival)
+    echo "$g $fields" >>"$out/$name/slow.txt"
   done
   python3 - "$name" "$out/$name" <<'P'
 import csv, re, sys

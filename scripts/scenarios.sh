@@ -8,7 +8,12 @@ scenario_metrics() {
   python3 -c "import json, sys; t = sys.stdin.read(); m = json.loads(t[t.index('{'):]); print(json.dumps(m.get('metrics', m)))"
 }
 
+# run_fields FIELD... < RUN_JSON: those metrics of the run, space-separated on one line.
+run_fields() {
+  scenario_metrics | python3 -c "import json, sys; m = json.load(sys.stdin); print(*(m[k] for k in sys.argv[1:]))" "$@"
+}
+
 # run_survival < RUN_JSON: the run's survival (the fraction of its time before a fall).
 run_survival() {
-  scenario_metrics | python3 -c "import json, sys; print(json.load(sys.stdin)['survival'])"
+  run_fields survival
 }

@@ -19,10 +19,20 @@ use wtw_sim::scenario::{CommandPatch, Scenario};
 struct Acceptance {
     seconds: f64,
     runs: Vec<Run>,
-    /// Built-in scenarios (`wtw-sim scenarios`) run whole, seed 0, that must end without a fall:
-    /// issue 12's gait switches (figure2 in place and while walking, leap, dance, demo).
+    /// Built-in scenarios (`wtw-sim scenarios`) run whole, each in every seed of
+    /// `scenario_seeds`, that must end without a fall: issue 12's gait switches (figure2 in
+    /// place and while walking, leap, dance, demo).
     #[serde(default)]
     scenarios: Vec<String>,
+    /// Seeds of the scenario runs (absent: seed 0 only). A seed other than 0 starts the robot
+    /// perturbed; one seed let exports that fall in a third of the seeds pass (docs/training.md,
+    /// "Legs K20–K22").
+    #[serde(default = "seed_zero")]
+    scenario_seeds: Vec<u64>,
+}
+
+fn seed_zero() -> Vec<u64> {
+    vec![0]
 }
 
 #[derive(Deserialize)]
@@ -247,17 +257,24 @@ fn check(folder: &std::path::Path, spec: &PolicySpec) {
         }
     }
     for name in &acceptance.scenarios {
-        let mut cfg = RunConfig::new(Scenario::load(name).unwrap());
-        cfg.actuator = trained.actuator;
-        // As `wtw-sim run`: the scenario's own latency if it sets one, else the training delay.
-        cfg.policy_delay_s = Some(trained.action_delay_s);
-        let m = run(spec.policy().unwrap(), &cfg).unwrap().metrics;
-        eprintln!(
-            "scenario {name}: survival {:.3}, mean vx {:.3}, r_cf {:.3}",
-            m.survival, m.mean_vx, m.r_cf
-        );
-        if m.survival < 1.0 {
-            failures.push(format!("scenario {name}: survival {:.3}", m.survival));
+        for &seed in &acceptance.scenario_seeds {
+            let mut cfg = RunConfig::new(Scenario::load(name).unwrap());
+            cfg.actuator = trained.actuator;
+            // As `wtw-sim run`: the scenario's own latency if it sets one, else the training
+            // delay.
+            cfg.policy_delay_s = Some(trained.action_delay_s);
+            cfg.seed = seed;
+            let m = run(spec.policy().unwrap(), &cfg).unwrap().metrics;
+            eprintln!(
+                "scenario {name}, seed {seed}: survival {:.3}, mean vx {:.3}, r_cf {:.3}",
+                m.survival, m.mean_vx, m.r_cf
+            );
+            if m.survival < 1.0 {
+                failures.push(format!(
+                    "scenario {name}, seed {seed}: survival {:.3}",
+                    m.survival
+                ));
+            }
         }
     }
     assert!(
