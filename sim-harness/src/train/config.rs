@@ -611,7 +611,7 @@ mod tests {
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
     /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
     /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
-    /// K20's with the teacher fading out.
+    /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -704,6 +704,20 @@ mod tests {
         k22.kickstart.decay_iterations = 0;
         k22.run.max_wall_s = k20.run.max_wall_s;
         assert_eq!(k22, k20, "fade-teacher.json differs from K20's elsewhere");
+        // Leg K23: K21's with the default (K10's export, whose bound walks forward at 2 Hz) as
+        // the teacher of the two gaits that slid off their clocks in K21, pronk and bound, at
+        // K20's constant weight; and its own wall limit.
+        let k21 = shipped("no-teacher.json");
+        let mut k23 = shipped("k10-teacher.json");
+        let k10 = "policies/go1-gaits-k10/policy.wtwb";
+        assert_eq!(k23.kickstart.teachers, [k10, "", k10, ""].map(String::from));
+        assert_eq!(
+            (k23.kickstart.coef, k23.kickstart.decay_iterations),
+            (k20.kickstart.coef, 0)
+        );
+        k23.kickstart.teachers = k21.kickstart.teachers.clone();
+        k23.run.max_wall_s = k21.run.max_wall_s;
+        assert_eq!(k23, k21, "k10-teacher.json differs from K21's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
