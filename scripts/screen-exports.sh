@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# A quick screen of a training run's exports (~5 s each), before the full rank
+# (scripts/rank-exports.sh, ~45 s each) of the few that pass it: the run that separates the
+# campaign's exports most is `figure2-walk` (the gait switch while walking at 1 m/s), and most
+# exports run it through in all seeds or in none (docs/training.md, "Legs K20–K22").
+#
+#   bash scripts/screen-exports.sh EXPORT.wtwb...
+# Prints one Markdown row per export: how many of SCREEN_SEEDS (default 0–5) run figure2-walk
+# through at the training condition and under 40 ms action delay; and the bound and pronk at
+# 2 Hz for a 1 m/s command (10 s, the training condition) and at 3 Hz for 0.5 m/s: mean vx /
+# r_cf, the two gaits whose clock and forward speed the legs K19–K23 trade against each other.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. scripts/scenarios.sh
+SCREEN_SEEDS=${SCREEN_SEEDS:-0 1 2 3 4 5}
+n_seeds=$(wc -w <<<"$SCREEN_SEEDS")
+sim=target/release/wtw-sim
+echo "| export | figure2-walk through: training condition / 40 ms (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s |"
+echo "|---|---|---|---|---|---|"
+for p in "$@"; do
+  through=()
+  for c in "" "--action-delay-ms 40"; do
+    n=0
+    for seed in $SCREEN_SEEDS; do
+      # shellcheck disable=SC2086 # the condition's flags split on purpose
+      surv=$($sim run --policy "$p" --scenario figure2-walk $c --seed "$seed" --json 2>/dev/null | run_survival)
+      if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 1.0 else 1)" "$surv"; then
+        n=$((n + 1))
+      fi
+    done
+    through+=("$n")
+  done
+  cells=()
+  for g in bound pronk; do
+    for vf in "1 2" "0.5 3"; do
+      read -r v f <<<"$vf"
+      read -r vx cf surv < <($sim run --policy "$p" --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
+        2>/dev/null | run_fields mean_vx r_cf survival)
+      cell=$(printf "%.2f / %.2f" "$vx" "$cf")
+      python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 1.0 else 1)" "$surv" || cell+=" (falls)"
+      cells+=("$cell")
+    done
+  done
+  echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} |"
+done
