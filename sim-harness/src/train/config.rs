@@ -473,10 +473,51 @@ impl TrainConfig {
         Ok(cfg)
     }
 
+    /// Reads a config file. A file may name a parent, `"extends": "low-sigma.json"` (a path
+    /// relative to its own folder), and hold only what it changes: its other keys are a JSON
+    /// merge patch (RFC 7386) over the parent's: objects merge key by key, anything else
+    /// (numbers, strings, arrays such as the teachers) replaces the parent's value whole, and a
+    /// `null` drops the key back to its default. So a campaign leg's config states its variable
+    /// and nothing else. A run's `config.json` and checkpoint record the resolved config, so a
+    /// later edit of a parent does not change what a finished leg trained with (and `--resume`
+    /// refuses a config whose resolution changed beyond `run`).
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let value = Self::resolve(path, 0)?;
+        let cfg: TrainConfig = serde_json::from_value(value)
+            .map_err(|e| format!("training config {}: {e}", path.display()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The file's JSON with its `extends` chain applied; `depth` stops a cycle.
+    fn resolve(path: &std::path::Path, depth: usize) -> Result<serde_json::Value, String> {
+        const MAX_DEPTH: usize = 8;
+        if depth > MAX_DEPTH {
+            return Err(format!(
+                "training config {}: more than {MAX_DEPTH} levels of \"extends\" (a cycle?)",
+                path.display()
+            ));
+        }
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("reading {}: {e}", path.display()))?;
-        Self::from_json(&text)
+        let mut value: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| format!("training config {}: {e}", path.display()))?;
+        let Some(parent) = value.as_object_mut().and_then(|o| o.remove("extends")) else {
+            return Ok(value);
+        };
+        let parent = parent.as_str().ok_or_else(|| {
+            format!(
+                "training config {}: \"extends\" must be a file name",
+                path.display()
+            )
+        })?;
+        let parent_path = path
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .join(parent);
+        let mut base = Self::resolve(&parent_path, depth + 1)?;
+        merge_patch(&mut base, &value);
+        Ok(base)
     }
 
     /// Rejects settings that would crash or silently do nothing.
@@ -597,6 +638,30 @@ impl TrainConfig {
     }
 }
 
+/// RFC 7386's JSON merge patch: `patch`'s objects merge into `target`'s key by key, a `null`
+/// removes the key, and any other value replaces the target's whole.
+fn merge_patch(target: &mut serde_json::Value, patch: &serde_json::Value) {
+    let serde_json::Value::Object(patch) = patch else {
+        *target = patch.clone();
+        return;
+    };
+    if !target.is_object() {
+        *target = serde_json::Value::Object(serde_json::Map::new());
+    }
+    if let serde_json::Value::Object(target) = target {
+        for (key, value) in patch {
+            if value.is_null() {
+                target.remove(key);
+            } else {
+                merge_patch(
+                    target.entry(key.clone()).or_insert(serde_json::Value::Null),
+                    value,
+                );
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -604,6 +669,89 @@ mod tests {
     fn shipped(name: &str) -> TrainConfig {
         let path = format!("{}/configs/{name}", env!("CARGO_MANIFEST_DIR"));
         TrainConfig::load(std::path::Path::new(&path)).unwrap()
+    }
+
+    /// A folder of config files for one test, removed first so a rerun starts clean.
+    fn config_dir(test: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("wtw-config-{test}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        for (name, text) in files {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        dir
+    }
+
+    /// A child names its parent and holds only its changes: objects merge key by key, arrays
+    /// and numbers replace the parent's whole, `null` falls back to the default, and the chain
+    /// resolves relative to each file's own folder.
+    #[test]
+    fn extends_applies_the_childs_keys_over_its_parents() {
+        let dir = config_dir(
+            "extends",
+            &[
+                (
+                    "base.json",
+                    r#"{"seed": 7, "env": {"num_envs": 64, "actuator": "pd"},
+                        "kickstart": {"teachers": ["a", "b", "c", "d"], "coef": 0.5}}"#,
+                ),
+                (
+                    "sub/child.json",
+                    r#"{"extends": "../base.json", "env": {"num_envs": 32},
+                        "kickstart": {"teachers": ["", "", "x", ""]}, "seed": null}"#,
+                ),
+                (
+                    "sub/grandchild.json",
+                    r#"{"extends": "child.json", "kickstart": {"coef": 0.25}}"#,
+                ),
+            ],
+        );
+        let base = TrainConfig::load(&dir.join("base.json")).unwrap();
+        let child = TrainConfig::load(&dir.join("sub/child.json")).unwrap();
+        let grandchild = TrainConfig::load(&dir.join("sub/grandchild.json")).unwrap();
+        assert_eq!((base.seed, base.env.num_envs), (7, 64));
+        assert_eq!(child.env.num_envs, 32, "the child's value");
+        assert_eq!(
+            child.env.actuator, "pd",
+            "a sibling key the child left alone"
+        );
+        assert_eq!(child.seed, TrainConfig::default().seed, "null: the default");
+        assert_eq!(
+            child.kickstart.teachers,
+            ["", "", "x", ""].map(String::from)
+        );
+        assert_eq!(child.kickstart.coef, 0.5);
+        let mut expected = child.clone();
+        expected.kickstart.coef = 0.25;
+        assert_eq!(grandchild, expected);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A cycle, a missing parent, a non-string `extends` and an unknown key in a child are each
+    /// refused with the file named.
+    #[test]
+    fn a_bad_extends_chain_is_refused() {
+        let dir = config_dir(
+            "extends-bad",
+            &[
+                ("a.json", r#"{"extends": "b.json"}"#),
+                ("b.json", r#"{"extends": "a.json"}"#),
+                ("orphan.json", r#"{"extends": "missing.json"}"#),
+                ("number.json", r#"{"extends": 3}"#),
+                (
+                    "typo.json",
+                    r#"{"extends": "ok.json", "env": {"num_env": 3}}"#,
+                ),
+                ("ok.json", r#"{"seed": 2}"#),
+            ],
+        );
+        let err = |name: &str| TrainConfig::load(&dir.join(name)).unwrap_err();
+        assert!(err("a.json").contains("a cycle"), "{}", err("a.json"));
+        assert!(err("orphan.json").contains("missing.json"));
+        assert!(err("number.json").contains("must be a file name"));
+        assert!(err("typo.json").contains("num_env"), "{}", err("typo.json"));
+        assert_eq!(TrainConfig::load(&dir.join("ok.json")).unwrap().seed, 2);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// Legs K14 and K15 (docs/training.md, "Footswing's learning-rate gain") are leg K12's
