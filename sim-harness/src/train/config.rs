@@ -94,6 +94,14 @@ pub struct EnvConfig {
     pub action_delay_s: f64,
     /// "pd" (kp 20, kd 0.5, the deploy's law) or "net" (the WTW actuator network, as trained).
     pub actuator: String,
+    /// The share of the environments that run the drivers' PD law (kp 20, kd 0.5) in place of
+    /// `actuator`: the first round(pd_fraction × num_envs) of them, for the whole run. The two
+    /// actuator models the harness evaluates under become a domain randomisation, so the policy
+    /// meets both in training (exports that ran every gait-switching scenario under the
+    /// actuator network fell in them under PD; docs/training.md, leg K24). 0 (the reference):
+    /// every environment runs `actuator`. The export records `actuator` as its training
+    /// condition.
+    pub pd_fraction: f64,
     /// Terminate below this base height [m].
     pub terminal_body_height: f64,
     /// Terminate beyond this roll/pitch [rad]. The reference has none (falls end by trunk
@@ -124,6 +132,7 @@ impl Default for EnvConfig {
             random_initial_episode_length: true,
             action_delay_s: 0.03,
             actuator: "net".into(),
+            pd_fraction: 0.0,
             terminal_body_height: 0.05,
             terminal_tilt: 1.0,
             noise_rpy: 0.05 / 3f64.sqrt(),
@@ -532,6 +541,9 @@ impl TrainConfig {
         if !matches!(self.env.actuator.as_str(), "pd" | "net") {
             return e("env.actuator must be \"pd\" or \"net\"");
         }
+        if !(0.0..=1.0).contains(&self.env.pd_fraction) {
+            return e("env.pd_fraction must be in [0, 1]");
+        }
         let n = &self.network;
         if !DEPLOYABLE_SHAPES.iter().any(|&(f, actor, adaptation)| {
             n.history_frames == f && n.actor_hidden == actor && n.adaptation_hidden == adaptation
@@ -759,7 +771,8 @@ mod tests {
     /// footswing's learning-rate gain: the experiment's one variable. K16 raises the gains; K17
     /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
     /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
-    /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound.
+    /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound, K24
+    /// K23's with a quarter of the envs on PD.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -866,6 +879,16 @@ mod tests {
         k23.kickstart.teachers = k21.kickstart.teachers.clone();
         k23.run.max_wall_s = k21.run.max_wall_s;
         assert_eq!(k23, k21, "k10-teacher.json differs from K21's elsewhere");
+        // Leg K24: K23's with a quarter of the envs on the drivers' PD law (K23's exports fell
+        // in the gait-switching scenarios under PD only), one thread (it ran beside K23's
+        // continuation) and its own wall limit.
+        let k23 = shipped("k10-teacher.json");
+        let mut k24 = shipped("pd-mix.json");
+        assert_eq!((k24.env.pd_fraction, k23.env.pd_fraction), (0.25, 0.0));
+        assert_eq!(k24.env.actuator, "net");
+        k24.env.pd_fraction = 0.0;
+        k24.run = k23.run.clone();
+        assert_eq!(k24, k23, "pd-mix.json differs from K23's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -997,6 +1020,8 @@ mod tests {
         for (text, key) in [
             (r#"{"env": {"num_envs": 0}}"#, "num_envs"),
             (r#"{"env": {"actuator": "hydraulic"}}"#, "actuator"),
+            (r#"{"env": {"pd_fraction": 1.5}}"#, "pd_fraction"),
+            (r#"{"env": {"pd_fraction": -0.1}}"#, "pd_fraction"),
             (r#"{"network": {"actor_hidden": []}}"#, "hidden"),
             (r#"{"ppo": {"schedule": "cosine"}}"#, "schedule"),
             (r#"{"commands": {"frequency": [4.0, 2.0]}}"#, "range"),

@@ -107,10 +107,17 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         let dr = &cfg.domain_rand;
         let friction = uniform(&mut rng, dr.friction);
         let restitution = uniform(&mut rng, dr.restitution);
+        // The first round(pd_fraction × num_envs) environments run the drivers' PD law.
+        let pd_envs = (cfg.env.pd_fraction * cfg.env.num_envs as f64).round() as usize;
+        let actuator = if index < pd_envs {
+            ActuatorModel::Pd
+        } else {
+            ActuatorModel::parse(&cfg.env.actuator)?
+        };
         let mut sim = RobotSim::new(
             &Terrain::default(),
             SimOptions {
-                actuator: ActuatorModel::parse(&cfg.env.actuator)?,
+                actuator,
                 action_delay_s: cfg.env.action_delay_s,
                 noise: SensorNoise {
                     rpy: cfg.env.noise_rpy,
@@ -717,5 +724,30 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
                 )
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `env.pd_fraction` puts that share of the environments (the first ones) on the drivers' PD
+    /// law and leaves the rest on `env.actuator`; 0 and 1 give all one or the other.
+    #[test]
+    fn pd_fraction_puts_the_first_share_of_the_envs_on_pd() {
+        let actuators = |fraction: f64| -> Vec<ActuatorModel> {
+            let mut cfg = TrainConfig::default();
+            cfg.env.num_envs = 4;
+            cfg.env.actuator = "net".into();
+            cfg.env.pd_fraction = fraction;
+            (0..4)
+                .map(|i| Env::<5, 350>::new(&cfg, i).unwrap().sim.options().actuator)
+                .collect()
+        };
+        use ActuatorModel::{Net, Pd};
+        assert_eq!(actuators(0.0), [Net, Net, Net, Net]);
+        assert_eq!(actuators(0.5), [Pd, Pd, Net, Net]);
+        assert_eq!(actuators(0.25), [Pd, Net, Net, Net]);
+        assert_eq!(actuators(1.0), [Pd, Pd, Pd, Pd]);
     }
 }
