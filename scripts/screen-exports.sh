@@ -6,22 +6,22 @@
 #
 #   bash scripts/screen-exports.sh EXPORT.wtwb...
 # Prints one Markdown row per export: how many of SCREEN_SEEDS (default 0–5) run figure2-walk
-# through at the training condition and under 40 ms action delay, and `leap` at the training
-# condition (its pronk at 2 Hz after the run-up is where the faster exports of K21–K23 fall);
-# and the bound and pronk at
-# 2 Hz for a 1 m/s command (10 s, the training condition) and at 3 Hz for 0.5 m/s: mean vx /
-# r_cf, the two gaits whose clock and forward speed the legs K19–K23 trade against each other.
+# through at the training condition, under 40 ms action delay and under PD, and `leap` at the
+# training condition (its pronk at 2 Hz after the run-up is where the faster exports of K21–K23
+# fall); and the bound and pronk at 2 Hz for a 1 m/s command (10 s, the training condition) and
+# at 3 Hz for 0.5 m/s: mean vx / r_cf, the two gaits whose clock and forward speed the legs
+# K19–K24 trade against each other.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
 SCREEN_SEEDS=${SCREEN_SEEDS:-0 1 2 3 4 5}
 n_seeds=$(wc -w <<<"$SCREEN_SEEDS")
 sim=target/release/wtw-sim
-echo "| export | figure2-walk through: training condition / 40 ms (of $n_seeds) | leap through (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s |"
+echo "| export | figure2-walk through: training condition / 40 ms / PD (of $n_seeds) | leap through (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s |"
 echo "|---|---|---|---|---|---|---|"
 for p in "$@"; do
   through=()
-  for sc in "figure2-walk:" "figure2-walk:--action-delay-ms 40" "leap:"; do
+  for sc in "figure2-walk:" "figure2-walk:--action-delay-ms 40" "figure2-walk:--actuator pd" "leap:"; do
     c=${sc#*:}
     n=0
     for seed in $SCREEN_SEEDS; do
@@ -44,5 +44,5 @@ for p in "$@"; do
       cells+=("$cell")
     done
   done
-  echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} | ${through[2]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} |"
+  echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} / ${through[2]} | ${through[3]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} |"
 done
