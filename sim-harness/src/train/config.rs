@@ -772,7 +772,7 @@ mod tests {
     /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
     /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
     /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound, K24
-    /// K23's with a quarter of the envs on PD.
+    /// K23's with a quarter of the envs on PD, K25 K23's with the commands resampled every 5 s.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -889,6 +889,17 @@ mod tests {
         k24.env.pd_fraction = 0.0;
         k24.run = k23.run.clone();
         assert_eq!(k24, k23, "pd-mix.json differs from K23's elsewhere");
+        // Leg K25: K23's with the commands resampled every 5 s in place of 10 (three gait
+        // switches per episode in place of one: the switches are where its exports fall), one
+        // thread (beside K24) and its own wall limit.
+        let mut k25 = shipped("more-switches.json");
+        assert_eq!(
+            (k25.commands.resample_steps, k23.commands.resample_steps),
+            (250, 500)
+        );
+        k25.commands.resample_steps = k23.commands.resample_steps;
+        k25.run = k23.run.clone();
+        assert_eq!(k25, k23, "more-switches.json differs from K23's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
