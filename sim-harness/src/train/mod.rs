@@ -1199,7 +1199,9 @@ mod tests {
     /// `configs/kickstart-gaits.json` names committed teachers (pronk, trot) that load with its
     /// network settings, and nothing for bound and pace; `kickstart-gaits-4.json` one per gait;
     /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
-    /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export.
+    /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export;
+    /// `k10-teacher.json` and `more-switches.json` (legs K23, K25) the default's export for pronk
+    /// and bound.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1211,6 +1213,8 @@ mod tests {
             ("kickstart-bound-sigma.json", [false, false, true, false]),
             ("kickstart-turn.json", [false, true, true, false]),
             ("kickstart-turn-light.json", [false, true, true, false]),
+            ("k10-teacher.json", [true, false, true, false]),
+            ("more-switches.json", [true, false, true, false]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
