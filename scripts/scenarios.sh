@@ -17,3 +17,8 @@ run_fields() {
 run_survival() {
   run_fields survival
 }
+
+# survived SURVIVAL: true when a run went to its end without a fall (survival 1).
+survived() {
+  python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 1.0 else 1)" "$1"
+}

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A quick screen of a training run's exports (~5 s each), before the full rank
+# A quick screen of a training run's exports (~10 s each), before the full rank
 # (scripts/rank-exports.sh, ~45 s each) of the few that pass it: the run that separates the
 # campaign's exports most is `figure2-walk` (the gait switch while walking at 1 m/s), and most
 # exports run it through in all seeds or in none (docs/training.md, "Legs K20–K22").
@@ -27,7 +27,7 @@ for p in "$@"; do
     for seed in $SCREEN_SEEDS; do
       # shellcheck disable=SC2086 # the condition's flags split on purpose
       surv=$($sim run --policy "$p" --scenario "${sc%%:*}" $c --seed "$seed" --json 2>/dev/null | run_survival)
-      if python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 1.0 else 1)" "$surv"; then
+      if survived "$surv"; then
         n=$((n + 1))
       fi
     done
@@ -40,7 +40,7 @@ for p in "$@"; do
       read -r vx cf surv < <($sim run --policy "$p" --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
         2>/dev/null | run_fields mean_vx r_cf survival)
       cell=$(printf "%.2f / %.2f" "$vx" "$cf")
-      python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 1.0 else 1)" "$surv" || cell+=" (falls)"
+      survived "$surv" || cell+=" (falls)"
       cells+=("$cell")
     done
   done

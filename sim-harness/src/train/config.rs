@@ -476,8 +476,15 @@ impl Default for RunSettings {
 
 impl TrainConfig {
     pub fn from_json(text: &str) -> Result<Self, String> {
+        let value = serde_json::from_str(text).map_err(|e| format!("training config: {e}"))?;
+        Self::from_value(value)
+    }
+
+    /// The one path from parsed JSON to a checked config, for [`TrainConfig::from_json`] and
+    /// [`TrainConfig::load`] alike.
+    fn from_value(value: serde_json::Value) -> Result<Self, String> {
         let cfg: TrainConfig =
-            serde_json::from_str(text).map_err(|e| format!("training config: {e}"))?;
+            serde_json::from_value(value).map_err(|e| format!("training config: {e}"))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -491,11 +498,7 @@ impl TrainConfig {
     /// later edit of a parent does not change what a finished leg trained with (and `--resume`
     /// refuses a config whose resolution changed beyond `run`).
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let value = Self::resolve(path, 0)?;
-        let cfg: TrainConfig = serde_json::from_value(value)
-            .map_err(|e| format!("training config {}: {e}", path.display()))?;
-        cfg.validate()?;
-        Ok(cfg)
+        Self::from_value(Self::resolve(path, 0)?).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// The file's JSON with its `extends` chain applied; `depth` stops a cycle.
