@@ -106,6 +106,8 @@ fn cli() -> Cli {
                     .help("vy at full stick in lat_vel mode [default 0.36, the reference's, flaw F3]"))
                 .arg(Arg::new("sequence").long("sequence").value_name("BUTTON=SEQ").action(ArgAction::Append)
                     .help("bind a behaviour sequence to a d-pad button (up, right, down, left): a built-in (leap, dance, stride) or a scenario-format JSON file; R2 aborts it. Unbound buttons only select trot, as in the reference"))
+                .arg(Arg::new("rt-priority").long("rt-priority").value_name("1-99").value_parser(value_parser!(i32))
+                    .help("run the loop (and the --threads 2 worker) on SCHED_FIFO at this priority and lock memory, so other work on the cores cannot delay a tick; needs root, CAP_SYS_NICE or `ulimit -r`. Refused: the runner does not start"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -379,6 +381,15 @@ fn run(a: &ArgMatches) -> Res {
     if let Some(t) = a.get_one::<f32>("tilt-limit") {
         options.tilt_limit = *t;
     }
+    // Before the --threads 2 worker starts, so it inherits the policy (and after the policy is
+    // loaded, so its pages are among those locked).
+    if let Some(&p) = a.get_one::<i32>("rt-priority") {
+        let g = wtw_rt::make_realtime(p, true).map_err(|e| format!("--rt-priority {p}: {e}"))?;
+        eprintln!(
+            "[wtw-go1] real-time: SCHED_FIFO priority {}, memory locked",
+            g.priority
+        );
+    }
     let policy = match policy {
         AnyShape::Wtw(p) => p,
         trained => {
@@ -478,6 +489,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
     summary["estops"] = stats.estops.into();
     summary["rc_losses"] = stats.rc_losses.into();
     summary["final_phase"] = runner.phase().name().into();
+    summary["sched_fifo_priority"] = wtw_rt::current_fifo_priority().into();
     summary["sequences_started"] = stats.sequences_started.into();
     summary["sequences_finished"] = stats.sequences_finished.into();
     summary["sequences_aborted"] = stats.sequences_aborted.into();

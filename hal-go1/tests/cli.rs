@@ -246,6 +246,12 @@ fn numeric_options_take_negative_values_and_bad_ones_are_named() {
         (&["--seconds", "-1"][..], "--seconds -1"),
         (&["--lateral-scale", "-0.1"][..], "--lateral-scale -0.1"),
         (&["--warm-lead-ms", "NaN"][..], "--warm-lead-ms NaN"),
+        // SCHED_FIFO's range is 1..=99: refused before any system call, with the range.
+        (
+            &["--rt-priority", "0"][..],
+            "--rt-priority 0: real-time priority 0 is outside SCHED_FIFO's 1..=99",
+        ),
+        (&["--rt-priority", "100"][..], "outside SCHED_FIFO's 1..=99"),
     ] {
         let out = Command::new(BIN)
             .args(["run", "--policy", "default", "--no-status"])
@@ -255,4 +261,79 @@ fn numeric_options_take_negative_values_and_bad_ones_are_named() {
         let line = common::refused_in_one_line(&out, &format!("{args:?}"));
         assert!(line.contains(why), "{args:?}: {line}");
     }
+}
+
+/// `--rt-priority` as the machine allows it: where this process may use SCHED_FIFO (probed on a
+/// throwaway thread), the runner's report says it ran at the asked priority; where it may not,
+/// the runner refuses to start, in one line that names the refused call (it must not fly an
+/// operator's real-time request as an ordinary thread).
+#[test]
+fn rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start() {
+    if !common::enter_netns("rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start") {
+        return;
+    }
+    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(7, false).is_ok())
+        .join()
+        .unwrap();
+    let report = std::env::temp_dir().join(format!("wtw-go1-rt-{}.json", std::process::id()));
+    let out = wtw(&[
+        "run",
+        "--policy",
+        "default",
+        "--no-status",
+        "--rt-priority",
+        "7",
+    ])
+    .args(["--seconds", "0.3", "--report-json"])
+    .arg(&report)
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if permitted {
+        assert!(out.status.success(), "{err}");
+        assert!(
+            err.contains("SCHED_FIFO priority 7, memory locked"),
+            "{err}"
+        );
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        std::fs::remove_file(&report).ok();
+        assert_eq!(v["sched_fifo_priority"], 7, "{v}");
+        println!("granted: {v}");
+    } else {
+        let line = common::refused_in_one_line(&out, "--rt-priority 7");
+        assert!(
+            line.contains("--rt-priority 7: pthread_setschedparam"),
+            "{line}"
+        );
+        println!("refused here: {line}");
+    }
+}
+
+/// Without `--rt-priority` the loop stays an ordinary thread, and the report says so.
+#[test]
+fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
+    if !common::enter_netns("without_rt_priority_the_report_says_the_loop_was_not_real_time") {
+        return;
+    }
+    let report = std::env::temp_dir().join(format!("wtw-go1-nort-{}.json", std::process::id()));
+    let out = wtw(&[
+        "run",
+        "--policy",
+        "default",
+        "--no-status",
+        "--seconds",
+        "0.2",
+    ])
+    .arg("--report-json")
+    .arg(&report)
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    std::fs::remove_file(&report).ok();
+    assert!(v["sched_fifo_priority"].is_null(), "{v}");
 }

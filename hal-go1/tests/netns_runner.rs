@@ -44,7 +44,8 @@ struct BridgeScript {
     stop_after: Duration,
     /// R2 presses (start times) after start.
     r2_at: Vec<Duration>,
-    /// Also spray garbage and large fragmented messages from another socket.
+    /// Also spray garbage and large fragmented messages from another socket and an ordinary
+    /// thread (as the robot's other processes would: cameras, loggers).
     flood: bool,
 }
 
@@ -54,12 +55,37 @@ struct Observed {
     stopped_at: Option<Instant>,
 }
 
+/// 15 MB/s beside the bridge: a 150 kB fragmented camera frame every 10 ms and a garbage
+/// datagram every 2 ms, on the bridge's multicast group, until `done`.
+fn flood(done: &AtomicBool) {
+    let url = UdpmUrl::parse(common::TEST_URL).unwrap();
+    let mut publisher = Lcm::new(url).unwrap();
+    let camera = vec![0x5au8; 150_000];
+    let start = Instant::now();
+    let mut k = 0u64;
+    while !done.load(Ordering::Relaxed) {
+        publisher.publish("bogus", b"LC02 garbage").unwrap();
+        if k.is_multiple_of(5) {
+            publisher.publish("camera1", &camera).unwrap();
+        }
+        k += 1;
+        let next = start + Duration::from_micros(2000 * k);
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+}
+
 fn fake_bridge(
     script: BridgeScript,
     done: Arc<AtomicBool>,
     seen: Arc<Mutex<Observed>>,
 ) -> std::thread::JoinHandle<()> {
+    if script.flood {
+        let done = done.clone();
+        std::thread::spawn(move || flood(&done));
+    }
     std::thread::spawn(move || {
+        // The robot's side: a 500 Hz bridge that keeps time, below the runner's priority.
+        realtime("fake bridge", BRIDGE_PRIORITY);
         let url = UdpmUrl::parse(common::TEST_URL).unwrap();
         let mut publisher = Lcm::new(url).unwrap();
         let mut listener = Lcm::new(url).unwrap();
@@ -76,7 +102,6 @@ fn fake_bridge(
             aBody: [0.0, 0.0, 9.81],
             ..Default::default()
         };
-        let camera = vec![0x5au8; 150_000];
         let mut k = 0u32;
         while !done.load(Ordering::Relaxed) {
             let t = start.elapsed();
@@ -95,12 +120,6 @@ fn fake_bridge(
                     .unwrap();
                 publisher.publish_message("leg_control_data", &leg).unwrap();
                 publisher.publish_message("rc_command", &rc).unwrap();
-                if script.flood {
-                    publisher.publish("bogus", b"LC02 garbage").unwrap();
-                    if k.is_multiple_of(5) {
-                        publisher.publish("camera1", &camera).unwrap();
-                    }
-                }
             } else {
                 seen.lock()
                     .unwrap()
@@ -116,6 +135,21 @@ fn fake_bridge(
             k += 1;
         }
     })
+}
+
+/// SCHED_FIFO priorities of the runner's loop and of the fake bridge thread.
+const RUNNER_PRIORITY: i32 = 50;
+const BRIDGE_PRIORITY: i32 = 40;
+
+/// Puts the calling thread on SCHED_FIFO (wtw-rt, as `wtw-go1 run --rt-priority` does), or says
+/// why not and runs on as an ordinary thread. On an ordinary thread the timing bounds below hold
+/// while nothing else loads the cores; with two busy loops beside the flood test, it missed fresh
+/// state in more than 3 of 100 ticks in 2 of 4 runs, where on SCHED_FIFO no tick was missed.
+fn realtime(who: &str, priority: i32) {
+    match wtw_rt::make_realtime(priority, false) {
+        Ok(g) => println!("{who}: SCHED_FIFO priority {}", g.priority),
+        Err(e) => println!("{who}: not real-time ({e}); timing is best effort"),
+    }
 }
 
 fn run_scenario(
@@ -137,6 +171,8 @@ fn run_scenario(
         stopped_at: None,
     }));
     let bridge = fake_bridge(script, done.clone(), seen.clone());
+    // As `wtw-go1 run --rt-priority` runs it (after the bridge thread started, which keeps its own).
+    realtime("runner loop", RUNNER_PRIORITY);
     let cfg = LoopConfig {
         session_log,
         run_for: Some(run_for),
@@ -267,10 +303,18 @@ fn a_packet_flood_does_not_stall_the_control_tick() {
         "{} ticks missed fresh state",
         report.untriggered
     );
+    // A stall shows as many late ticks; a lone scheduling hiccup of the VM (one 37.6 ms period
+    // was seen on an idle 2-core CI machine) as one. So: 95 % of periods within 2 ms of the 20 ms
+    // grid, and none long enough to lose two ticks.
     assert!(
-        report.period.percentile_us(99.0) < 25_000,
-        "period p99 {} µs",
-        report.period.percentile_us(99.0)
+        report.period.percentile_us(95.0) < 22_000,
+        "period p95 {} µs",
+        report.period.percentile_us(95.0)
+    );
+    assert!(
+        report.period.max_us() < 45_000,
+        "period max {} µs",
+        report.period.max_us()
     );
     println!("flood: {}", report.summary_json());
 }

@@ -168,6 +168,12 @@ pub struct CommandConfig {
     pub resample_steps: u32,
     /// |(vx, vy)| at or below this is set to 0.
     pub small_velocity: f64,
+    /// Share of commands that ask the robot to step in place on its gait clock: vx = vy = ωz = 0,
+    /// the behaviour commands as sampled. Without it a zero command is rare (only |(vx, vy)| ≤
+    /// `small_velocity` with ωz ≈ 0), and the policies creep forward at one (issue 12's
+    /// zero-command goal). Their intervals belong to no (vx, ωz) cell, so they grade no curriculum
+    /// and are left out of the log's per-gait scores. 0 (the reference) draws nothing extra.
+    pub stand_fraction: f64,
 }
 
 impl Default for CommandConfig {
@@ -186,6 +192,7 @@ impl Default for CommandConfig {
             gait_weights: [0.25; 4],
             resample_steps: 500,
             small_velocity: 0.2,
+            stand_fraction: 0.0,
         }
     }
 }
@@ -547,6 +554,9 @@ impl TrainConfig {
         if !(0.0..=1.0).contains(&self.env.pd_fraction) {
             return e("env.pd_fraction must be in [0, 1]");
         }
+        if !(0.0..=1.0).contains(&self.commands.stand_fraction) {
+            return e("commands.stand_fraction must be in [0, 1]");
+        }
         let n = &self.network;
         if !DEPLOYABLE_SHAPES.iter().any(|&(f, actor, adaptation)| {
             n.history_frames == f && n.actor_hidden == actor && n.adaptation_hidden == adaptation
@@ -903,6 +913,17 @@ mod tests {
         k25.commands.resample_steps = k23.commands.resample_steps;
         k25.run = k23.run.clone();
         assert_eq!(k25, k23, "more-switches.json differs from K23's elsewhere");
+        // Leg K26: K25's with 15 % of the commands standing (vx = vy = ωz = 0: K25's exports
+        // creep forward at a zero command) and its own wall limit, on two threads.
+        let k25 = shipped("more-switches.json");
+        let mut k26 = shipped("stand-still.json");
+        assert_eq!(
+            (k26.commands.stand_fraction, k25.commands.stand_fraction),
+            (0.15, 0.0)
+        );
+        k26.commands.stand_fraction = 0.0;
+        k26.run = k25.run.clone();
+        assert_eq!(k26, k25, "stand-still.json differs from K25's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1036,6 +1057,14 @@ mod tests {
             (r#"{"env": {"actuator": "hydraulic"}}"#, "actuator"),
             (r#"{"env": {"pd_fraction": 1.5}}"#, "pd_fraction"),
             (r#"{"env": {"pd_fraction": -0.1}}"#, "pd_fraction"),
+            (
+                r#"{"commands": {"stand_fraction": 1.01}}"#,
+                "stand_fraction",
+            ),
+            (
+                r#"{"commands": {"stand_fraction": -0.5}}"#,
+                "stand_fraction",
+            ),
             (r#"{"network": {"actor_hidden": []}}"#, "hidden"),
             (r#"{"ppo": {"schedule": "cosine"}}"#, "schedule"),
             (r#"{"commands": {"frequency": [4.0, 2.0]}}"#, "range"),

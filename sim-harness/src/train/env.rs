@@ -53,6 +53,9 @@ pub struct EpisodeRecord {
     pub reward_per_s: f64,
 }
 
+/// The cell of a `commands.stand_fraction` interval: none (it grades no curriculum).
+const STANDING: usize = usize::MAX;
+
 /// One simulated robot and its controller.
 pub struct Env<const F: usize, const LEN: usize> {
     sim: RobotSim,
@@ -266,8 +269,14 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             }
             u -= w;
         }
-        let (cell, vx, yaw) = curricula[self.gait].sample(&mut self.rng);
+        let (cell, mut vx, mut yaw) = curricula[self.gait].sample(&mut self.rng);
         self.cell = cell;
+        // Drawn only when asked for, so runs without it keep their random streams.
+        let stand = c.stand_fraction > 0.0 && self.rng.uniform() < c.stand_fraction;
+        if stand {
+            (vx, yaw) = (0.0, 0.0);
+            self.cell = STANDING;
+        }
         let r = &mut self.rng;
         let [phase, offset, bound] = GAIT_TIMING[self.gait];
         let mut cmd = Command {
@@ -287,6 +296,9 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
             stance_length: uniform(r, c.stance_length) as f32,
             aux_reward: uniform(r, c.aux_reward) as f32,
         };
+        if stand {
+            cmd.vy = 0.0;
+        }
         if (cmd.vx as f64).hypot(cmd.vy as f64) <= c.small_velocity {
             cmd.vx = 0.0;
             cmd.vy = 0.0;
@@ -686,6 +698,9 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
                 episodes.push(r);
             }
             for (gait, cell, score, logged) in e.intervals.drain(..) {
+                if cell == STANDING {
+                    continue;
+                }
                 self.curricula[gait].update(cell, &score, &self.cfg.curriculum);
                 if logged {
                     self.closed_intervals.push((gait, score));
@@ -749,5 +764,74 @@ mod tests {
         assert_eq!(actuators(0.5), [Pd, Pd, Net, Net]);
         assert_eq!(actuators(0.25), [Pd, Net, Net, Net]);
         assert_eq!(actuators(1.0), [Pd, Pd, Pd, Pd]);
+    }
+
+    /// `commands.stand_fraction`: that share of the sampled commands is vx = vy = ωz = 0 with the
+    /// behaviour commands still drawn; 0 draws nothing extra (the random stream is unchanged).
+    #[test]
+    fn stand_fraction_commands_stepping_in_place_at_that_share() {
+        let sampled = |fraction: f64, n: usize| -> Vec<(Command, usize)> {
+            let mut cfg = TrainConfig::default();
+            cfg.env.num_envs = 1;
+            cfg.commands.stand_fraction = fraction;
+            cfg.commands.small_velocity = 0.0;
+            let mut c = GridCurriculum::new(&cfg.curriculum);
+            c.weights.iter_mut().for_each(|w| *w = 1.0);
+            let curricula = [c.clone(), c.clone(), c.clone(), c];
+            let mut env = Env::<5, 350>::new(&cfg, 0).unwrap();
+            (0..n)
+                .map(|_| {
+                    env.sample_command(&cfg, &curricula);
+                    (env.command, env.cell)
+                })
+                .collect()
+        };
+        let standing = |c: &Command| c.vx == 0.0 && c.vy == 0.0 && c.yaw_rate == 0.0;
+        let all = sampled(1.0, 50);
+        assert!(all.iter().all(|(c, cell)| standing(c) && *cell == STANDING));
+        assert!(
+            all.windows(2).any(|w| w[0].0.frequency != w[1].0.frequency),
+            "the behaviour commands are still drawn"
+        );
+        let none = sampled(0.0, 400);
+        assert!(none
+            .iter()
+            .all(|(c, cell)| !standing(c) && *cell != STANDING));
+        let some = sampled(0.25, 2000);
+        let share = some.iter().filter(|(c, _)| standing(c)).count() as f64 / 2000.0;
+        assert!((share - 0.25).abs() < 0.04, "standing share {share}");
+        assert!(some
+            .iter()
+            .all(|(c, cell)| standing(c) == (*cell == STANDING)));
+    }
+
+    /// A standing interval grades no curriculum cell: with every score passing (thresholds at
+    /// −∞) the curricula grow from intervals of sampled commands and stay put from standing ones.
+    #[test]
+    fn standing_intervals_leave_the_curricula_alone() {
+        let grown = |fraction: f64| -> f64 {
+            let mut cfg = TrainConfig::default();
+            cfg.env.num_envs = 2;
+            cfg.commands.resample_steps = 2;
+            cfg.commands.stand_fraction = fraction;
+            let cc = &mut cfg.curriculum;
+            cc.threshold_lin_vel = f64::NEG_INFINITY;
+            cc.threshold_ang_vel = f64::NEG_INFINITY;
+            cc.threshold_contacts_force = f64::NEG_INFINITY;
+            cc.threshold_contacts_vel = f64::NEG_INFINITY;
+            let mut venv = VecEnv::<5, 350>::new(&cfg).unwrap();
+            let before: f64 = venv.curricula.iter().flat_map(|c| &c.weights).sum();
+            let actions = vec![0.0f32; 2 * NUM_JOINTS];
+            for _ in 0..12 {
+                venv.step(&actions);
+            }
+            let after: f64 = venv.curricula.iter().flat_map(|c| &c.weights).sum();
+            after - before
+        };
+        assert!(
+            grown(0.0) > 0.0,
+            "the control: passing intervals grow the curricula"
+        );
+        assert_eq!(grown(1.0), 0.0);
     }
 }
