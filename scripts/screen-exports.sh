@@ -10,15 +10,17 @@
 # training condition (its pronk at 2 Hz after the run-up is where the faster exports of K21–K23
 # fall); and the bound and pronk at 2 Hz for a 1 m/s command (10 s, the training condition) and
 # at 3 Hz for 0.5 m/s: mean vx / r_cf, the two gaits whose clock and forward speed the legs
-# K19–K24 trade against each other.
+# K19–K24 trade against each other; and at a zero command (10 s, the training condition, each
+# gait at its default frequency) the largest |mean vx| and |mean yaw rate| over the four gaits,
+# the zero-command creep leg K26 trains against.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
 SCREEN_SEEDS=${SCREEN_SEEDS:-0 1 2 3 4 5}
 n_seeds=$(wc -w <<<"$SCREEN_SEEDS")
 sim=target/release/wtw-sim
-echo "| export | figure2-walk through: training condition / 40 ms / PD (of $n_seeds) | leap through (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s |"
-echo "|---|---|---|---|---|---|---|"
+echo "| export | figure2-walk through: training condition / 40 ms / PD (of $n_seeds) | leap through (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s | zero command: worst \\|vx\\| / \\|ωz\\| |"
+echo "|---|---|---|---|---|---|---|---|"
 for p in "$@"; do
   through=()
   for sc in "figure2-walk:" "figure2-walk:--action-delay-ms 40" "figure2-walk:--actuator pd" "leap:"; do
@@ -44,5 +46,8 @@ for p in "$@"; do
       cells+=("$cell")
     done
   done
-  echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} / ${through[2]} | ${through[3]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} |"
+  zero=$(for g in trot pronk pace bound; do
+    $sim run --policy "$p" --scenario "$g" --vx 0 --seconds 10 --json 2>/dev/null | run_fields mean_vx mean_yaw_rate
+  done | python3 -c "import sys; r = [list(map(float, l.split())) for l in sys.stdin]; print('%.3f / %.3f' % (max(abs(v) for v, _ in r), max(abs(w) for _, w in r)))")
+  echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} / ${through[2]} | ${through[3]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | $zero |"
 done
