@@ -289,7 +289,13 @@ fn rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start() {
     .output()
     .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    if permitted {
+    // Scheduling allowed but locking memory not (CAP_SYS_NICE or `ulimit -r` without root): a
+    // one-line refusal that names the lock, which --no-mlock avoids.
+    if permitted && !out.status.success() && err.contains("locking memory") {
+        let line = common::refused_in_one_line(&out, "--rt-priority 7");
+        assert!(line.contains("ulimit -l"), "{line}");
+        println!("memory lock refused here: {line}");
+    } else if permitted {
         assert!(out.status.success(), "{err}");
         assert!(
             err.contains("SCHED_FIFO priority 7, memory locked"),
@@ -335,5 +341,10 @@ fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
     );
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     std::fs::remove_file(&report).ok();
-    assert!(v["sched_fifo_priority"].is_null(), "{v}");
+    // The runner keeps the scheduler it was started with (none unless the test runs under chrt).
+    assert_eq!(
+        v["sched_fifo_priority"],
+        serde_json::json!(wtw_rt::current_fifo_priority()),
+        "{v}"
+    );
 }

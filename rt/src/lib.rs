@@ -21,8 +21,9 @@ pub struct Grant {
     pub memory_locked: bool,
 }
 
-/// Why the calling thread is not real-time. It runs on as before (nothing was half-changed: the
-/// priority is checked before any call, and memory is locked only after the scheduler accepted).
+/// Why the calling thread is not real-time. It runs on as before: the priority and the memory
+/// lock limit are checked before any call, and if locking memory fails after the scheduler
+/// accepted, the thread's previous policy and priority are put back.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RealtimeError {
     /// The priority is outside the range the kernel gives SCHED_FIFO (1–99 on Linux).
@@ -30,6 +31,10 @@ pub enum RealtimeError {
     /// The kernel refused: `call` failed with `errno` (EPERM: needs root, CAP_SYS_NICE or an
     /// `rtprio` limit, e.g. `ulimit -r 99`; ENOMEM from mlockall: raise `ulimit -l`).
     Refused { call: &'static str, errno: i32 },
+    /// Locking memory was asked for, but this process is not root and its `RLIMIT_MEMLOCK` is
+    /// finite: `mlockall(MCL_FUTURE)` would then make allocations past the limit fail later,
+    /// mid-run (an abort, with no damping sent). Raise it (`ulimit -l unlimited`) or do not lock.
+    MemoryLockLimited { limit_bytes: u64 },
     /// Not Linux: no real-time scheduling is implemented for this OS.
     Unsupported,
 }
@@ -45,6 +50,11 @@ impl fmt::Display for RealtimeError {
                 f,
                 "{call} refused: {} (real-time scheduling needs root, CAP_SYS_NICE or `ulimit -r`; locking memory may need `ulimit -l`)",
                 std::io::Error::from_raw_os_error(errno)
+            ),
+            RealtimeError::MemoryLockLimited { limit_bytes } => write!(
+                f,
+                "locking memory refused before trying: not root and `ulimit -l` is {} kB (allocations past it would fail mid-run); run `ulimit -l unlimited` first, or do not lock memory",
+                limit_bytes / 1024
             ),
             RealtimeError::Unsupported => {
                 write!(f, "real-time scheduling is implemented for Linux only")
@@ -88,6 +98,42 @@ mod imp {
         if priority < min || priority > max {
             return Err(RealtimeError::PriorityOutOfRange { priority, min, max });
         }
+        if lock_memory {
+            let mut lim = libc::rlimit {
+                rlim_cur: 0,
+                rlim_max: 0,
+            };
+            // SAFETY: `lim` is a live local the call writes once; geteuid has no arguments.
+            let (rc, euid) = unsafe {
+                (
+                    libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim),
+                    libc::geteuid(),
+                )
+            };
+            if rc != 0 {
+                return Err(RealtimeError::Refused {
+                    call: "getrlimit(RLIMIT_MEMLOCK)",
+                    errno: errno(),
+                });
+            }
+            if euid != 0 && lim.rlim_cur != libc::RLIM_INFINITY {
+                return Err(RealtimeError::MemoryLockLimited {
+                    limit_bytes: lim.rlim_cur as u64,
+                });
+            }
+        }
+        let mut old_policy: libc::c_int = 0;
+        let mut old_param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: both out-pointers point at live locals the call writes once.
+        let rc = unsafe {
+            libc::pthread_getschedparam(libc::pthread_self(), &mut old_policy, &mut old_param)
+        };
+        if rc != 0 {
+            return Err(RealtimeError::Refused {
+                call: "pthread_getschedparam",
+                errno: rc,
+            });
+        }
         let param = libc::sched_param {
             sched_priority: priority,
         };
@@ -106,9 +152,15 @@ mod imp {
             // SAFETY: no pointers; flags are the documented constants.
             let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
             if rc != 0 {
+                let e = errno();
+                // SAFETY: as above; `old_param` is what pthread_getschedparam wrote. Lowering a
+                // thread's own priority back is always permitted.
+                unsafe {
+                    libc::pthread_setschedparam(libc::pthread_self(), old_policy, &old_param)
+                };
                 return Err(RealtimeError::Refused {
                     call: "mlockall",
-                    errno: errno(),
+                    errno: e,
                 });
             }
         }
@@ -147,6 +199,8 @@ mod tests {
 
     #[test]
     fn a_priority_outside_fifos_range_is_refused_before_any_call() {
+        // A thread inherits its creator's scheduler (the test may itself run under `chrt -f`).
+        let inherited = current_fifo_priority();
         for p in [0, -1, 100, i32::MAX, i32::MIN] {
             // Each on a fresh thread so a grant elsewhere cannot leak into the check.
             let (r, now) =
@@ -158,12 +212,16 @@ mod tests {
                     || r == Err(RealtimeError::Unsupported),
                 "{p}: {r:?}"
             );
-            assert_eq!(now, None, "{p}: the thread stayed on its old scheduler");
+            assert_eq!(
+                now, inherited,
+                "{p}: the thread stayed on its old scheduler"
+            );
         }
     }
 
     #[test]
     fn a_grant_is_what_the_kernel_reports_and_a_refusal_leaves_the_thread_as_it_was() {
+        let inherited = current_fifo_priority();
         let (r, now) = std::thread::spawn(|| (make_realtime(5, false), current_fifo_priority()))
             .join()
             .unwrap();
@@ -180,10 +238,19 @@ mod tests {
                     "{e:?}"
                 );
                 assert!(e.to_string().contains("refused") || e == RealtimeError::Unsupported);
-                assert_eq!(now, None);
+                assert_eq!(now, inherited);
                 eprintln!("not granted here: {e}");
             }
         }
+    }
+
+    #[test]
+    fn the_memory_lock_refusal_says_how_to_fix_it() {
+        let m = RealtimeError::MemoryLockLimited { limit_bytes: 65536 }.to_string();
+        assert!(
+            m.contains("64 kB") && m.contains("ulimit -l unlimited"),
+            "{m}"
+        );
     }
 
     #[test]

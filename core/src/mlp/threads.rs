@@ -96,7 +96,15 @@ impl Worker {
         struct Wait<'s>(&'s Shared, u64);
         impl Drop for Wait<'_> {
             fn drop(&mut self) {
+                // Spins, yielding the core now and then: where both threads are SCHED_FIFO at one
+                // priority (`wtw-go1 run --rt-priority`) and only one core is free, a pure spin
+                // would never let the worker run.
+                let mut spins = 0u32;
                 while self.0.done.load(Ordering::Acquire) != self.1 {
+                    spins = spins.wrapping_add(1);
+                    if spins.is_multiple_of(1024) {
+                        thread::yield_now();
+                    }
                     core::hint::spin_loop();
                 }
                 self.0.busy.store(false, Ordering::Release);

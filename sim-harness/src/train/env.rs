@@ -797,6 +797,14 @@ mod tests {
         assert!(none
             .iter()
             .all(|(c, cell)| !standing(c) && *cell != STANDING));
+        // Any positive share draws one more number per command (so the stream moves on), and 0
+        // draws none: a config without the key samples what it sampled before the key existed.
+        let tiny = sampled(1e-300, 400);
+        assert!(tiny.iter().all(|(c, _)| !standing(c)));
+        assert_ne!(
+            none.iter().map(|(c, _)| c.vx).collect::<Vec<_>>(),
+            tiny.iter().map(|(c, _)| c.vx).collect::<Vec<_>>()
+        );
         let some = sampled(0.25, 2000);
         let share = some.iter().filter(|(c, _)| standing(c)).count() as f64 / 2000.0;
         assert!((share - 0.25).abs() < 0.04, "standing share {share}");
@@ -805,11 +813,12 @@ mod tests {
             .all(|(c, cell)| standing(c) == (*cell == STANDING)));
     }
 
-    /// A standing interval grades no curriculum cell: with every score passing (thresholds at
-    /// −∞) the curricula grow from intervals of sampled commands and stay put from standing ones.
+    /// A standing interval grades no curriculum cell and is not in the log's per-gait scores:
+    /// with every score passing (thresholds at −∞) the curricula grow from intervals of sampled
+    /// commands and the log gets them; standing ones do neither.
     #[test]
     fn standing_intervals_leave_the_curricula_alone() {
-        let grown = |fraction: f64| -> f64 {
+        let grown = |fraction: f64| -> (f64, usize) {
             let mut cfg = TrainConfig::default();
             cfg.env.num_envs = 2;
             cfg.commands.resample_steps = 2;
@@ -826,12 +835,21 @@ mod tests {
                 venv.step(&actions);
             }
             let after: f64 = venv.curricula.iter().flat_map(|c| &c.weights).sum();
-            after - before
+            (after - before, venv.take_closed_intervals().len())
         };
+        let (growth, logged) = grown(0.0);
         assert!(
-            grown(0.0) > 0.0,
+            growth > 0.0,
             "the control: passing intervals grow the curricula"
         );
-        assert_eq!(grown(1.0), 0.0);
+        assert!(
+            logged > 0,
+            "the control: closed intervals reach the log's scores"
+        );
+        assert_eq!(
+            grown(1.0),
+            (0.0, 0),
+            "standing intervals: no growth, nothing logged"
+        );
     }
 }
