@@ -117,9 +117,10 @@ mod imp {
                 });
             }
             if euid != 0 && lim.rlim_cur != libc::RLIM_INFINITY {
-                return Err(RealtimeError::MemoryLockLimited {
-                    limit_bytes: lim.rlim_cur as u64,
-                });
+                // rlim_t is u64 on 64-bit Linux, u32 on some 32-bit targets.
+                #[allow(clippy::unnecessary_cast)]
+                let limit_bytes = lim.rlim_cur as u64;
+                return Err(RealtimeError::MemoryLockLimited { limit_bytes });
             }
         }
         let mut old_policy: libc::c_int = 0;
