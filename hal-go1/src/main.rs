@@ -107,9 +107,9 @@ fn cli() -> Cli {
                 .arg(Arg::new("sequence").long("sequence").value_name("BUTTON=SEQ").action(ArgAction::Append)
                     .help("bind a behaviour sequence to a d-pad button (up, right, down, left): a built-in (leap, dance, stride) or a scenario-format JSON file; R2 aborts it. Unbound buttons only select trot, as in the reference"))
                 .arg(Arg::new("rt-priority").long("rt-priority").value_name("1-99").value_parser(value_parser!(i32))
-                    .help("run the loop (and the --threads 2 worker) on SCHED_FIFO at this priority and lock memory, so other work on the cores cannot delay a tick; needs root (or CAP_SYS_NICE / `ulimit -r`, and `ulimit -l unlimited` or --no-mlock). Refused: the runner does not start"))
-                .arg(Arg::new("no-mlock").long("no-mlock").action(ArgAction::SetTrue).requires("rt-priority")
-                    .help("with --rt-priority: do not lock memory (where `ulimit -l` is finite and the runner is not root)"))
+                    .help("run the loop (and the --threads 2 worker) on SCHED_FIFO at this priority, so other work on the cores cannot delay a tick; needs root, CAP_SYS_NICE or `ulimit -r`. Refused: the runner does not start"))
+                .arg(Arg::new("mlock").long("mlock").action(ArgAction::SetTrue).requires("rt-priority")
+                    .help("with --rt-priority: also lock memory (mlockall); measured to add 11-102 ms stalls on the dev VM (docs/hal-go1.md), so off by default"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -386,7 +386,7 @@ fn run(a: &ArgMatches) -> Res {
     // Before the --threads 2 worker starts, so it inherits the policy (and after the policy is
     // loaded, so its pages are among those locked).
     if let Some(&p) = a.get_one::<i32>("rt-priority") {
-        let lock = !a.get_flag("no-mlock");
+        let lock = a.get_flag("mlock");
         let g = wtw_rt::make_realtime(p, lock).map_err(|e| format!("--rt-priority {p}: {e}"))?;
         eprintln!(
             "[wtw-go1] real-time: SCHED_FIFO priority {}, memory {}",
@@ -394,7 +394,7 @@ fn run(a: &ArgMatches) -> Res {
             if g.memory_locked {
                 "locked"
             } else {
-                "not locked (--no-mlock)"
+                "not locked"
             }
         );
     }

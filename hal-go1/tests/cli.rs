@@ -160,6 +160,16 @@ fn doctor_reports_a_missing_bridge_and_a_missing_route() {
     let out = wtw(&["doctor", "--seconds", "0.3"]).output().unwrap();
     let report = String::from_utf8(out.stdout).unwrap();
     assert!(!out.status.success());
+    // The real-time verdict matches what this process may do (probed the same way).
+    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(1, false).is_ok())
+        .join()
+        .unwrap();
+    let expected = if permitted {
+        "[PASS] real-time: SCHED_FIFO permitted"
+    } else {
+        "[WARN] real-time: "
+    };
+    assert!(report.contains(expected), "{report}");
     assert!(
         report.contains("[FAIL] leg_control_data: nothing received"),
         "{report}"
@@ -289,16 +299,10 @@ fn rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start() {
     .output()
     .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    // Scheduling allowed but locking memory not (CAP_SYS_NICE or `ulimit -r` without root): a
-    // one-line refusal that names the lock, which --no-mlock avoids.
-    if permitted && !out.status.success() && err.contains("locking memory") {
-        let line = common::refused_in_one_line(&out, "--rt-priority 7");
-        assert!(line.contains("ulimit -l"), "{line}");
-        println!("memory lock refused here: {line}");
-    } else if permitted {
+    if permitted {
         assert!(out.status.success(), "{err}");
         assert!(
-            err.contains("SCHED_FIFO priority 7, memory locked"),
+            err.contains("SCHED_FIFO priority 7, memory not locked"),
             "{err}"
         );
         let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
@@ -313,6 +317,44 @@ fn rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start() {
         );
         println!("refused here: {line}");
     }
+}
+
+/// `--mlock` adds the memory lock, or refuses in one line that says how to allow it; without
+/// `--rt-priority` it is refused by the parser.
+#[test]
+fn mlock_locks_memory_beside_the_scheduler_or_refuses_to_start() {
+    if !common::enter_netns("mlock_locks_memory_beside_the_scheduler_or_refuses_to_start") {
+        return;
+    }
+    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(7, false).is_ok())
+        .join()
+        .unwrap();
+    let out = wtw(&["run", "--policy", "default", "--no-status"])
+        .args(["--rt-priority", "7", "--mlock", "--seconds", "0.2"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert!(permitted);
+        assert!(
+            err.contains("SCHED_FIFO priority 7, memory locked"),
+            "{err}"
+        );
+    } else {
+        let line = common::refused_in_one_line(&out, "--mlock");
+        assert!(
+            line.contains("pthread_setschedparam") || line.contains("ulimit -l"),
+            "{line}"
+        );
+    }
+    let out = wtw(&["run", "--policy", "default", "--no-status", "--mlock"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--rt-priority"),
+        "--mlock alone is refused"
+    );
 }
 
 /// Without `--rt-priority` the loop stays an ordinary thread, and the report says so.

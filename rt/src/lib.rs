@@ -1,5 +1,5 @@
-//! `wtw-rt`: puts the calling thread on the kernel's real-time FIFO scheduler and locks the
-//! process's memory, so the 50 Hz control tick is not delayed by ordinary work sharing its cores
+//! `wtw-rt`: puts the calling thread on the kernel's real-time FIFO scheduler and, where asked,
+//! locks the process's memory, so the 50 Hz control tick is not delayed by ordinary work sharing its cores
 //! (a camera stream, a log writer, a build) or by a page fault.
 //!
 //! Why a crate of its own: the two system calls need `unsafe` FFI, and `wtw-hal-go1` forbids
@@ -8,6 +8,8 @@
 //! Measured (hal-go1's `netns_runner` flood test, two busy loops on both of the machine's cores
 //! beside it; docs/hal-go1.md): as an ordinary thread the loop missed fresh state in more than 3
 //! ticks of 100 in 2 of 4 runs; on SCHED_FIFO in none of 4, period p99 20.04–20.06 ms.
+//! Locking memory made the runner worse on that machine (11–102 ms stalls in 4 of 7 runs), so
+//! `wtw-go1 run` locks only with `--mlock`.
 #![forbid(unsafe_op_in_unsafe_fn)]
 
 use core::fmt;
