@@ -131,19 +131,18 @@ pub fn doctor(a: &ArgMatches) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
     }
 
-    // 2b. Real-time scheduling, as `run --rt-priority` asks for it (probed on a throwaway thread).
-    match std::thread::spawn(|| wtw_rt::make_realtime(1, false)).join() {
-        Ok(Ok(_)) => r.say(
+    // 2b. Real-time scheduling, as `run --rt-priority` asks for it.
+    match wtw_rt::would_grant(1) {
+        Ok(()) => r.say(
             Verdict::Pass,
             "real-time",
             "SCHED_FIFO permitted: fly with `wtw-go1 run --rt-priority 50`",
         ),
-        Ok(Err(e)) => r.say(
+        Err(e) => r.say(
             Verdict::Warn,
             "real-time",
             &format!("{e}: `run --rt-priority` will refuse, and the loop as an ordinary thread can be delayed by other work on its cores"),
         ),
-        Err(_) => r.say(Verdict::Warn, "real-time", "the probe thread failed"),
     }
 
     // 3. Self-test round trip (what liblcm does when it first subscribes).

@@ -161,9 +161,7 @@ fn doctor_reports_a_missing_bridge_and_a_missing_route() {
     let report = String::from_utf8(out.stdout).unwrap();
     assert!(!out.status.success());
     // The real-time verdict matches what this process may do (probed the same way).
-    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(1, false).is_ok())
-        .join()
-        .unwrap();
+    let permitted = wtw_rt::would_grant(1).is_ok();
     let expected = if permitted {
         "[PASS] real-time: SCHED_FIFO permitted"
     } else {
@@ -282,9 +280,7 @@ fn rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start() {
     if !common::enter_netns("rt_priority_runs_the_loop_on_sched_fifo_or_refuses_to_start") {
         return;
     }
-    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(7, false).is_ok())
-        .join()
-        .unwrap();
+    let permitted = wtw_rt::would_grant(7).is_ok();
     let report = std::env::temp_dir().join(format!("wtw-go1-rt-{}.json", std::process::id()));
     let out = wtw(&[
         "run",
@@ -326,9 +322,7 @@ fn mlock_locks_memory_beside_the_scheduler_or_refuses_to_start() {
     if !common::enter_netns("mlock_locks_memory_beside_the_scheduler_or_refuses_to_start") {
         return;
     }
-    let permitted = std::thread::spawn(|| wtw_rt::make_realtime(7, false).is_ok())
-        .join()
-        .unwrap();
+    let permitted = wtw_rt::would_grant(7).is_ok();
     let out = wtw(&["run", "--policy", "default", "--no-status"])
         .args(["--rt-priority", "7", "--mlock", "--seconds", "0.2"])
         .output()

@@ -76,6 +76,15 @@ pub fn make_realtime(priority: i32, lock_memory: bool) -> Result<Grant, Realtime
     imp::make_realtime(priority, lock_memory)
 }
 
+/// Whether [`make_realtime`]`(priority, false)` would be granted to a thread of this process:
+/// asked on a throwaway thread, so the caller's scheduler is left as it is (`wtw-go1 doctor`,
+/// and tests that expect a grant or a refusal).
+pub fn would_grant(priority: i32) -> Result<(), RealtimeError> {
+    std::thread::spawn(move || make_realtime(priority, false).map(|_| ()))
+        .join()
+        .unwrap_or(Err(RealtimeError::Unsupported))
+}
+
 /// The calling thread's scheduling priority if it is on SCHED_FIFO, `None` otherwise.
 pub fn current_fifo_priority() -> Option<i32> {
     imp::current_fifo_priority()
@@ -245,6 +254,21 @@ mod tests {
                 eprintln!("not granted here: {e}");
             }
         }
+    }
+
+    #[test]
+    fn would_grant_asks_without_changing_the_caller() {
+        let before = current_fifo_priority();
+        let asked = would_grant(9);
+        assert_eq!(current_fifo_priority(), before);
+        let granted = std::thread::spawn(|| make_realtime(9, false).is_ok())
+            .join()
+            .unwrap();
+        assert_eq!(asked.is_ok(), granted, "{asked:?}");
+        assert!(matches!(
+            would_grant(0),
+            Err(RealtimeError::PriorityOutOfRange { .. } | RealtimeError::Unsupported)
+        ));
     }
 
     #[test]
