@@ -22,6 +22,7 @@
 # the low end of the frequency range, where leg K19's exports bounded in place and
 # `figure2-walk` fell (its bound at 2 Hz and 1 m/s).
 # Each eval's files stay in OUT_DIR/<export name>/.
+# POLICY_FLAGS (e.g. --symmetrize) go to every wtw-sim run and eval of an export.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."
@@ -36,13 +37,13 @@ echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx /
 echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
-  target/release/wtw-sim eval --policy "$p" --out "$out/$name" >/dev/null 2>&1
+  target/release/wtw-sim eval --policy "$p" ${POLICY_FLAGS:-} --out "$out/$name" >/dev/null 2>&1
   : >"$out/$name/scenarios.txt"
   for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
     for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
       for seed in $SCENARIO_SEEDS; do
         # shellcheck disable=SC2086 # the condition's flags split on purpose
-        surv=$(target/release/wtw-sim run --policy "$p" --scenario "$s" ${c#*:} --seed "$seed" --json 2>/dev/null |
+        surv=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$s" ${c#*:} --seed "$seed" --json 2>/dev/null |
           run_survival)
         echo "$s ${c%%:*} s$seed $surv" >>"$out/$name/scenarios.txt"
       done
@@ -51,14 +52,14 @@ for p in "$@"; do
   : >"$out/$name/speed.txt"
   for g in trot pronk pace bound; do
     for v in 1 2; do
-      surv=$(target/release/wtw-sim run --policy "$p" --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
+      surv=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
         2>/dev/null | run_survival)
       echo "$g $v pd $surv" >>"$out/$name/speed.txt"
     done
   done
   : >"$out/$name/slow.txt"
   for g in trot pronk pace bound; do
-    fields=$(target/release/wtw-sim run --policy "$p" --scenario "$g" --vx 1 --freq 2 --seconds 10 --json \
+    fields=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx 1 --freq 2 --seconds 10 --json \
       2>/dev/null | run_fields mean_vx r_cf survival)
     echo "$g $fields" >>"$out/$name/slow.txt"
   done

@@ -13,6 +13,7 @@
 # K19–K24 trade against each other; and at a zero command (10 s, the training condition, each
 # gait at its default frequency) the largest |mean vx| and |mean yaw rate| over the four gaits,
 # the zero-command creep leg K26 trains against.
+# POLICY_FLAGS (e.g. --symmetrize) go to every wtw-sim run and eval of an export.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
@@ -28,7 +29,7 @@ for p in "$@"; do
     n=0
     for seed in $SCREEN_SEEDS; do
       # shellcheck disable=SC2086 # the condition's flags split on purpose
-      surv=$($sim run --policy "$p" --scenario "${sc%%:*}" $c --seed "$seed" --json 2>/dev/null | run_survival)
+      surv=$($sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "${sc%%:*}" $c --seed "$seed" --json 2>/dev/null | run_survival)
       if survived "$surv"; then
         n=$((n + 1))
       fi
@@ -39,7 +40,7 @@ for p in "$@"; do
   for g in bound pronk; do
     for vf in "1 2" "0.5 3"; do
       read -r v f <<<"$vf"
-      read -r vx cf surv < <($sim run --policy "$p" --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
+      read -r vx cf surv < <($sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
         2>/dev/null | run_fields mean_vx r_cf survival)
       cell=$(printf "%.2f / %.2f" "$vx" "$cf")
       survived "$surv" || cell+=" (falls)"
@@ -47,7 +48,7 @@ for p in "$@"; do
     done
   done
   zero=$(for g in trot pronk pace bound; do
-    $sim run --policy "$p" --scenario "$g" --vx 0 --seconds 10 --json 2>/dev/null | run_fields mean_vx mean_yaw_rate
+    $sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx 0 --seconds 10 --json 2>/dev/null | run_fields mean_vx mean_yaw_rate
   done | python3 -c "import sys; r = [list(map(float, l.split())) for l in sys.stdin]; print('%.3f / %.3f' % (max(abs(v) for v, _ in r), max(abs(w) for _, w in r)))")
   echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} / ${through[2]} | ${through[3]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | $zero |"
 done

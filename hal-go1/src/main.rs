@@ -110,6 +110,8 @@ fn cli() -> Cli {
                     .help("run the loop (and the --threads 2 worker) on SCHED_FIFO at this priority, so other work on the cores cannot delay a tick; needs root, CAP_SYS_NICE or `ulimit -r`. Refused: the runner does not start"))
                 .arg(Arg::new("mlock").long("mlock").action(ArgAction::SetTrue).requires("rt-priority")
                     .help("with --rt-priority: also lock memory (mlockall); measured to add 11-102 ms stalls on the dev VM (docs/hal-go1.md), so off by default"))
+                .arg(Arg::new("symmetrize").long("symmetrize").action(ArgAction::SetTrue)
+                    .help("run the policy mirror-equivariant, ½(π(h) + M·π(M·h)): takes out a left/right preference (the default's pronk and pace turn ~0.2 rad/s at a zero command in simulation, < 0.02 with this; docs/results.md), two inferences per tick"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -404,18 +406,41 @@ fn run(a: &ArgMatches) -> Res {
             if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
                 return Err("--threads 2 splits the WTW-shape networks only".into());
             }
-            return run_controller(a, trained, options);
+            return run_symmetrized_or_not(a, trained, options);
         }
     };
     match a.get_one::<u32>("threads").copied().unwrap_or(1) {
-        1 => run_controller(a, policy, options),
+        1 => run_symmetrized_or_not(a, policy, options),
         2 => {
             let worker = wtw_core::mlp::threads::Worker::new()?;
-            run_controller(a, policy.split_first_layers(&worker), options)
+            run_symmetrized_or_not(a, policy.split_first_layers(&worker), options)
         }
         n => Err(format!("--threads {n}: expected 1 or 2").into()),
     }
 }
+
+/// `--symmetrize`: the policy wrapped in the core's mirror-equivariant average
+/// (`wtw_core::symmetry::Symmetrized`, the one `wtw-sim run --symmetrize` flies), else as is.
+fn run_symmetrized_or_not<P: wtw_core::policy::Policy>(
+    a: &ArgMatches,
+    policy: P,
+    options: wtw_core::controller::ControllerOptions,
+) -> Res {
+    use wtw_core::observation::FRAME_LEN;
+    use wtw_core::symmetry::Symmetrized;
+    if a.get_flag("symmetrize") {
+        eprintln!("[wtw-go1] policy symmetrized: ½(π(h) + M·π(M·h)), two inferences per tick");
+        let mirrored = Symmetrized::<_, { HISTORY_FRAMES * FRAME_LEN }>::new(policy, &GO1);
+        run_controller(a, mirrored, options)
+    } else {
+        run_controller(a, policy, options)
+    }
+}
+
+/// The robot the runner flies (a `static`, so the symmetrized policy can borrow it for the run).
+static GO1: wtw_core::RobotConfig = wtw_core::GO1_WTW;
+/// The controller's history length in frames (the reference's 30).
+const HISTORY_FRAMES: usize = 30;
 
 /// The runner for any policy (one or two threads): controller, RC, LCM loop, report.
 fn run_controller<P: wtw_core::policy::Policy>(
@@ -430,8 +455,8 @@ fn run_controller<P: wtw_core::policy::Policy>(
     use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
     use wtw_hal_go1::runner::{Runner, RunnerConfig};
 
-    let robot = wtw_core::GO1_WTW;
-    let controller = Controller::<_, 30>::new(policy, robot, options)
+    let robot = GO1;
+    let controller = Controller::<_, HISTORY_FRAMES>::new(policy, robot, options)
         .map_err(|e| format!("controller: {e:?}"))?;
     let mut rc = RcConfig::default();
     if let Some(s) = a.get_one::<f32>("lateral-scale") {
@@ -498,6 +523,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
     summary["rc_losses"] = stats.rc_losses.into();
     summary["final_phase"] = runner.phase().name().into();
     summary["sched_fifo_priority"] = wtw_rt::current_fifo_priority().into();
+    summary["symmetrized"] = a.get_flag("symmetrize").into();
     summary["sequences_started"] = stats.sequences_started.into();
     summary["sequences_finished"] = stats.sequences_finished.into();
     summary["sequences_aborted"] = stats.sequences_aborted.into();

@@ -351,36 +351,56 @@ fn mlock_locks_memory_beside_the_scheduler_or_refuses_to_start() {
     );
 }
 
-/// Without `--rt-priority` the loop stays an ordinary thread, and the report says so.
-#[test]
-fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
-    if !common::enter_netns("without_rt_priority_the_report_says_the_loop_was_not_real_time") {
-        return;
-    }
-    let report = std::env::temp_dir().join(format!("wtw-go1-nort-{}.json", std::process::id()));
-    let out = wtw(&[
+/// `wtw-go1 run --policy default` for 0.2 s with `extra` flags, on the namespace's loopback (no
+/// bridge: it waits for state and ends): its stderr and its report.
+fn brief_run_report(tag: &str, extra: &[&str]) -> (String, Value) {
+    let report = std::env::temp_dir().join(format!("wtw-go1-{tag}-{}.json", std::process::id()));
+    let mut args = vec![
         "run",
         "--policy",
         "default",
         "--no-status",
         "--seconds",
         "0.2",
-    ])
-    .arg("--report-json")
-    .arg(&report)
-    .output()
-    .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ];
+    args.extend_from_slice(extra);
+    let out = wtw(&args)
+        .arg("--report-json")
+        .arg(&report)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     std::fs::remove_file(&report).ok();
+    (stderr, v)
+}
+
+/// Without `--rt-priority` the loop stays an ordinary thread, and the report says so.
+#[test]
+fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
+    if !common::enter_netns("without_rt_priority_the_report_says_the_loop_was_not_real_time") {
+        return;
+    }
+    let (_, v) = brief_run_report("nort", &[]);
     // The runner keeps the scheduler it was started with (none unless the test runs under chrt).
     assert_eq!(
         v["sched_fifo_priority"],
         serde_json::json!(wtw_rt::current_fifo_priority()),
         "{v}"
     );
+    assert_eq!(v["symmetrized"], false, "{v}");
+}
+
+/// `--symmetrize` runs and the report says so. What it does to the walk is flown on the
+/// virtual Go1 (sim-harness `bridge_e2e`,
+/// `the_symmetrized_runner_holds_its_heading_at_a_zero_command`).
+#[test]
+fn symmetrize_runs_the_policy_mirrored_and_the_report_says_so() {
+    if !common::enter_netns("symmetrize_runs_the_policy_mirrored_and_the_report_says_so") {
+        return;
+    }
+    let (stderr, v) = brief_run_report("sym", &["--symmetrize"]);
+    assert!(stderr.contains("policy symmetrized"), "{stderr}");
+    assert_eq!(v["symmetrized"], true, "{v}");
 }

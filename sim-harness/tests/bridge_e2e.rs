@@ -425,3 +425,66 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
     assert_eq!(r["sequences_aborted"], 1);
     assert_eq!(r["final_phase"], "running");
 }
+
+/// `wtw-go1 run --symmetrize` on the virtual Go1: at a zero command the default's plain pronk
+/// and pace turn (the premise, ~0.2 rad/s in `wtw-sim run`), and the symmetrized runner holds
+/// its heading in both (entered from the trot in place), still pronking and pacing (the gait
+/// named from the feet's contacts) on the spot; a pace entered from the pronk turns less than
+/// half as fast as the plain one's. The same core wrapper as `wtw-sim run --symmetrize` (docs/results.md,
+/// "Symmetrized inference"), here through the real runner, LCM and the bridge's latency.
+#[test]
+fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
+    if !common::enter_netns("the_symmetrized_runner_holds_its_heading_at_a_zero_command") {
+        return;
+    }
+    let turn = |s: &Value, name: &str| -> f64 {
+        let p = phase(s, name);
+        println!(
+            "{name}: gait {} at {:.2} Hz, vx {:+.3} m/s, yaw rate {:+.3} rad/s",
+            p["gait"],
+            f(p, "step_hz"),
+            f(p, "mean_vx"),
+            f(p, "mean_yaw_rate")
+        );
+        f(p, "mean_yaw_rate")
+    };
+    let (plain, _) = fly("in-place-plain", "in-place", &[]);
+    let (sym, r) = fly_with("in-place-sym", "in-place", &[], &["--symmetrize"]);
+    assert_eq!(r["symmetrized"], true);
+    for s in [&plain, &sym] {
+        assert_eq!(s["fell_at"], Value::Null, "stayed up");
+    }
+    let plain_turn = [
+        turn(&plain, "pronk_in_place"),
+        turn(&plain, "pace_in_place"),
+    ];
+    let sym_turn = [turn(&sym, "pronk_in_place"), turn(&sym, "pace_in_place")];
+    let after = [
+        turn(&plain, "pace_after_pronk"),
+        turn(&sym, "pace_after_pronk"),
+    ];
+    assert!(
+        plain_turn.iter().any(|w| w.abs() > 0.1),
+        "the plain default no longer turns at a zero command ({plain_turn:?}): retire the premise"
+    );
+    for (name, gait, w) in [
+        ("pronk_in_place", "pronk", sym_turn[0]),
+        ("pace_in_place", "pace", sym_turn[1]),
+    ] {
+        let p = phase(&sym, name);
+        assert_eq!(p["gait"], gait, "{name}: {p}");
+        assert!(w.abs() < 0.05, "{name}: symmetrized yaw rate {w:+.3} rad/s");
+        assert!(f(p, "mean_vx").abs() < 0.2, "{name}: in place: {p}");
+        assert_eq!(f(p, "damping_fraction"), 0.0);
+    }
+    // The wrapper makes the policy equivariant, not every gait's limit cycle symmetric: the pace
+    // entered from the pronk kept +0.041 to +0.079 rad/s (plain +0.21 to +0.26) in the runs
+    // this bound was set from (docs/hal-go1.md). Held to at most half the plain turn.
+    assert_eq!(phase(&sym, "pace_after_pronk")["gait"], "pace");
+    assert!(
+        after[1].abs() < 0.5 * after[0].abs(),
+        "pace entered from the pronk: symmetrized {:+.3} against plain {:+.3} rad/s",
+        after[1],
+        after[0]
+    );
+}

@@ -114,6 +114,7 @@ const BUILTIN: &[(&str, &str)] = &[
     ("stand", include_str!("../../rc/stand.json")),
     ("runner-kill", include_str!("../../rc/runner-kill.json")),
     ("sequence", include_str!("../../rc/sequence.json")),
+    ("in-place", include_str!("../../rc/in-place.json")),
 ];
 
 /// Names of the built-in scripts.

@@ -261,6 +261,10 @@ pub struct RewardConfig {
     pub soft_dof_pos_limit: f64,
     /// Nominal base height for the body-height command [m].
     pub base_height_target: f64,
+    /// σ of the velocity-tracking kernels exp(−err²/σ) in a standing interval
+    /// (`commands.stand_fraction`). The reference's 0.25 (the default) is flat near a zero
+    /// command: 0.986 of its maximum at 0.06 m/s of creep. Other intervals keep 0.25.
+    pub standing_tracking_sigma: f64,
 }
 
 impl Default for RewardConfig {
@@ -288,6 +292,7 @@ impl Default for RewardConfig {
             sigma_rew_neg: 0.02,
             soft_dof_pos_limit: 0.9,
             base_height_target: 0.30,
+            standing_tracking_sigma: super::rewards::TRACKING_SIGMA,
         }
     }
 }
@@ -556,6 +561,10 @@ impl TrainConfig {
         }
         if !(0.0..=1.0).contains(&self.commands.stand_fraction) {
             return e("commands.stand_fraction must be in [0, 1]");
+        }
+        let sigma = self.rewards.standing_tracking_sigma;
+        if !(sigma.is_finite() && sigma > 0.0) {
+            return e("rewards.standing_tracking_sigma must be finite and > 0");
         }
         let n = &self.network;
         if !DEPLOYABLE_SHAPES.iter().any(|&(f, actor, adaptation)| {
@@ -924,6 +933,19 @@ mod tests {
         k26.commands.stand_fraction = 0.0;
         k26.run = k25.run.clone();
         assert_eq!(k26, k25, "stand-still.json differs from K25's elsewhere");
+        // Leg K27: K26's with a sharper velocity-tracking σ in standing intervals (0.03 in place
+        // of 0.25: K26's exports still creep and turn at a zero command).
+        let k26 = shipped("stand-still.json");
+        let mut k27 = shipped("standing-sigma.json");
+        assert_eq!(
+            (
+                k27.rewards.standing_tracking_sigma,
+                k26.rewards.standing_tracking_sigma
+            ),
+            (0.03, 0.25)
+        );
+        k27.rewards.standing_tracking_sigma = k26.rewards.standing_tracking_sigma;
+        assert_eq!(k27, k26, "standing-sigma.json differs from K26's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1064,6 +1086,14 @@ mod tests {
             (
                 r#"{"commands": {"stand_fraction": -0.5}}"#,
                 "stand_fraction",
+            ),
+            (
+                r#"{"rewards": {"standing_tracking_sigma": 0}}"#,
+                "standing_tracking_sigma",
+            ),
+            (
+                r#"{"rewards": {"standing_tracking_sigma": -0.1}}"#,
+                "standing_tracking_sigma",
             ),
             (r#"{"network": {"actor_hidden": []}}"#, "hidden"),
             (r#"{"ppo": {"schedule": "cosine"}}"#, "schedule"),

@@ -3,7 +3,7 @@
 //! parallel with rayon. Only the policy evaluation is outside: the learner batches it across
 //! environments and feeds actions back through `Controller::act`.
 
-use super::config::TrainConfig;
+use super::config::{RewardConfig, TrainConfig};
 use super::curriculum::{GridCurriculum, IntervalScore, GAIT_TIMING};
 use super::rewards::{self, StepInputs, TERM_NAMES};
 use crate::actuator::ActuatorModel;
@@ -252,6 +252,16 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.gait
     }
 
+    /// The velocity-tracking σ for this interval's rewards: `rewards.standing_tracking_sigma`
+    /// while it is a standing one, the reference's otherwise.
+    fn tracking_sigma(&self, rw: &RewardConfig) -> f64 {
+        if self.cell == STANDING {
+            rw.standing_tracking_sigma
+        } else {
+            rewards::TRACKING_SIGMA
+        }
+    }
+
     /// The simulated robot (tests, diagnostics).
     pub fn sim(&self) -> &RobotSim {
         &self.sim
@@ -420,6 +430,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                 targets: [&targets.q_des, &self.last_targets[0], &self.last_targets[1]],
                 last_qd: &self.last_qd,
                 last_contact: self.last_contact,
+                tracking_sigma: self.tracking_sigma(&cfg.rewards),
             },
             &cfg.rewards,
         );
@@ -811,6 +822,35 @@ mod tests {
         assert!(some
             .iter()
             .all(|(c, cell)| standing(c) == (*cell == STANDING)));
+    }
+
+    /// `rewards.standing_tracking_sigma` scores the velocity tracking of standing intervals and
+    /// of those only: the same robots (same seed, zero actions, so the same motion) score
+    /// less tracking reward under a sharper σ when every interval stands, and exactly the same
+    /// when none does.
+    #[test]
+    fn the_standing_sigma_scores_standing_intervals_only() {
+        let tracking = |stand_fraction: f64, sigma: f64| -> (f64, f64) {
+            let mut cfg = TrainConfig::default();
+            cfg.env.num_envs = 2;
+            cfg.commands.stand_fraction = stand_fraction;
+            cfg.rewards.standing_tracking_sigma = sigma;
+            let mut venv = VecEnv::<5, 350>::new(&cfg).unwrap();
+            let actions = vec![0.0f32; 2 * NUM_JOINTS];
+            for _ in 0..25 {
+                venv.step(&actions);
+            }
+            let sum = |k: usize| venv.envs.iter().map(|e| e.episode_terms[k]).sum::<f64>();
+            (sum(0), sum(1))
+        };
+        let (lin, yaw) = tracking(1.0, rewards::TRACKING_SIGMA);
+        let (lin_sharp, yaw_sharp) = tracking(1.0, 0.01);
+        assert!(lin > 0.0 && yaw > 0.0);
+        assert!(
+            lin_sharp < lin && yaw_sharp < yaw,
+            "standing: {lin_sharp} < {lin}, {yaw_sharp} < {yaw}"
+        );
+        assert_eq!(tracking(0.0, 0.01), tracking(0.0, rewards::TRACKING_SIGMA));
     }
 
     /// A standing interval grades no curriculum cell and is not in the log's per-gait scores:

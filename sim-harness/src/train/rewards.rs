@@ -31,6 +31,9 @@ pub const TERM_NAMES: [&str; 19] = [
     "orientation_control",
 ];
 
+/// σ of the reference's velocity-tracking kernels exp(−err²/σ) (`corl_rewards.py`).
+pub const TRACKING_SIGMA: f64 = 0.25;
+
 /// SDK foot k (FR, FL, RR, RL) is policy foot `SDK_TO_POLICY_FOOT[k]`, and vice versa.
 pub const SDK_TO_POLICY_FOOT: [usize; NUM_FEET] = [1, 0, 3, 2];
 
@@ -59,6 +62,9 @@ pub struct StepInputs<'a> {
     pub last_qd: &'a [f64; NUM_JOINTS],
     /// Whether each foot (policy order) was in contact at the previous step.
     pub last_contact: [bool; NUM_FEET],
+    /// σ of the two velocity-tracking kernels exp(−err²/σ): the reference's 0.25, or
+    /// `rewards.standing_tracking_sigma` in a standing interval (`commands.stand_fraction`).
+    pub tracking_sigma: f64,
 }
 
 /// Computes every term. Returns the terms and the contact flags (policy order) for next step.
@@ -67,8 +73,9 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
     let v = s.lin_vel_body;
     let w = s.ang_vel_body;
     let mut t = [0.0f64; 19];
-    t[0] = (-((c.vx as f64 - v[0]).powi(2) + (c.vy as f64 - v[1]).powi(2)) / 0.25).exp();
-    t[1] = (-(c.yaw_rate as f64 - w[2]).powi(2) / 0.25).exp();
+    let sigma = inp.tracking_sigma;
+    t[0] = (-((c.vx as f64 - v[0]).powi(2) + (c.vy as f64 - v[1]).powi(2)) / sigma).exp();
+    t[1] = (-(c.yaw_rate as f64 - w[2]).powi(2) / sigma).exp();
     t[2] = v[2] * v[2];
     t[3] = w[0] * w[0] + w[1] * w[1];
     t[4] = s.torque.iter().map(|x| x * x).sum();
@@ -235,6 +242,7 @@ mod tests {
             targets: [targets; 3],
             last_qd: &[0.0; 12],
             last_contact: [true; 4],
+            tracking_sigma: TRACKING_SIGMA,
         }
     }
 
@@ -308,5 +316,43 @@ mod tests {
         };
         let (t, _) = compute(&standing(), &inp, &rw);
         assert!((t.values[0] - (-1.0f64 / 0.25).exp()).abs() < 1e-12);
+    }
+
+    /// A sharper σ (a standing interval's) scores the same velocity error lower, on both the
+    /// linear and the yaw kernel, and a perfect track the same (1).
+    #[test]
+    fn a_sharper_tracking_sigma_scores_the_same_creep_lower() {
+        let rw = RewardConfig::default();
+        let cmd = Command {
+            vx: 0.0,
+            yaw_rate: 0.0,
+            ..Command::IDLE_TROT
+        };
+        let q = GO1_WTW.default_pose_sdk();
+        let mut creeping = standing();
+        creeping.lin_vel_body = [0.1, 0.0, 0.0];
+        creeping.ang_vel_body = [0.0, 0.0, 0.2];
+        let score = |state: &TrainState, sigma: f64| {
+            let inp = StepInputs {
+                tracking_sigma: sigma,
+                ..inputs(&cmd, &q)
+            };
+            let (t, _) = compute(state, &inp, &rw);
+            (t.values[0], t.values[1])
+        };
+        let (lin, yaw) = score(&creeping, TRACKING_SIGMA);
+        assert!((lin - (-0.01f64 / 0.25).exp()).abs() < 1e-9, "{lin}");
+        assert!((yaw - (-0.04f64 / 0.25).exp()).abs() < 1e-9, "{yaw}");
+        let (lin_sharp, yaw_sharp) = score(&creeping, 0.03);
+        assert!(
+            (lin_sharp - (-0.01f64 / 0.03).exp()).abs() < 1e-9,
+            "{lin_sharp}"
+        );
+        assert!(
+            (yaw_sharp - (-0.04f64 / 0.03).exp()).abs() < 1e-9,
+            "{yaw_sharp}"
+        );
+        assert!(lin_sharp < lin - 0.2 && yaw_sharp < yaw - 0.5);
+        assert_eq!(score(&standing(), 0.03), (1.0, 1.0));
     }
 }
