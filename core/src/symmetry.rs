@@ -162,7 +162,12 @@ impl<'c, P: crate::policy::Policy, const HIST: usize> Symmetrized<'c, P, HIST> {
             assert!(
                 HIST.is_multiple_of(FRAME_LEN),
                 "the history must be whole frames"
-            )
+            );
+            // A mismatch would otherwise show only as an InputLength error at the first tick.
+            assert!(
+                HIST == P::HISTORY_LEN,
+                "HIST must be the wrapped policy's history length"
+            );
         };
         Symmetrized { policy, cfg }
     }

@@ -111,7 +111,7 @@ fn cli() -> Cli {
                 .arg(Arg::new("mlock").long("mlock").action(ArgAction::SetTrue).requires("rt-priority")
                     .help("with --rt-priority: also lock memory (mlockall); measured to add 11-102 ms stalls on the dev VM (docs/hal-go1.md), so off by default"))
                 .arg(Arg::new("symmetrize").long("symmetrize").action(ArgAction::SetTrue)
-                    .help("run the policy mirror-equivariant, ½(π(h) + M·π(M·h)): takes out a left/right preference (the default's pronk and pace turn ~0.2 rad/s at a zero command in simulation, < 0.02 with this; docs/results.md), two inferences per tick"))
+                    .help("run the policy mirror-equivariant, ½(π(h) + M·π(M·h)): takes out a left/right preference (on the virtual Go1 the default's pronk and pace turn ~0.2 rad/s at a zero command; with this ~0.02, and up to 0.08 in a pace entered from the pronk; docs/hal-go1.md), two inferences per tick"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -430,15 +430,14 @@ fn run_symmetrized_or_not<P: wtw_core::policy::Policy>(
     use wtw_core::symmetry::Symmetrized;
     if a.get_flag("symmetrize") {
         eprintln!("[wtw-go1] policy symmetrized: ½(π(h) + M·π(M·h)), two inferences per tick");
-        let mirrored = Symmetrized::<_, { HISTORY_FRAMES * FRAME_LEN }>::new(policy, &GO1);
+        let mirrored =
+            Symmetrized::<_, { HISTORY_FRAMES * FRAME_LEN }>::new(policy, &wtw_core::GO1_WTW);
         run_controller(a, mirrored, options)
     } else {
         run_controller(a, policy, options)
     }
 }
 
-/// The robot the runner flies (a `static`, so the symmetrized policy can borrow it for the run).
-static GO1: wtw_core::RobotConfig = wtw_core::GO1_WTW;
 /// The controller's history length in frames (the reference's 30).
 const HISTORY_FRAMES: usize = 30;
 
@@ -455,7 +454,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
     use wtw_hal_go1::run_loop::{run_loop, LcmSensorReader, LcmTargetWriter, LoopConfig};
     use wtw_hal_go1::runner::{Runner, RunnerConfig};
 
-    let robot = GO1;
+    let robot = wtw_core::GO1_WTW;
     let controller = Controller::<_, HISTORY_FRAMES>::new(policy, robot, options)
         .map_err(|e| format!("controller: {e:?}"))?;
     let mut rc = RcConfig::default();

@@ -392,12 +392,13 @@ fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
     assert_eq!(v["symmetrized"], false, "{v}");
 }
 
-/// `--symmetrize` runs and the report says so. What it does to the walk is flown on the
-/// virtual Go1 (sim-harness `bridge_e2e`,
+/// `--symmetrize` is accepted and the report says so (with no bridge no state comes, so no
+/// tick is inferred here; the wrapper's history length is checked at compile time in the
+/// core). What it does to the walk is flown on the virtual Go1 (sim-harness `bridge_e2e`,
 /// `the_symmetrized_runner_holds_its_heading_at_a_zero_command`).
 #[test]
-fn symmetrize_runs_the_policy_mirrored_and_the_report_says_so() {
-    if !common::enter_netns("symmetrize_runs_the_policy_mirrored_and_the_report_says_so") {
+fn symmetrize_is_accepted_and_reported() {
+    if !common::enter_netns("symmetrize_is_accepted_and_reported") {
         return;
     }
     let (stderr, v) = brief_run_report("sym", &["--symmetrize"]);

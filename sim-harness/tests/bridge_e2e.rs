@@ -428,9 +428,9 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
 
 /// `wtw-go1 run --symmetrize` on the virtual Go1: at a zero command the default's plain pronk
 /// and pace turn (the premise, ~0.2 rad/s in `wtw-sim run`), and the symmetrized runner holds
-/// its heading in both (entered from the trot in place), still pronking and pacing (the gait
-/// named from the feet's contacts) on the spot; a pace entered from the pronk turns less than
-/// half as fast as the plain one's. The same core wrapper as `wtw-sim run --symmetrize` (docs/results.md,
+/// its heading in the pace entered from the trot in place and in the pronk entered from that
+/// pace, still pacing and pronking (the gait named from the feet's contacts) on the spot; a
+/// pace entered from the pronk turns less than half as fast as the plain one's. The same core wrapper as `wtw-sim run --symmetrize` (docs/results.md,
 /// "Symmetrized inference"), here through the real runner, LCM and the bridge's latency.
 #[test]
 fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
@@ -464,7 +464,7 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
         turn(&sym, "pace_after_pronk"),
     ];
     assert!(
-        plain_turn.iter().any(|w| w.abs() > 0.1),
+        plain_turn.iter().all(|w| w.abs() > 0.1),
         "the plain default no longer turns at a zero command ({plain_turn:?}): retire the premise"
     );
     for (name, gait, w) in [
@@ -478,7 +478,7 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
         assert_eq!(f(p, "damping_fraction"), 0.0);
     }
     // The wrapper makes the policy equivariant, not every gait's limit cycle symmetric: the pace
-    // entered from the pronk kept +0.041 to +0.079 rad/s (plain +0.21 to +0.26) in the runs
+    // entered from the pronk kept +0.013 to +0.079 rad/s (plain +0.20 to +0.26) in the runs
     // this bound was set from (docs/hal-go1.md). Held to at most half the plain turn.
     assert_eq!(phase(&sym, "pace_after_pronk")["gait"], "pace");
     assert!(
