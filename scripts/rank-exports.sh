@@ -37,13 +37,13 @@ echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx /
 echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|---|"
 for p in "$@"; do
   name=$(basename "$p" .wtwb)
-  target/release/wtw-sim eval --policy "$p" ${POLICY_FLAGS:-} --out "$out/$name" >/dev/null 2>&1
+  sim_policy eval "$p" --out "$out/$name" >/dev/null 2>&1
   : >"$out/$name/scenarios.txt"
   for s in "${GAIT_SWITCH_SCENARIOS[@]}"; do
     for c in "train:" "20ms:--action-delay-ms 20" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
       for seed in $SCENARIO_SEEDS; do
         # shellcheck disable=SC2086 # the condition's flags split on purpose
-        surv=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$s" ${c#*:} --seed "$seed" --json 2>/dev/null |
+        surv=$(sim_policy run "$p" --scenario "$s" ${c#*:} --seed "$seed" --json 2>/dev/null |
           run_survival)
         echo "$s ${c%%:*} s$seed $surv" >>"$out/$name/scenarios.txt"
       done
@@ -52,14 +52,14 @@ for p in "$@"; do
   : >"$out/$name/speed.txt"
   for g in trot pronk pace bound; do
     for v in 1 2; do
-      surv=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
+      surv=$(sim_policy run "$p" --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
         2>/dev/null | run_survival)
       echo "$g $v pd $surv" >>"$out/$name/speed.txt"
     done
   done
   : >"$out/$name/slow.txt"
   for g in trot pronk pace bound; do
-    fields=$(target/release/wtw-sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx 1 --freq 2 --seconds 10 --json \
+    fields=$(sim_policy run "$p" --scenario "$g" --vx 1 --freq 2 --seconds 10 --json \
       2>/dev/null | run_fields mean_vx r_cf survival)
     echo "$g $fields" >>"$out/$name/slow.txt"
   done

@@ -19,7 +19,6 @@ cd "$(dirname "$0")/.."
 . scripts/scenarios.sh
 SCREEN_SEEDS=${SCREEN_SEEDS:-0 1 2 3 4 5}
 n_seeds=$(wc -w <<<"$SCREEN_SEEDS")
-sim=target/release/wtw-sim
 echo "| export | figure2-walk through: training condition / 40 ms / PD (of $n_seeds) | leap through (of $n_seeds) | bound 2 Hz, 1 m/s: vx / r_cf | bound 3 Hz, 0.5 m/s | pronk 2 Hz, 1 m/s | pronk 3 Hz, 0.5 m/s | zero command: worst \\|vx\\| / \\|ωz\\| |"
 echo "|---|---|---|---|---|---|---|---|"
 for p in "$@"; do
@@ -29,7 +28,7 @@ for p in "$@"; do
     n=0
     for seed in $SCREEN_SEEDS; do
       # shellcheck disable=SC2086 # the condition's flags split on purpose
-      surv=$($sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "${sc%%:*}" $c --seed "$seed" --json 2>/dev/null | run_survival)
+      surv=$(sim_policy run "$p" --scenario "${sc%%:*}" $c --seed "$seed" --json 2>/dev/null | run_survival)
       if survived "$surv"; then
         n=$((n + 1))
       fi
@@ -40,7 +39,7 @@ for p in "$@"; do
   for g in bound pronk; do
     for vf in "1 2" "0.5 3"; do
       read -r v f <<<"$vf"
-      read -r vx cf surv < <($sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
+      read -r vx cf surv < <(sim_policy run "$p" --scenario "$g" --vx "$v" --freq "$f" --seconds 10 --json \
         2>/dev/null | run_fields mean_vx r_cf survival)
       cell=$(printf "%.2f / %.2f" "$vx" "$cf")
       survived "$surv" || cell+=" (falls)"
@@ -48,7 +47,7 @@ for p in "$@"; do
     done
   done
   zero=$(for g in trot pronk pace bound; do
-    $sim run --policy "$p" ${POLICY_FLAGS:-} --scenario "$g" --vx 0 --seconds 10 --json 2>/dev/null | run_fields mean_vx mean_yaw_rate
+    sim_policy run "$p" --scenario "$g" --vx 0 --seconds 10 --json 2>/dev/null | run_fields mean_vx mean_yaw_rate
   done | python3 -c "import sys; r = [list(map(float, l.split())) for l in sys.stdin]; print('%.3f / %.3f' % (max(abs(v) for v, _ in r), max(abs(w) for _, w in r)))")
   echo "| $(basename "$p" .wtwb) | ${through[0]} / ${through[1]} / ${through[2]} | ${through[3]} | ${cells[0]} | ${cells[1]} | ${cells[2]} | ${cells[3]} | $zero |"
 done

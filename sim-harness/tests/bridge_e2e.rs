@@ -430,8 +430,9 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
 /// and pace turn (the premise, ~0.2 rad/s in `wtw-sim run`), and the symmetrized runner holds
 /// its heading in the pace entered from the trot in place and in the pronk entered from that
 /// pace, still pacing and pronking (the gait named from the feet's contacts) on the spot; a
-/// pace entered from the pronk turns less than half as fast as the plain one's. The same core wrapper as `wtw-sim run --symmetrize` (docs/results.md,
-/// "Symmetrized inference"), here through the real runner, LCM and the bridge's latency.
+/// pace entered from the pronk turns less than half as fast as the plain one's. The same core
+/// wrapper as `wtw-sim run --symmetrize` (docs/results.md, "Symmetrized inference"), here through
+/// the real runner, LCM and the bridge's latency.
 #[test]
 fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
     if !common::enter_netns("the_symmetrized_runner_holds_its_heading_at_a_zero_command") {

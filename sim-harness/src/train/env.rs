@@ -3,7 +3,7 @@
 //! parallel with rayon. Only the policy evaluation is outside: the learner batches it across
 //! environments and feeds actions back through `Controller::act`.
 
-use super::config::{RewardConfig, TrainConfig};
+use super::config::TrainConfig;
 use super::curriculum::{GridCurriculum, IntervalScore, GAIT_TIMING};
 use super::rewards::{self, StepInputs, TERM_NAMES};
 use crate::actuator::ActuatorModel;
@@ -252,16 +252,6 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.gait
     }
 
-    /// The velocity-tracking σ for this interval's rewards: `rewards.standing_tracking_sigma`
-    /// while it is a standing one, the reference's otherwise.
-    fn tracking_sigma(&self, rw: &RewardConfig) -> f64 {
-        if self.cell == STANDING {
-            rw.standing_tracking_sigma
-        } else {
-            rewards::TRACKING_SIGMA
-        }
-    }
-
     /// The simulated robot (tests, diagnostics).
     pub fn sim(&self) -> &RobotSim {
         &self.sim
@@ -430,7 +420,7 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
                 targets: [&targets.q_des, &self.last_targets[0], &self.last_targets[1]],
                 last_qd: &self.last_qd,
                 last_contact: self.last_contact,
-                tracking_sigma: self.tracking_sigma(&cfg.rewards),
+                standing: self.cell == STANDING,
             },
             &cfg.rewards,
         );

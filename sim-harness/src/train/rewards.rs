@@ -62,9 +62,9 @@ pub struct StepInputs<'a> {
     pub last_qd: &'a [f64; NUM_JOINTS],
     /// Whether each foot (policy order) was in contact at the previous step.
     pub last_contact: [bool; NUM_FEET],
-    /// σ of the two velocity-tracking kernels exp(−err²/σ): the reference's 0.25, or
-    /// `rewards.standing_tracking_sigma` in a standing interval (`commands.stand_fraction`).
-    pub tracking_sigma: f64,
+    /// A standing interval (`commands.stand_fraction`): its two velocity-tracking kernels
+    /// exp(−err²/σ) use `rewards.standing_tracking_sigma` in place of [`TRACKING_SIGMA`].
+    pub standing: bool,
 }
 
 /// Computes every term. Returns the terms and the contact flags (policy order) for next step.
@@ -73,7 +73,11 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
     let v = s.lin_vel_body;
     let w = s.ang_vel_body;
     let mut t = [0.0f64; 19];
-    let sigma = inp.tracking_sigma;
+    let sigma = if inp.standing {
+        rw.standing_tracking_sigma
+    } else {
+        TRACKING_SIGMA
+    };
     t[0] = (-((c.vx as f64 - v[0]).powi(2) + (c.vy as f64 - v[1]).powi(2)) / sigma).exp();
     t[1] = (-(c.yaw_rate as f64 - w[2]).powi(2) / sigma).exp();
     t[2] = v[2] * v[2];
@@ -242,7 +246,7 @@ mod tests {
             targets: [targets; 3],
             last_qd: &[0.0; 12],
             last_contact: [true; 4],
-            tracking_sigma: TRACKING_SIGMA,
+            standing: false,
         }
     }
 
@@ -315,14 +319,17 @@ mod tests {
             ..inputs(&cmd, &q)
         };
         let (t, _) = compute(&standing(), &inp, &rw);
-        assert!((t.values[0] - (-1.0f64 / 0.25).exp()).abs() < 1e-12);
+        assert!((t.values[0] - (-1.0f64 / TRACKING_SIGMA).exp()).abs() < 1e-12);
     }
 
     /// A sharper σ (a standing interval's) scores the same velocity error lower, on both the
     /// linear and the yaw kernel, and a perfect track the same (1).
     #[test]
     fn a_sharper_tracking_sigma_scores_the_same_creep_lower() {
-        let rw = RewardConfig::default();
+        let rw = RewardConfig {
+            standing_tracking_sigma: 0.03,
+            ..RewardConfig::default()
+        };
         let cmd = Command {
             vx: 0.0,
             yaw_rate: 0.0,
@@ -332,18 +339,19 @@ mod tests {
         let mut creeping = standing();
         creeping.lin_vel_body = [0.1, 0.0, 0.0];
         creeping.ang_vel_body = [0.0, 0.0, 0.2];
-        let score = |state: &TrainState, sigma: f64| {
+        // Outside a standing interval the reference's σ, inside it the sharper one.
+        let score = |state: &TrainState, standing: bool| {
             let inp = StepInputs {
-                tracking_sigma: sigma,
+                standing,
                 ..inputs(&cmd, &q)
             };
             let (t, _) = compute(state, &inp, &rw);
             (t.values[0], t.values[1])
         };
-        let (lin, yaw) = score(&creeping, TRACKING_SIGMA);
+        let (lin, yaw) = score(&creeping, false);
         assert!((lin - (-0.01f64 / 0.25).exp()).abs() < 1e-9, "{lin}");
         assert!((yaw - (-0.04f64 / 0.25).exp()).abs() < 1e-9, "{yaw}");
-        let (lin_sharp, yaw_sharp) = score(&creeping, 0.03);
+        let (lin_sharp, yaw_sharp) = score(&creeping, true);
         assert!(
             (lin_sharp - (-0.01f64 / 0.03).exp()).abs() < 1e-9,
             "{lin_sharp}"
@@ -353,6 +361,6 @@ mod tests {
             "{yaw_sharp}"
         );
         assert!(lin_sharp < lin - 0.2 && yaw_sharp < yaw - 0.5);
-        assert_eq!(score(&standing(), 0.03), (1.0, 1.0));
+        assert_eq!(score(&standing(), true), (1.0, 1.0));
     }
 }
