@@ -19,7 +19,7 @@ for target in $targets; do
   corpus=fuzz/corpus/$target
   mkdir -p "$corpus"
   case $target in
-    weights_blob) cp fuzz/seeds/actuator_net.wtwb "$corpus/" ;;
+    weights_blob) cp fuzz/seeds/actuator_net.wtwb fuzz/seeds/inference_mark.wtwb "$corpus/" ;;
     weights_safetensors) head -c 4096 tests/data/wtw-pretrain-v0/wtw_adaptation_module.safetensors > "$corpus/head" ;;
     weights_torchscript) cp tests/data/go1/wtw_actuator_net_unitree_go1.pt "$corpus/" ;;
     lcm_*) python3 - "$target" "$corpus" <<'PY'

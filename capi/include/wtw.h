@@ -87,7 +87,9 @@ wtw_options wtw_default_options(void);
 wtw_command wtw_idle_command(void);
 
 /* Validates `blob` (a WTWB file holding adaptation.* and body.*) and copies it. `options` may be
- * NULL for the defaults. On success *out is a new handle. */
+ * NULL for the defaults. On success *out is a new handle. A blob marked meta.inference = 1
+ * (scripts/blob-set-meta.py --inference symmetrized) runs mirror-symmetrized, two inferences
+ * per step, as wtw-sim and wtw-go1 run it; a mark other than 0 or 1 is WTW_ERR_WEIGHTS. */
 wtw_status wtw_create(const uint8_t *blob, size_t len, const wtw_options *options, wtw_controller **out);
 /* Starts over; writes the first targets (to send at once). Clears a latched fault. */
 wtw_status wtw_reset(wtw_controller *c, wtw_targets *out);

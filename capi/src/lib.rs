@@ -5,6 +5,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use wtw_core::controller::{ClockOrder, ControllerOptions, Fault, HistoryFill};
 use wtw_core::policy::AnyShape;
+use wtw_core::symmetry::{Inference, MaybeSymmetrized};
 use wtw_core::weights::blob::Blob;
 use wtw_core::{Command, Controller, JointTargets, SensorFrame, GO1_WTW};
 
@@ -143,9 +144,11 @@ pub fn fault_code(f: Option<Fault>) -> i32 {
 /// The opaque handle. Field order matters: the controller (which borrows the blob) drops first.
 /// The blob may hold either policy shape the project uses — the published WTW one (30 × 70
 /// history) or the reduced ones the trainer exports (5 or 15 frames; the embedded default is 15) —
-/// and the blob's tensor shapes decide (fixed-size types, no heap at run time).
+/// and the blob's tensor shapes decide (fixed-size types, no heap at run time). A blob marked
+/// `meta.inference` = 1 runs mirror-symmetrized (two inferences per tick), as `wtw-sim` and
+/// `wtw-go1` run it.
 pub struct WtwController {
-    controller: Controller<AnyShape<'static>, 30>,
+    controller: Controller<MaybeSymmetrized<'static, AnyShape<'static>, 2100>, 30>,
     _blob: Box<[u64]>,
     poisoned: bool,
 }
@@ -164,6 +167,9 @@ impl WtwController {
             unsafe { std::slice::from_raw_parts(words.as_ptr() as *const u8, bytes.len()) };
         let blob = Blob::parse(stable).map_err(|_| WtwStatus::ErrBlob)?;
         let policy = AnyShape::load_modules(&blob, &blob).map_err(|_| WtwStatus::ErrWeights)?;
+        // Run as the file says (`meta.inference`: as trained, or mirror-symmetrized).
+        let inference = Inference::from_source(&blob).map_err(|_| WtwStatus::ErrWeights)?;
+        let policy = MaybeSymmetrized::new(policy, inference, &GO1_WTW);
         let controller =
             Controller::new(policy, GO1_WTW, options).map_err(|_| WtwStatus::ErrWeights)?;
         Ok(Box::new(WtwController {

@@ -107,3 +107,92 @@ fn options_round_trip_and_bad_values_fall_back() {
         wtw_destroy(c);
     }
 }
+
+/// A blob marked `meta.inference` = 1 runs mirror-symmetrized through the C ABI, target for
+/// target as the core's `Symmetrized` controller; unmarked, as the plain one; a mark that is
+/// neither 0 nor 1 is refused as bad weights.
+#[test]
+fn a_blob_marked_symmetrized_runs_symmetrized() {
+    use wtw_core::controller::ControllerOptions;
+    use wtw_core::policy::AnyShape;
+    use wtw_core::symmetry::{Symmetrized, META_INFERENCE};
+    use wtw_core::weights::owned::OwnedTensor;
+    use wtw_core::weights::Shape;
+    use wtw_core::{Command, Controller, SensorFrame, GO1_WTW};
+
+    // The campaign's 15-frame default (an export trained with the mirror, but not exactly
+    // symmetric: its pronk turns at a zero command).
+    let plain_bytes = std::fs::read(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../policies/go1-gaits-k10/policy.wtwb"),
+    )
+    .unwrap();
+    let marked = |v: f32| {
+        let mut t = OwnedTensors::from_bytes(&plain_bytes).unwrap();
+        t.tensors.push(OwnedTensor {
+            name: META_INFERENCE.into(),
+            shape: Shape::new(&[1]).unwrap(),
+            data: vec![v],
+        });
+        t.to_blob().unwrap()
+    };
+    let sym_bytes = marked(1.0);
+    let create = |b: &[u8]| {
+        let mut c: *mut WtwController = null_mut();
+        let status = unsafe { wtw_create(b.as_ptr(), b.len(), null(), &mut c) };
+        (status, c)
+    };
+    let (status, bad) = create(&marked(0.5));
+    assert_eq!(status, WtwStatus::ErrWeights);
+    assert!(bad.is_null());
+
+    let (s1, c_plain) = create(&plain_bytes);
+    let (s2, c_sym) = create(&sym_bytes);
+    assert_eq!((s1, s2), (WtwStatus::Ok, WtwStatus::Ok));
+    let aligned = OwnedTensors::from_bytes(&plain_bytes).unwrap();
+    let source = aligned.source();
+    let shape = AnyShape::load_modules(&source, &source).unwrap();
+    let options = ControllerOptions::default();
+    let mut core_plain = Controller::<_, 30>::new(shape, GO1_WTW, options).unwrap();
+    let mut core_sym = Controller::<_, 30>::new(
+        Symmetrized::<_, 2100>::new(shape, &GO1_WTW),
+        GO1_WTW,
+        options,
+    )
+    .unwrap();
+    let cmd = wtw_idle_command();
+    let mut differ = false;
+    unsafe {
+        let mut t = WtwTargets::default();
+        assert_eq!(wtw_reset(c_plain, &mut t), WtwStatus::Ok);
+        assert_eq!(wtw_reset(c_sym, &mut t), WtwStatus::Ok);
+        core_plain.reset();
+        core_sym.reset();
+        for k in 0..25i64 {
+            // A lopsided state (one hip out, a roll), so the two modes answer differently.
+            let mut s = WtwSensors {
+                quat: [1.0, 0.0, 0.0, 0.0],
+                timestamp_us: 20_000 * (k + 1),
+                ..Default::default()
+            };
+            s.q = GO1_WTW.default_pose_sdk();
+            s.q[0] += 0.15;
+            s.rpy[0] = 0.05;
+            let frame = SensorFrame::from(&s);
+            let command = Command::from_array(cmd.values);
+            let (mut tp, mut ts) = (WtwTargets::default(), WtwTargets::default());
+            assert_eq!(wtw_step(c_plain, &s, &cmd, &mut tp), WtwStatus::Ok);
+            assert_eq!(wtw_step(c_sym, &s, &cmd, &mut ts), WtwStatus::Ok);
+            assert_eq!(
+                tp.q_des,
+                core_plain.step(&frame, &command).q_des,
+                "tick {k}"
+            );
+            assert_eq!(ts.q_des, core_sym.step(&frame, &command).q_des, "tick {k}");
+            differ |= tp.q_des != ts.q_des;
+        }
+        wtw_destroy(c_plain);
+        wtw_destroy(c_sym);
+    }
+    assert!(differ, "symmetrized and plain gave the same targets");
+}

@@ -210,6 +210,118 @@ impl<P: crate::policy::Policy, const HIST: usize> crate::policy::Policy
     }
 }
 
+/// Blob tensor saying how a policy file is to be run (one f32): 0 as trained, 1 mirror-
+/// symmetrized ([`Symmetrized`]). A file without it runs as trained. Why in the file: an export
+/// chosen for what it does symmetrized must fly symmetrized wherever it is loaded (`wtw-sim`,
+/// `wtw-go1`, the C ABI, the firmware), not only where an operator remembers a flag.
+pub const META_INFERENCE: &str = "meta.inference";
+
+/// How a policy is run: [`META_INFERENCE`]'s two values.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Inference {
+    /// The network's own answer.
+    #[default]
+    AsTrained,
+    /// ½(π(h) + M·π(M·h)) ([`Symmetrized`]).
+    Symmetrized,
+}
+
+impl Inference {
+    /// The tensor's value.
+    pub fn value(self) -> f32 {
+        match self {
+            Inference::AsTrained => 0.0,
+            Inference::Symmetrized => 1.0,
+        }
+    }
+
+    /// What `source` (a policy file) says: [`Inference::AsTrained`] without the tensor, an
+    /// error when it is there twice, not one f32, or neither 0 nor 1 — a file that says
+    /// something else is refused, not guessed at.
+    pub fn from_source(
+        source: &dyn crate::weights::TensorSource<'_>,
+    ) -> Result<Self, crate::weights::WeightError> {
+        use crate::weights::{TensorData, WeightError};
+        let mut found = None;
+        for t in (0..source.tensor_count()).filter_map(|i| source.tensor_any(i)) {
+            if t.name != META_INFERENCE {
+                continue;
+            }
+            if found.is_some() {
+                return Err(WeightError::Format("meta.inference appears twice"));
+            }
+            let value = match (t.shape.as_slice(), t.data) {
+                ([1], TensorData::F32([v])) => *v,
+                _ => return Err(WeightError::Format("meta.inference must be one f32 value")),
+            };
+            found = Some(if value == 0.0 {
+                Inference::AsTrained
+            } else if value == 1.0 {
+                Inference::Symmetrized
+            } else {
+                return Err(WeightError::Format(
+                    "meta.inference must be 0 (as trained) or 1 (symmetrized)",
+                ));
+            });
+        }
+        Ok(found.unwrap_or_default())
+    }
+}
+
+/// A policy run as [`Inference`] says, chosen at load time: one fixed-size type for either, so
+/// the C ABI's handle and a firmware slot hold it without a heap or a second controller type.
+#[derive(Clone, Copy, Debug)]
+pub enum MaybeSymmetrized<'c, P, const HIST: usize> {
+    AsTrained(P),
+    Symmetrized(Symmetrized<'c, P, HIST>),
+}
+
+impl<'c, P: crate::policy::Policy, const HIST: usize> MaybeSymmetrized<'c, P, HIST> {
+    /// `cfg` as for [`Symmetrized::new`] (used only when symmetrized).
+    pub fn new(policy: P, inference: Inference, cfg: &'c RobotConfig) -> Self {
+        match inference {
+            Inference::AsTrained => MaybeSymmetrized::AsTrained(policy),
+            Inference::Symmetrized => MaybeSymmetrized::Symmetrized(Symmetrized::new(policy, cfg)),
+        }
+    }
+
+    pub fn inference(&self) -> Inference {
+        match self {
+            MaybeSymmetrized::AsTrained(_) => Inference::AsTrained,
+            MaybeSymmetrized::Symmetrized(_) => Inference::Symmetrized,
+        }
+    }
+
+    /// The network underneath.
+    pub fn policy(&self) -> &P {
+        match self {
+            MaybeSymmetrized::AsTrained(p) => p,
+            MaybeSymmetrized::Symmetrized(s) => &s.policy,
+        }
+    }
+}
+
+impl<P: crate::policy::Policy, const HIST: usize> crate::policy::Policy
+    for MaybeSymmetrized<'_, P, HIST>
+{
+    const HISTORY_LEN: usize = P::HISTORY_LEN;
+
+    fn infer(
+        &self,
+        history: &[f32],
+        out: &mut crate::policy::PolicyOutput,
+    ) -> Result<(), crate::mlp::MlpError> {
+        match self {
+            MaybeSymmetrized::AsTrained(p) => p.infer(history, out),
+            MaybeSymmetrized::Symmetrized(s) => s.infer(history, out),
+        }
+    }
+
+    fn warm(&self) {
+        self.policy().warm()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -494,5 +606,70 @@ mod tests {
                 found: FRAME_LEN
             })
         );
+    }
+    /// The file's word decides: no tensor runs as trained, 0 and 1 are the two modes, and any
+    /// other content is an error (never a guess).
+    #[test]
+    fn the_inference_tensor_is_read_strictly() {
+        use crate::weights::{Shape, SliceTensors, TensorView};
+        let one = |name: &'static str, data: &'static [f32]| TensorView {
+            name,
+            shape: Shape::new(&[data.len()]).unwrap(),
+            data,
+        };
+        let other = one("body.0.weight", &[0.5]);
+        let read = |t: &[TensorView<'static>]| match t {
+            [a] => Inference::from_source(&SliceTensors { tensors: [*a] }),
+            [a, b] => Inference::from_source(&SliceTensors { tensors: [*a, *b] }),
+            _ => unreachable!(),
+        };
+        assert_eq!(read(&[other]), Ok(Inference::AsTrained));
+        assert_eq!(
+            read(&[other, one(META_INFERENCE, &[0.0])]),
+            Ok(Inference::AsTrained)
+        );
+        assert_eq!(
+            read(&[one(META_INFERENCE, &[1.0]), other]),
+            Ok(Inference::Symmetrized)
+        );
+        for v in [Inference::AsTrained, Inference::Symmetrized] {
+            let data: &'static [f32] = if v.value() == 0.0 { &[0.0] } else { &[1.0] };
+            assert_eq!(read(&[one(META_INFERENCE, data)]), Ok(v));
+        }
+        for bad in [
+            &[one(META_INFERENCE, &[0.5])][..],
+            &[one(META_INFERENCE, &[f32::NAN])],
+            &[one(META_INFERENCE, &[f32::INFINITY])],
+            &[one(META_INFERENCE, &[1.0, 1.0])],
+            &[one(META_INFERENCE, &[])],
+            &[one(META_INFERENCE, &[1.0]), one(META_INFERENCE, &[1.0])],
+        ] {
+            assert!(read(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    /// [`MaybeSymmetrized`] is the plain policy or [`Symmetrized`], output for output.
+    #[test]
+    fn maybe_symmetrized_is_one_or_the_other() {
+        use crate::policy::{Policy, PolicyOutput};
+        let mut r = sample_values(31);
+        let plain =
+            MaybeSymmetrized::<_, TWO_FRAMES>::new(Lopsided, Inference::AsTrained, &GO1_WTW);
+        let sym =
+            MaybeSymmetrized::<_, TWO_FRAMES>::new(Lopsided, Inference::Symmetrized, &GO1_WTW);
+        assert_eq!(plain.inference(), Inference::AsTrained);
+        assert_eq!(sym.inference(), Inference::Symmetrized);
+        let reference = Symmetrized::<_, TWO_FRAMES>::new(Lopsided, &GO1_WTW);
+        let h = random_history(&mut r);
+        let run = |p: &dyn Fn(&mut PolicyOutput)| {
+            let mut out = PolicyOutput::default();
+            p(&mut out);
+            out.actions
+        };
+        let a_plain = run(&|o| plain.infer(&h, o).unwrap());
+        let a_sym = run(&|o| sym.infer(&h, o).unwrap());
+        assert_eq!(a_plain, run(&|o| Lopsided.infer(&h, o).unwrap()));
+        assert_eq!(a_sym, run(&|o| reference.infer(&h, o).unwrap()));
+        assert_ne!(a_plain, a_sym, "the lopsided policy is its own mirror");
     }
 }

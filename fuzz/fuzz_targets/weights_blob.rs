@@ -1,5 +1,6 @@
 //! The WTWB blob reader (zero-copy, no_std) on arbitrary bytes: an error or a valid blob whose
-//! tensors all fit, never a panic. Valid blobs are also offered to the WTW policy loader.
+//! tensors all fit, never a panic. Valid blobs are also offered to the WTW policy loader and to
+//! the `meta.inference` reader.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use wtw_core::weights::blob::Blob;
@@ -21,6 +22,8 @@ fuzz_target!(|data: &[u8]| {
         let _ = wtw_core::policy::WtwPolicyF16::from_blob(&blob);
         let _ = wtw_core::policy::WtwPolicyI8::from_blob(&blob);
         let _ = wtw_core::weights::owned::OwnedTensors::from_blob(data);
+        // How the file says it is run: a mode or an error, never a panic.
+        let _ = wtw_core::symmetry::Inference::from_source(&blob);
     }
     // The unaligned path (std copy) must agree about validity.
     let owned = wtw_core::weights::owned::QuantizedTensors::from_blob(data);

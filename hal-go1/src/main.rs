@@ -110,8 +110,10 @@ fn cli() -> Cli {
                     .help("run the loop (and the --threads 2 worker) on SCHED_FIFO at this priority, so other work on the cores cannot delay a tick; needs root, CAP_SYS_NICE or `ulimit -r`. Refused: the runner does not start"))
                 .arg(Arg::new("mlock").long("mlock").action(ArgAction::SetTrue).requires("rt-priority")
                     .help("with --rt-priority: also lock memory (mlockall); measured to add 11-102 ms stalls on the dev VM (docs/hal-go1.md), so off by default"))
-                .arg(Arg::new("symmetrize").long("symmetrize").action(ArgAction::SetTrue)
-                    .help("run the policy mirror-equivariant, ½(π(h) + M·π(M·h)): takes out a left/right preference (on the virtual Go1 the default's pronk and pace turn ~0.2 rad/s at a zero command; with this ~0.02, and up to 0.08 in a pace entered from the pronk; docs/hal-go1.md), two inferences per tick"))
+                .arg(Arg::new("symmetrize").long("symmetrize").action(ArgAction::SetTrue).conflicts_with("as-trained")
+                    .help("run the policy mirror-equivariant, ½(π(h) + M·π(M·h)), whatever its file says: takes out a left/right preference (on the virtual Go1 the default's pronk and pace turn ~0.2 rad/s at a zero command; with this ~0.02, and up to 0.08 in a pace entered from the pronk; docs/hal-go1.md), two inferences per tick. Default: as the policy file says (meta.inference), else as trained"))
+                .arg(Arg::new("as-trained").long("as-trained").action(ArgAction::SetTrue)
+                    .help("run the network's own answer even if the policy file says to symmetrize it (for comparison)"))
                 .arg(Arg::new("no-status").long("no-status").action(ArgAction::SetTrue))
                 .arg(Arg::new("report-json").long("report-json").value_name("FILE").help("write the timing report here at exit")),
         )
@@ -337,6 +339,7 @@ fn run(a: &ArgMatches) -> Res {
     // from the newest frames of the same 30-frame controller).
     let policy = AnyShape::load_modules(&adaptation.source(), &body.source())
         .map_err(|e| format!("building the policy: {e}"))?;
+    let inference = inference_of(a, &body)?;
     let history_fill = match a.get_one::<String>("history-fill").map(String::as_str) {
         Some("repeat") => HistoryFill::RepeatFirstFrame,
         Some("zeros") | None => HistoryFill::Zeros,
@@ -406,36 +409,62 @@ fn run(a: &ArgMatches) -> Res {
             if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
                 return Err("--threads 2 splits the WTW-shape networks only".into());
             }
-            return run_symmetrized_or_not(a, trained, options);
+            return run_symmetrized_or_not(a, trained, inference, options);
         }
     };
     match a.get_one::<u32>("threads").copied().unwrap_or(1) {
-        1 => run_symmetrized_or_not(a, policy, options),
+        1 => run_symmetrized_or_not(a, policy, inference, options),
         2 => {
             let worker = wtw_core::mlp::threads::Worker::new()?;
-            run_symmetrized_or_not(a, policy.split_first_layers(&worker), options)
+            run_symmetrized_or_not(a, policy.split_first_layers(&worker), inference, options)
         }
         n => Err(format!("--threads {n}: expected 1 or 2").into()),
     }
 }
 
-/// `--symmetrize`: the policy wrapped in the core's mirror-equivariant average
-/// (`wtw_core::symmetry::Symmetrized`, the one `wtw-sim run --symmetrize` flies), else as is.
+/// The policy run as its file says (`meta.inference`: as trained, or wrapped in the core's
+/// mirror-equivariant average `wtw_core::symmetry::Symmetrized`, the one `wtw-sim` flies), unless
+/// `--symmetrize` or `--as-trained` says otherwise.
 fn run_symmetrized_or_not<P: wtw_core::policy::Policy>(
     a: &ArgMatches,
     policy: P,
+    inference: wtw_core::symmetry::Inference,
     options: wtw_core::controller::ControllerOptions,
 ) -> Res {
     use wtw_core::observation::FRAME_LEN;
-    use wtw_core::symmetry::Symmetrized;
-    if a.get_flag("symmetrize") {
-        eprintln!("[wtw-go1] policy symmetrized: ½(π(h) + M·π(M·h)), two inferences per tick");
-        let mirrored =
-            Symmetrized::<_, { HISTORY_FRAMES * FRAME_LEN }>::new(policy, &wtw_core::GO1_WTW);
-        run_controller(a, mirrored, options)
-    } else {
-        run_controller(a, policy, options)
+    use wtw_core::symmetry::{Inference, MaybeSymmetrized};
+    if inference == Inference::Symmetrized {
+        eprintln!(
+            "[wtw-go1] policy symmetrized ({}): ½(π(h) + M·π(M·h)), two inferences per tick",
+            if a.get_flag("symmetrize") {
+                "--symmetrize"
+            } else {
+                "its file says so"
+            }
+        );
     }
+    let policy = MaybeSymmetrized::<_, { HISTORY_FRAMES * FRAME_LEN }>::new(
+        policy,
+        inference,
+        &wtw_core::GO1_WTW,
+    );
+    run_controller(a, policy, options)
+}
+
+/// How to run the policy: `--symmetrize` or `--as-trained` if given, else what the policy file
+/// says (`meta.inference`; a file without it runs as trained; a malformed one is refused).
+fn inference_of(
+    a: &ArgMatches,
+    body: &wtw_core::weights::owned::OwnedTensors,
+) -> Result<wtw_core::symmetry::Inference, String> {
+    use wtw_core::symmetry::Inference;
+    if a.get_flag("symmetrize") {
+        return Ok(Inference::Symmetrized);
+    }
+    if a.get_flag("as-trained") {
+        return Ok(Inference::AsTrained);
+    }
+    Inference::from_source(&body.source()).map_err(|e| format!("the policy file: {e}"))
 }
 
 /// The controller's history length in frames (the reference's 30).
@@ -444,7 +473,11 @@ const HISTORY_FRAMES: usize = 30;
 /// The runner for any policy (one or two threads): controller, RC, LCM loop, report.
 fn run_controller<P: wtw_core::policy::Policy>(
     a: &ArgMatches,
-    policy: P,
+    policy: wtw_core::symmetry::MaybeSymmetrized<
+        'static,
+        P,
+        { HISTORY_FRAMES * wtw_core::observation::FRAME_LEN },
+    >,
     options: wtw_core::controller::ControllerOptions,
 ) -> Res {
     use std::sync::atomic::AtomicBool;
@@ -455,6 +488,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
     use wtw_hal_go1::runner::{Runner, RunnerConfig};
 
     let robot = wtw_core::GO1_WTW;
+    let symmetrized = policy.inference() == wtw_core::symmetry::Inference::Symmetrized;
     let controller = Controller::<_, HISTORY_FRAMES>::new(policy, robot, options)
         .map_err(|e| format!("controller: {e:?}"))?;
     let mut rc = RcConfig::default();
@@ -522,7 +556,7 @@ fn run_controller<P: wtw_core::policy::Policy>(
     summary["rc_losses"] = stats.rc_losses.into();
     summary["final_phase"] = runner.phase().name().into();
     summary["sched_fifo_priority"] = wtw_rt::current_fifo_priority().into();
-    summary["symmetrized"] = a.get_flag("symmetrize").into();
+    summary["symmetrized"] = symmetrized.into();
     summary["sequences_started"] = stats.sequences_started.into();
     summary["sequences_finished"] = stats.sequences_finished.into();
     summary["sequences_aborted"] = stats.sequences_aborted.into();

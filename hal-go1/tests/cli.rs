@@ -353,16 +353,9 @@ fn mlock_locks_memory_beside_the_scheduler_or_refuses_to_start() {
 
 /// `wtw-go1 run --policy default` for 0.2 s with `extra` flags, on the namespace's loopback (no
 /// bridge: it waits for state and ends): its stderr and its report.
-fn brief_run_report(tag: &str, extra: &[&str]) -> (String, Value) {
+fn brief_run_report(tag: &str, policy: &str, extra: &[&str]) -> (String, Value) {
     let report = std::env::temp_dir().join(format!("wtw-go1-{tag}-{}.json", std::process::id()));
-    let mut args = vec![
-        "run",
-        "--policy",
-        "default",
-        "--no-status",
-        "--seconds",
-        "0.2",
-    ];
+    let mut args = vec!["run", "--policy", policy, "--no-status", "--seconds", "0.2"];
     args.extend_from_slice(extra);
     let out = wtw(&args)
         .arg("--report-json")
@@ -382,7 +375,7 @@ fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
     if !common::enter_netns("without_rt_priority_the_report_says_the_loop_was_not_real_time") {
         return;
     }
-    let (_, v) = brief_run_report("nort", &[]);
+    let (_, v) = brief_run_report("nort", "default", &[]);
     // The runner keeps the scheduler it was started with (none unless the test runs under chrt).
     assert_eq!(
         v["sched_fifo_priority"],
@@ -401,7 +394,55 @@ fn symmetrize_is_accepted_and_reported() {
     if !common::enter_netns("symmetrize_is_accepted_and_reported") {
         return;
     }
-    let (stderr, v) = brief_run_report("sym", &["--symmetrize"]);
+    let (stderr, v) = brief_run_report("sym", "default", &["--symmetrize"]);
     assert!(stderr.contains("policy symmetrized"), "{stderr}");
     assert_eq!(v["symmetrized"], true, "{v}");
+}
+
+/// A policy file marked `meta.inference` = 1 runs symmetrized without the flag, `--as-trained`
+/// overrides it, and a mark that is neither 0 nor 1 is refused before the runner starts.
+#[test]
+fn a_policy_file_marked_symmetrized_runs_symmetrized() {
+    if !common::enter_netns("a_policy_file_marked_symmetrized_runs_symmetrized") {
+        return;
+    }
+    use wtw_core::symmetry::META_INFERENCE;
+    use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
+    let marked = |v: f32, name: &str| {
+        let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+        t.tensors.push(OwnedTensor {
+            name: META_INFERENCE.into(),
+            shape: wtw_core::weights::Shape::new(&[1]).unwrap(),
+            data: vec![v],
+        });
+        let path = std::env::temp_dir().join(format!("wtw-go1-{name}-{}.wtwb", std::process::id()));
+        std::fs::write(&path, t.to_blob().unwrap()).unwrap();
+        path
+    };
+    let sym = marked(1.0, "marked");
+    let sym = sym.to_str().unwrap();
+    let (stderr, v) = brief_run_report("marked", sym, &[]);
+    assert!(stderr.contains("its file says so"), "{stderr}");
+    assert_eq!(v["symmetrized"], true, "{v}");
+    let (stderr, v) = brief_run_report("marked-plain", sym, &["--as-trained"]);
+    assert!(!stderr.contains("policy symmetrized"), "{stderr}");
+    assert_eq!(v["symmetrized"], false, "{v}");
+
+    let bad = marked(0.5, "badmark");
+    let out = wtw(&[
+        "run",
+        "--policy",
+        bad.to_str().unwrap(),
+        "--no-status",
+        "--seconds",
+        "0.2",
+    ])
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("meta.inference"), "{stderr}");
+    for p in [std::path::PathBuf::from(sym), bad] {
+        std::fs::remove_file(p).ok();
+    }
 }

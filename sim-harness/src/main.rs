@@ -186,8 +186,12 @@ struct PolicyArgs {
     physics: String,
     /// Run the policy mirror-equivariant: the mean of its action and the mirror of its action
     /// at the mirrored history (two inferences per tick; removes any left/right preference).
-    #[arg(long)]
+    /// Default: as the policy file says (`meta.inference`), else as trained.
+    #[arg(long, conflicts_with = "as_trained")]
     symmetrize: bool,
+    /// Run the network's own answer even if the policy file says to symmetrize it.
+    #[arg(long)]
+    as_trained: bool,
 }
 
 #[derive(Args)]
@@ -467,8 +471,13 @@ fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
 /// The policy and the actuator to simulate it with: `--actuator` if given, else the one the
 /// policy file says it was trained with, else PD.
 fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
-    let spec =
-        PolicySpec::parse(&args.policy, args.adaptation.as_deref())?.symmetrized(args.symmetrize);
+    let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?.symmetrized(
+        match (args.symmetrize, args.as_trained) {
+            (true, _) => Some(true),
+            (_, true) => Some(false),
+            _ => None,
+        },
+    );
     let actuator = match &args.actuator {
         Some(a) => ActuatorModel::parse(a)?,
         None => spec.trained().map_or(ActuatorModel::Pd, |t| t.actuator),

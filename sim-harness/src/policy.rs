@@ -7,7 +7,7 @@ use crate::actuator::ActuatorModel;
 use std::path::Path;
 use wtw_core::mlp::MlpError;
 use wtw_core::policy::{AnyShape, Policy, PolicyOutput, WtwPolicy};
-use wtw_core::symmetry::Symmetrized;
+use wtw_core::symmetry::{Inference, Symmetrized};
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
@@ -142,6 +142,9 @@ impl TrainingCondition {
     }
 }
 
+/// What a symmetrized policy's label ends with.
+const SYMMETRIZED_LABEL: &str = " (symmetrized)";
+
 /// Weights a [`Go1Policy::Trained`] borrows from; keep it alive while the policy runs.
 pub struct PolicyWeights {
     pub adaptation: OwnedTensors,
@@ -175,6 +178,8 @@ impl PolicySpec {
             OwnedTensors::from_file(Path::new(policy))?
         };
         let trained = TrainingCondition::from_tensors(&file)?;
+        let inference = Inference::from_source(&file.source())
+            .map_err(|e| format!("policy file {policy}: {e}"))?;
         let has = |p: &str| file.tensors.iter().any(|t| t.name.starts_with(p));
         let weights = if has("adaptation.") && has("body.") {
             let split = |p: &str| OwnedTensors {
@@ -204,19 +209,30 @@ impl PolicySpec {
         };
         // Check now that the networks build, so errors surface before a run starts.
         weights.policy()?;
-        Ok(PolicySpec::Files(weights))
+        Ok(PolicySpec::Files(weights).symmetrized(Some(inference == Inference::Symmetrized)))
     }
 
-    /// The same policy run mirror-equivariant (`--symmetrize`); its label says so. `zero` is
-    /// symmetric already and stays as it is.
-    pub fn symmetrized(mut self, on: bool) -> Self {
-        if let PolicySpec::Files(w) = &mut self {
-            if on && !w.symmetrize {
-                w.symmetrize = true;
-                w.label.push_str(" (symmetrized)");
+    /// The same policy run mirror-equivariant or not: `Some(true)` for `--symmetrize`,
+    /// `Some(false)` for `--as-trained`, `None` to keep what the file says (`meta.inference`,
+    /// read by [`PolicySpec::parse`]). The label says which. `zero` is symmetric already and
+    /// stays as it is.
+    pub fn symmetrized(mut self, on: Option<bool>) -> Self {
+        if let (PolicySpec::Files(w), Some(on)) = (&mut self, on) {
+            if on != w.symmetrize {
+                w.symmetrize = on;
+                if on {
+                    w.label.push_str(SYMMETRIZED_LABEL);
+                } else if let Some(base) = w.label.strip_suffix(SYMMETRIZED_LABEL) {
+                    w.label = base.to_string();
+                }
             }
         }
         self
+    }
+
+    /// Whether the policy runs mirror-equivariant.
+    pub fn is_symmetrized(&self) -> bool {
+        matches!(self, PolicySpec::Files(w) if w.symmetrize)
     }
 
     pub fn policy(&self) -> Result<Go1Policy<'_>, String> {
@@ -320,6 +336,48 @@ mod tests {
             with(&[d(vec![0.02]), a(vec![2.0])]),
         ] {
             assert!(TrainingCondition::from_tensors(&bad).is_err(), "{bad:?}");
+        }
+    }
+    /// A file marked `meta.inference` = 1 parses symmetrized (label and policy), an override
+    /// takes it back, and a malformed mark is refused at parse time.
+    #[test]
+    fn a_file_marked_symmetrized_parses_symmetrized() {
+        use wtw_core::symmetry::META_INFERENCE;
+        let write_marked = |v: f32, name: &str| {
+            let mut t = OwnedTensors::from_bytes(default_policy()).unwrap();
+            t.tensors.extend(with(&[(META_INFERENCE, vec![v])]).tensors);
+            let path = std::env::temp_dir()
+                .join(format!("wtw-sim-policy-{name}-{}.wtwb", std::process::id()));
+            std::fs::write(&path, t.to_blob().unwrap()).unwrap();
+            path
+        };
+        let path = write_marked(1.0, "marked");
+        let p = path.to_str().unwrap();
+        let spec = PolicySpec::parse(p, None).unwrap();
+        assert!(spec.is_symmetrized());
+        assert_eq!(spec.label(), format!("{p} (symmetrized)"));
+        assert!(matches!(spec.policy().unwrap(), Go1Policy::Symmetrized(_)));
+        let plain = spec.symmetrized(Some(false));
+        assert!(!plain.is_symmetrized());
+        assert_eq!(plain.label(), p);
+        assert!(matches!(plain.policy().unwrap(), Go1Policy::Trained(_)));
+        let kept = PolicySpec::parse(p, None).unwrap().symmetrized(None);
+        assert!(kept.is_symmetrized());
+
+        let default = PolicySpec::parse("default", None).unwrap();
+        assert!(
+            !default.is_symmetrized(),
+            "the embedded default is unmarked"
+        );
+        assert!(default.symmetrized(Some(true)).is_symmetrized());
+
+        let bad = write_marked(2.0, "badmark");
+        let err = PolicySpec::parse(bad.to_str().unwrap(), None)
+            .err()
+            .unwrap();
+        assert!(err.contains("meta.inference"), "{err}");
+        for f in [path, bad] {
+            std::fs::remove_file(f).ok();
         }
     }
 }

@@ -118,6 +118,62 @@ fn blob_set_meta_writes_the_training_condition_the_reader_sees() {
     }
 }
 
+/// `blob-set-meta.py --inference`: the mark it writes is what the core reads (`Inference`),
+/// written again it replaces (one tensor, never two), the training condition and every network
+/// tensor stay as they were, and a half-given condition is refused.
+#[test]
+fn blob_set_meta_marks_the_inference_the_core_reads() {
+    use wtw_core::symmetry::{Inference, META_INFERENCE};
+    let a = repo().join("policies/go1-gaits-k10/policy.wtwb");
+    let copy = scratch("inference.wtwb");
+    std::fs::copy(&a, &copy).unwrap();
+    let read = |p: &Path| Inference::from_source(&tensors(p).source());
+    assert_eq!(
+        read(&copy),
+        Ok(Inference::AsTrained),
+        "K10's file is unmarked"
+    );
+    for (flag, want) in [
+        ("symmetrized", Inference::Symmetrized),
+        ("symmetrized", Inference::Symmetrized),
+        ("as-trained", Inference::AsTrained),
+    ] {
+        script_ok(
+            "blob-set-meta.py",
+            &[
+                copy.as_os_str(),
+                OsStr::new("--inference"),
+                OsStr::new(flag),
+            ],
+        );
+        assert_eq!(read(&copy), Ok(want), "{flag}");
+        let after = tensors(&copy);
+        let marks = after
+            .tensors
+            .iter()
+            .filter(|t| t.name == META_INFERENCE)
+            .count();
+        assert_eq!(marks, 1);
+        let before = tensors(&a);
+        assert_eq!(after.tensors.len(), before.tensors.len() + 1);
+        for x in &before.tensors {
+            assert_eq!(tensor(&after, &x.name), x, "{}", x.name);
+        }
+    }
+    let out = script(
+        "blob-set-meta.py",
+        &[
+            copy.as_os_str(),
+            OsStr::new("--delay-s"),
+            OsStr::new("0.02"),
+        ],
+    );
+    assert!(
+        !out.status.success(),
+        "a delay without an actuator was written"
+    );
+}
+
 /// `command-columns.py` on K12's export prints what docs/training.md quotes ("Footswing's
 /// learning-rate gain"): frequency reaches the body's first layer ~90, footswing (observed
 /// ×0.15) ~1.3, and height and pitch, never trained, stay at their initialisation (< 1).

@@ -182,7 +182,7 @@ fn symmetrize_removes_the_yaw_drift(
 fn zero_command_run(file: &Path, gait: &str, symmetrize: bool) -> wtw_sim::metrics::Metrics {
     let spec = PolicySpec::parse(file.to_str().unwrap(), None)
         .unwrap()
-        .symmetrized(symmetrize);
+        .symmetrized(Some(symmetrize));
     let mut cfg = RunConfig::new(Scenario::load(gait).unwrap())
         .at_training_condition(spec.trained().unwrap());
     cfg.seconds = Some(10.0);

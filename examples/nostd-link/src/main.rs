@@ -11,11 +11,15 @@
 use core::fmt::Write;
 use core::mem::MaybeUninit;
 use wtw_core::policy::AnyShape;
+use wtw_core::symmetry::{Inference, MaybeSymmetrized};
 use wtw_core::weights::blob::{Aligned, Blob};
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, GO1_WTW};
 
 /// The weights, in the binary's read-only data, 64-byte aligned so they are read in place.
 static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/policy.wtwb")));
+
+/// A slot's policy: any shape, run as its blob says.
+type Flown = MaybeSymmetrized<'static, AnyShape<'static>, 2100>;
 
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
@@ -23,7 +27,7 @@ static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(env!("OUT_DIR"), 
 /// 5-frame trot-small).
 static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 3] =
     [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
-static mut CONTROLLER: [MaybeUninit<Controller<AnyShape<'static>, 30>>; 3] =
+static mut CONTROLLER: [MaybeUninit<Controller<Flown, 30>>; 3] =
     [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
 
 /// The reduced 5-frame shape (`policies/go1-trot-small`, the first default), so the link proof
@@ -133,6 +137,16 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
             return 3;
         }
     };
+    // Run as the blob says (`meta.inference`: as trained, or mirror-symmetrized), as `wtw-sim`,
+    // `wtw-go1` and the C ABI do.
+    let inference = match Inference::from_source(blob) {
+        Ok(i) => i,
+        Err(e) => {
+            let _ = writeln!(out, "weights rejected: {e}");
+            return 3;
+        }
+    };
+    let policy = MaybeSymmetrized::new(policy, inference, &GO1_WTW);
     let config = black_box(GO1_WTW);
     let options = black_box(ControllerOptions::default());
     let Ok(c) = Controller::<_, 30>::new(policy, config, options) else {
