@@ -5,6 +5,9 @@
 //!   int8 with per-row scales (quantised from the f32 files at load time);
 //! - `control_step/f32_2threads`: f32, the first layer of each network split with a persistent
 //!   worker thread (feature `threads`);
+//! - `control_step/default`, `control_step/default_symmetrized`: the embedded default (the
+//!   campaign's 15-frame shape) as trained and mirror-symmetrized (`MaybeSymmetrized`, what a
+//!   file marked `meta.inference` = 1 runs: two inferences and the mirrored history per tick);
 //! - `adaptation/f32`, `body/f32`: each network alone on the standing history;
 //! - `weight_stream_floor`: reading the same 7.3 MB of weights once (a vectorised sum), the
 //!   memory floor of any implementation on this machine.
@@ -15,7 +18,8 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use wtw_benches::{standing_history, wtw_tensors};
 use wtw_core::mlp::threads::Worker;
 use wtw_core::mlp::{Kernel, Network};
-use wtw_core::policy::{Policy, WtwPolicyF16, WtwPolicyI8};
+use wtw_core::policy::{AnyShape, Policy, WtwPolicyF16, WtwPolicyI8};
+use wtw_core::symmetry::{Inference, MaybeSymmetrized};
 use wtw_core::{Command, Controller, ControllerOptions, SensorFrame, WtwPolicy, GO1_WTW};
 
 /// Benchmarks `Controller::step` with `policy` as `control_step/<id>`.
@@ -79,6 +83,17 @@ fn benches(c: &mut Criterion) {
             .unwrap()
             .split_first_layers(&worker),
     );
+    let default =
+        wtw_core::weights::owned::OwnedTensors::from_bytes(wtw_core::default_policy::wtwb())
+            .unwrap();
+    let shape = AnyShape::load_modules(&default.source(), &default.source()).unwrap();
+    for (id, inference) in [
+        ("default", Inference::AsTrained),
+        ("default_symmetrized", Inference::Symmetrized),
+    ] {
+        let p = MaybeSymmetrized::<_, 2100>::new(shape, inference, &GO1_WTW);
+        bench_step(&mut g, id, p);
+    }
     g.finish();
 
     let policy = ctl.policy();
