@@ -6,8 +6,8 @@ falling and not (docs/training.md, legs K9-K13), and a mean of them may sit betw
     python3 scripts/average-exports.py OUT.wtwb A.wtwb B.wtwb [C.wtwb ...]
 
 Every input must hold the same tensors (names, dtypes, shapes): exports of one network. Each f32
-tensor of the output is the element-wise mean; the training-condition `meta.*` tensors must agree
-and are copied. Reads and writes with scripts/wtwb.py.
+tensor of the output is the element-wise mean; the `meta.*` tensors (the training condition, and
+`meta.inference` where marked) must agree and are copied. Reads and writes with scripts/wtwb.py.
 """
 import struct, sys
 

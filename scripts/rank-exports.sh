@@ -22,7 +22,8 @@
 # the low end of the frequency range, where leg K19's exports bounded in place and
 # `figure2-walk` fell (its bound at 2 Hz and 1 m/s).
 # Each eval's files stay in OUT_DIR/<export name>/.
-# POLICY_FLAGS (e.g. --symmetrize) go to every wtw-sim run and eval of an export.
+# POLICY_FLAGS (e.g. --symmetrize, or --as-trained for a file marked symmetrized) go to every
+# wtw-sim run and eval of an export; without them each export runs as its file says.
 set -euo pipefail
 out=$1; shift
 cd "$(dirname "$0")/.."

@@ -13,7 +13,8 @@
 # K19–K24 trade against each other; and at a zero command (10 s, the training condition, each
 # gait at its default frequency) the largest |mean vx| and |mean yaw rate| over the four gaits,
 # the zero-command creep leg K26 trains against.
-# POLICY_FLAGS (e.g. --symmetrize) go to every wtw-sim run and eval of an export.
+# POLICY_FLAGS (e.g. --symmetrize, or --as-trained for a file marked symmetrized) go to every
+# wtw-sim run and eval of an export; without them each export runs as its file says.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/scenarios.sh

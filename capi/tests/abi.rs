@@ -109,15 +109,13 @@ fn options_round_trip_and_bad_values_fall_back() {
 }
 
 /// A blob marked `meta.inference` = 1 runs mirror-symmetrized through the C ABI, target for
-/// target as the core's `Symmetrized` controller; unmarked, as the plain one; a mark that is
-/// neither 0 nor 1 is refused as bad weights.
+/// target as the core's `Symmetrized` controller; unmarked or marked 0, as the plain one; a
+/// mark that is neither 0 nor 1 is refused as bad weights.
 #[test]
 fn a_blob_marked_symmetrized_runs_symmetrized() {
     use wtw_core::controller::ControllerOptions;
     use wtw_core::policy::AnyShape;
-    use wtw_core::symmetry::{Symmetrized, META_INFERENCE};
-    use wtw_core::weights::owned::OwnedTensor;
-    use wtw_core::weights::Shape;
+    use wtw_core::symmetry::{Inference, Symmetrized};
     use wtw_core::{Command, Controller, SensorFrame, GO1_WTW};
 
     // The campaign's 15-frame default (an export trained with the mirror, but not exactly
@@ -129,14 +127,14 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
     .unwrap();
     let marked = |v: f32| {
         let mut t = OwnedTensors::from_bytes(&plain_bytes).unwrap();
-        t.tensors.push(OwnedTensor {
-            name: META_INFERENCE.into(),
-            shape: Shape::new(&[1]).unwrap(),
-            data: vec![v],
-        });
+        let mut mark = Inference::Symmetrized.to_tensor();
+        mark.data = vec![v];
+        t.tensors.push(mark);
         t.to_blob().unwrap()
     };
-    let sym_bytes = marked(1.0);
+    let sym_bytes = marked(Inference::Symmetrized.value());
+    // An explicit 0 is the unmarked file's behaviour.
+    let zero_bytes = marked(Inference::AsTrained.value());
     let create = |b: &[u8]| {
         let mut c: *mut WtwController = null_mut();
         let status = unsafe { wtw_create(b.as_ptr(), b.len(), null(), &mut c) };
@@ -148,7 +146,8 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
 
     let (s1, c_plain) = create(&plain_bytes);
     let (s2, c_sym) = create(&sym_bytes);
-    assert_eq!((s1, s2), (WtwStatus::Ok, WtwStatus::Ok));
+    let (s3, c_zero) = create(&zero_bytes);
+    assert_eq!((s1, s2, s3), (WtwStatus::Ok, WtwStatus::Ok, WtwStatus::Ok));
     let aligned = OwnedTensors::from_bytes(&plain_bytes).unwrap();
     let source = aligned.source();
     let shape = AnyShape::load_modules(&source, &source).unwrap();
@@ -166,6 +165,7 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
         let mut t = WtwTargets::default();
         assert_eq!(wtw_reset(c_plain, &mut t), WtwStatus::Ok);
         assert_eq!(wtw_reset(c_sym, &mut t), WtwStatus::Ok);
+        assert_eq!(wtw_reset(c_zero, &mut t), WtwStatus::Ok);
         core_plain.reset();
         core_sym.reset();
         for k in 0..25i64 {
@@ -180,9 +180,11 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
             s.rpy[0] = 0.05;
             let frame = SensorFrame::from(&s);
             let command = Command::from_array(cmd.values);
-            let (mut tp, mut ts) = (WtwTargets::default(), WtwTargets::default());
+            let (mut tp, mut ts, mut tz) = Default::default();
             assert_eq!(wtw_step(c_plain, &s, &cmd, &mut tp), WtwStatus::Ok);
             assert_eq!(wtw_step(c_sym, &s, &cmd, &mut ts), WtwStatus::Ok);
+            assert_eq!(wtw_step(c_zero, &s, &cmd, &mut tz), WtwStatus::Ok);
+            assert_eq!(tz.q_des, tp.q_des, "tick {k}: marked 0");
             assert_eq!(
                 tp.q_des,
                 core_plain.step(&frame, &command).q_des,
@@ -193,6 +195,7 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
         }
         wtw_destroy(c_plain);
         wtw_destroy(c_sym);
+        wtw_destroy(c_zero);
     }
     assert!(differ, "symmetrized and plain gave the same targets");
 }

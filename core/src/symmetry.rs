@@ -236,35 +236,59 @@ impl Inference {
     }
 
     /// What `source` (a policy file) says: [`Inference::AsTrained`] without the tensor, an
-    /// error when it is there twice, not one f32, or neither 0 nor 1 — a file that says
+    /// error when it is there twice, is not one f32, or is neither 0 nor 1 — a file that says
     /// something else is refused, not guessed at.
     pub fn from_source(
         source: &dyn crate::weights::TensorSource<'_>,
     ) -> Result<Self, crate::weights::WeightError> {
-        use crate::weights::{TensorData, WeightError};
-        let mut found = None;
-        for t in (0..source.tensor_count()).filter_map(|i| source.tensor_any(i)) {
-            if t.name != META_INFERENCE {
-                continue;
+        use crate::weights::{meta_scalar, MetaError, WeightError};
+        match meta_scalar(source, META_INFERENCE) {
+            Ok(None) => Ok(Inference::AsTrained),
+            Ok(Some(v)) if v == Inference::AsTrained.value() => Ok(Inference::AsTrained),
+            Ok(Some(v)) if v == Inference::Symmetrized.value() => Ok(Inference::Symmetrized),
+            Ok(Some(_)) => Err(WeightError::Format(
+                "meta.inference must be 0 (as trained) or 1 (symmetrized)",
+            )),
+            Err(MetaError::Twice) => Err(WeightError::Format("meta.inference appears twice")),
+            Err(MetaError::NotOneF32) => {
+                Err(WeightError::Format("meta.inference must be one f32 value"))
             }
-            if found.is_some() {
-                return Err(WeightError::Format("meta.inference appears twice"));
-            }
-            let value = match (t.shape.as_slice(), t.data) {
-                ([1], TensorData::F32([v])) => *v,
-                _ => return Err(WeightError::Format("meta.inference must be one f32 value")),
-            };
-            found = Some(if value == 0.0 {
-                Inference::AsTrained
-            } else if value == 1.0 {
-                Inference::Symmetrized
-            } else {
-                return Err(WeightError::Format(
-                    "meta.inference must be 0 (as trained) or 1 (symmetrized)",
-                ));
-            });
+            Err(MetaError::Unreadable) => Err(WeightError::Format(
+                "meta.inference cannot be ruled out: a tensor of the file is unreadable",
+            )),
         }
-        Ok(found.unwrap_or_default())
+    }
+
+    /// The file's word unless an operator's flag overrides it (`--symmetrize`,
+    /// `--as-trained`). The file is read first, so a malformed mark is refused whatever the
+    /// flags say.
+    pub fn resolve(
+        source: &dyn crate::weights::TensorSource<'_>,
+        forced: Option<Inference>,
+    ) -> Result<Self, crate::weights::WeightError> {
+        let file = Inference::from_source(source)?;
+        Ok(forced.unwrap_or(file))
+    }
+
+    /// The two operator flags every runner has: `--symmetrize` forces the wrapper on,
+    /// `--as-trained` off (the CLIs refuse both at once; here `symmetrize` wins), neither keeps
+    /// the file's word.
+    pub fn forced(symmetrize: bool, as_trained: bool) -> Option<Inference> {
+        match (symmetrize, as_trained) {
+            (true, _) => Some(Inference::Symmetrized),
+            (false, true) => Some(Inference::AsTrained),
+            (false, false) => None,
+        }
+    }
+
+    /// The mark as a policy-file tensor (`scripts/blob-set-meta.py --inference` writes the same).
+    #[cfg(feature = "std")]
+    pub fn to_tensor(self) -> crate::weights::owned::OwnedTensor {
+        crate::weights::owned::OwnedTensor {
+            name: META_INFERENCE.into(),
+            shape: crate::weights::Shape::new(&[1]).unwrap_or_default(),
+            data: std::vec![self.value()],
+        }
     }
 }
 
@@ -632,10 +656,38 @@ mod tests {
             read(&[one(META_INFERENCE, &[1.0]), other]),
             Ok(Inference::Symmetrized)
         );
-        for v in [Inference::AsTrained, Inference::Symmetrized] {
-            let data: &'static [f32] = if v.value() == 0.0 { &[0.0] } else { &[1.0] };
-            assert_eq!(read(&[one(META_INFERENCE, data)]), Ok(v));
+        assert_eq!(
+            (Inference::AsTrained.value(), Inference::Symmetrized.value()),
+            (0.0, 1.0)
+        );
+        assert_eq!(
+            read(&[one(META_INFERENCE, &[-0.0])]),
+            Ok(Inference::AsTrained)
+        );
+        // An operator's flag overrides a well-formed mark, never a malformed one.
+        let sym = SliceTensors {
+            tensors: [one(META_INFERENCE, &[1.0])],
+        };
+        let bad = SliceTensors {
+            tensors: [one(META_INFERENCE, &[0.5])],
+        };
+        assert_eq!(
+            Inference::resolve(&sym, Some(Inference::AsTrained)),
+            Ok(Inference::AsTrained)
+        );
+        assert_eq!(Inference::resolve(&sym, None), Ok(Inference::Symmetrized));
+        assert!(Inference::resolve(&bad, Some(Inference::Symmetrized)).is_err());
+        // A source that lists a tensor it cannot show: the mark could be that one.
+        struct Holey;
+        impl<'a> crate::weights::TensorSource<'a> for Holey {
+            fn tensor_count(&self) -> usize {
+                1
+            }
+            fn tensor(&self, _: usize) -> Option<TensorView<'a>> {
+                None
+            }
         }
+        assert!(Inference::from_source(&Holey).is_err());
         for bad in [
             &[one(META_INFERENCE, &[0.5])][..],
             &[one(META_INFERENCE, &[f32::NAN])],

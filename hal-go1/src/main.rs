@@ -452,19 +452,15 @@ fn run_symmetrized_or_not<P: wtw_core::policy::Policy>(
 }
 
 /// How to run the policy: `--symmetrize` or `--as-trained` if given, else what the policy file
-/// says (`meta.inference`; a file without it runs as trained; a malformed one is refused).
+/// says (`meta.inference`; a file without it runs as trained). The file is read either way, so
+/// a malformed mark is refused whatever the flags say.
 fn inference_of(
     a: &ArgMatches,
     body: &wtw_core::weights::owned::OwnedTensors,
 ) -> Result<wtw_core::symmetry::Inference, String> {
     use wtw_core::symmetry::Inference;
-    if a.get_flag("symmetrize") {
-        return Ok(Inference::Symmetrized);
-    }
-    if a.get_flag("as-trained") {
-        return Ok(Inference::AsTrained);
-    }
-    Inference::from_source(&body.source()).map_err(|e| format!("the policy file: {e}"))
+    let forced = Inference::forced(a.get_flag("symmetrize"), a.get_flag("as-trained"));
+    Inference::resolve(&body.source(), forced).map_err(|e| format!("the policy file: {e}"))
 }
 
 /// The controller's history length in frames (the reference's 30).

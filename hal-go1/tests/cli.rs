@@ -399,50 +399,49 @@ fn symmetrize_is_accepted_and_reported() {
     assert_eq!(v["symmetrized"], true, "{v}");
 }
 
-/// A policy file marked `meta.inference` = 1 runs symmetrized without the flag, `--as-trained`
-/// overrides it, and a mark that is neither 0 nor 1 is refused before the runner starts.
+/// A copy of the default policy file with `meta.inference` = `v`, at a fresh temporary path.
+fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
+    use wtw_core::symmetry::Inference;
+    use wtw_core::weights::owned::OwnedTensors;
+    let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+    let mut mark = Inference::Symmetrized.to_tensor();
+    mark.data = vec![v];
+    t.tensors.push(mark);
+    let path = std::env::temp_dir().join(format!("wtw-go1-{name}-{}.wtwb", std::process::id()));
+    std::fs::write(&path, t.to_blob().unwrap()).unwrap();
+    path
+}
+
+/// A policy file marked `meta.inference` = 1 runs symmetrized without the flag, and
+/// `--as-trained` overrides it.
 #[test]
 fn a_policy_file_marked_symmetrized_runs_symmetrized() {
     if !common::enter_netns("a_policy_file_marked_symmetrized_runs_symmetrized") {
         return;
     }
-    use wtw_core::symmetry::META_INFERENCE;
-    use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
-    let marked = |v: f32, name: &str| {
-        let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
-        t.tensors.push(OwnedTensor {
-            name: META_INFERENCE.into(),
-            shape: wtw_core::weights::Shape::new(&[1]).unwrap(),
-            data: vec![v],
-        });
-        let path = std::env::temp_dir().join(format!("wtw-go1-{name}-{}.wtwb", std::process::id()));
-        std::fs::write(&path, t.to_blob().unwrap()).unwrap();
-        path
-    };
-    let sym = marked(1.0, "marked");
-    let sym = sym.to_str().unwrap();
+    let path = default_marked(wtw_core::symmetry::Inference::Symmetrized.value(), "marked");
+    let sym = path.to_str().unwrap();
     let (stderr, v) = brief_run_report("marked", sym, &[]);
     assert!(stderr.contains("its file says so"), "{stderr}");
     assert_eq!(v["symmetrized"], true, "{v}");
     let (stderr, v) = brief_run_report("marked-plain", sym, &["--as-trained"]);
     assert!(!stderr.contains("policy symmetrized"), "{stderr}");
     assert_eq!(v["symmetrized"], false, "{v}");
+    std::fs::remove_file(path).ok();
+}
 
-    let bad = marked(0.5, "badmark");
-    let out = wtw(&[
-        "run",
-        "--policy",
-        bad.to_str().unwrap(),
-        "--no-status",
-        "--seconds",
-        "0.2",
-    ])
-    .output()
-    .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{stderr}");
-    assert!(stderr.contains("meta.inference"), "{stderr}");
-    for p in [std::path::PathBuf::from(sym), bad] {
-        std::fs::remove_file(p).ok();
+/// A mark that is neither 0 nor 1 is refused before the runner opens a socket, whatever the
+/// flags say (they override a well-formed mark, never a malformed one).
+#[test]
+fn a_malformed_inference_mark_is_refused_whatever_the_flags() {
+    let bad = default_marked(0.5, "badmark");
+    for flags in [&[][..], &["--symmetrize"], &["--as-trained"]] {
+        let mut args = vec!["run", "--policy", bad.to_str().unwrap(), "--no-status"];
+        args.extend_from_slice(flags);
+        let out = wtw(&args).args(["--seconds", "0.2"]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flags:?}: {stderr}");
+        assert!(stderr.contains("meta.inference"), "{flags:?}: {stderr}");
     }
+    std::fs::remove_file(bad).ok();
 }

@@ -472,11 +472,7 @@ fn infer(adaptation: &Path, body: &Path, input: &Path) -> Result<(), String> {
 /// policy file says it was trained with, else PD.
 fn load_policy(args: &PolicyArgs) -> Result<(PolicySpec, ActuatorModel), String> {
     let spec = PolicySpec::parse(&args.policy, args.adaptation.as_deref())?.symmetrized(
-        match (args.symmetrize, args.as_trained) {
-            (true, _) => Some(true),
-            (_, true) => Some(false),
-            _ => None,
-        },
+        wtw_core::symmetry::Inference::forced(args.symmetrize, args.as_trained),
     );
     let actuator = match &args.actuator {
         Some(a) => ActuatorModel::parse(a)?,

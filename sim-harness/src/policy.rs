@@ -7,7 +7,7 @@ use crate::actuator::ActuatorModel;
 use std::path::Path;
 use wtw_core::mlp::MlpError;
 use wtw_core::policy::{AnyShape, Policy, PolicyOutput, WtwPolicy};
-use wtw_core::symmetry::{Inference, Symmetrized};
+use wtw_core::symmetry::{Inference, MaybeSymmetrized};
 use wtw_core::weights::owned::OwnedTensors;
 
 /// The published WTW adaptation module, used with a body file that has none of its own.
@@ -28,11 +28,10 @@ pub enum Go1Policy<'a> {
     /// policy; it shows the physics, sensors, PD path and timing honestly.
     Zero,
     /// Adaptation module + body: the published shape (a trained policy, or the random stand-in
-    /// body) or the reduced trained shape, reading the newest 5 of the 30 frames.
-    Trained(AnyShape<'a>),
-    /// The same, made mirror-equivariant at inference (`--symmetrize`:
-    /// [`wtw_core::symmetry::Symmetrized`], two inferences per tick).
-    Symmetrized(Symmetrized<'static, AnyShape<'a>, 2100>),
+    /// body) or a reduced trained shape, reading the newest 5 or 15 of the 30 frames; run as
+    /// trained or mirror-equivariant ([`wtw_core::symmetry::Symmetrized`], two inferences per
+    /// tick) as the file's `meta.inference` or the operator's flag says.
+    Trained(MaybeSymmetrized<'static, AnyShape<'a>, 2100>),
 }
 
 impl Policy for Go1Policy<'_> {
@@ -51,7 +50,6 @@ impl Policy for Go1Policy<'_> {
                 Ok(())
             }
             Go1Policy::Trained(p) => p.infer(history, out),
-            Go1Policy::Symmetrized(p) => p.infer(history, out),
         }
     }
 
@@ -59,7 +57,6 @@ impl Policy for Go1Policy<'_> {
         match self {
             Go1Policy::Zero => {}
             Go1Policy::Trained(p) => p.warm(),
-            Go1Policy::Symmetrized(p) => p.warm(),
         }
     }
 }
@@ -104,8 +101,12 @@ impl TrainingCondition {
     /// Reads the condition from a policy file's meta tensors: `None` when it has none (a
     /// published or older file), an error when they are present but malformed.
     pub fn from_tensors(file: &OwnedTensors) -> Result<Option<Self>, String> {
-        let find = |name: &str| file.tensors.iter().find(|t| t.name == name);
-        let (delay, actuator) = match (find(META_ACTION_DELAY), find(META_ACTUATOR)) {
+        let source = file.source();
+        let find = |name: &str| {
+            wtw_core::weights::meta_scalar(&source, name)
+                .map_err(|e| format!("policy file: {name} {e}"))
+        };
+        let (delay, actuator) = match (find(META_ACTION_DELAY)?, find(META_ACTUATOR)?) {
             (None, None) => return Ok(None),
             (Some(d), Some(a)) => (d, a),
             _ => {
@@ -114,17 +115,20 @@ impl TrainingCondition {
                 ))
             }
         };
-        let value = |t: &wtw_core::weights::owned::OwnedTensor| match t.data.as_slice() {
-            [v] if v.is_finite() => Ok(*v),
-            _ => Err(format!("policy file: {} must be one finite value", t.name)),
+        let value = |name: &str, v: f32| {
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(format!("policy file: {name} must be one finite value"))
+            }
         };
-        let action_delay_s = f64::from(value(delay)?);
+        let action_delay_s = f64::from(value(META_ACTION_DELAY, delay)?);
         if !(0.0..=0.1).contains(&action_delay_s) {
             return Err(format!(
                 "policy file: {META_ACTION_DELAY} {action_delay_s} outside [0, 0.1] s"
             ));
         }
-        let actuator = match value(actuator)? {
+        let actuator = match value(META_ACTUATOR, actuator)? {
             0.0 => ActuatorModel::Pd,
             1.0 => ActuatorModel::Net,
             v => {
@@ -153,8 +157,9 @@ pub struct PolicyWeights {
     pub label: String,
     /// What the file says it was trained under (`None`: it does not say).
     pub trained: Option<TrainingCondition>,
-    /// Run it mirror-equivariant ([`PolicySpec::symmetrized`]).
-    pub symmetrize: bool,
+    /// As trained or mirror-equivariant: the file's `meta.inference` unless overridden
+    /// ([`PolicySpec::symmetrized`]).
+    pub inference: Inference,
 }
 
 /// What `--policy` names.
@@ -195,7 +200,7 @@ impl PolicySpec {
                 body: split("body."),
                 label: policy.to_string(),
                 trained,
-                symmetrize: false,
+                inference: Inference::AsTrained,
             }
         } else {
             let path = adaptation.unwrap_or(Path::new(DEFAULT_ADAPTATION));
@@ -204,23 +209,23 @@ impl PolicySpec {
                 body: file,
                 label: policy.to_string(),
                 trained,
-                symmetrize: false,
+                inference: Inference::AsTrained,
             }
         };
         // Check now that the networks build, so errors surface before a run starts.
         weights.policy()?;
-        Ok(PolicySpec::Files(weights).symmetrized(Some(inference == Inference::Symmetrized)))
+        Ok(PolicySpec::Files(weights).symmetrized(Some(inference)))
     }
 
-    /// The same policy run mirror-equivariant or not: `Some(true)` for `--symmetrize`,
-    /// `Some(false)` for `--as-trained`, `None` to keep what the file says (`meta.inference`,
-    /// read by [`PolicySpec::parse`]). The label says which. `zero` is symmetric already and
-    /// stays as it is.
-    pub fn symmetrized(mut self, on: Option<bool>) -> Self {
-        if let (PolicySpec::Files(w), Some(on)) = (&mut self, on) {
-            if on != w.symmetrize {
-                w.symmetrize = on;
-                if on {
+    /// The same policy run mirror-equivariant or not (`Inference::forced` of `--symmetrize`
+    /// and `--as-trained`), `None` to keep what the file says (`meta.inference`, read by
+    /// [`PolicySpec::parse`], which refused a malformed mark already). The label says which.
+    /// `zero` is symmetric already and stays as it is.
+    pub fn symmetrized(mut self, forced: Option<Inference>) -> Self {
+        if let (PolicySpec::Files(w), Some(want)) = (&mut self, forced) {
+            if want != w.inference {
+                w.inference = want;
+                if want == Inference::Symmetrized {
                     w.label.push_str(SYMMETRIZED_LABEL);
                 } else if let Some(base) = w.label.strip_suffix(SYMMETRIZED_LABEL) {
                     w.label = base.to_string();
@@ -232,7 +237,7 @@ impl PolicySpec {
 
     /// Whether the policy runs mirror-equivariant.
     pub fn is_symmetrized(&self) -> bool {
-        matches!(self, PolicySpec::Files(w) if w.symmetrize)
+        matches!(self, PolicySpec::Files(w) if w.inference == Inference::Symmetrized)
     }
 
     pub fn policy(&self) -> Result<Go1Policy<'_>, String> {
@@ -272,11 +277,11 @@ impl PolicyWeights {
     fn policy(&self) -> Result<Go1Policy<'_>, String> {
         let shape = AnyShape::load_modules(&self.adaptation.source(), &self.body.source())
             .map_err(|e| format!("loading the policy {}: {e}", self.label))?;
-        Ok(if self.symmetrize {
-            Go1Policy::Symmetrized(Symmetrized::new(shape, &wtw_core::GO1_WTW))
-        } else {
-            Go1Policy::Trained(shape)
-        })
+        Ok(Go1Policy::Trained(MaybeSymmetrized::new(
+            shape,
+            self.inference,
+            &wtw_core::GO1_WTW,
+        )))
     }
 }
 
@@ -334,6 +339,7 @@ mod tests {
             with(&[d(vec![-0.01]), a(vec![0.0])]),
             with(&[d(vec![0.5]), a(vec![0.0])]),
             with(&[d(vec![0.02]), a(vec![2.0])]),
+            with(&[d(vec![0.02]), d(vec![0.02]), a(vec![0.0])]), // twice
         ] {
             assert!(TrainingCondition::from_tensors(&bad).is_err(), "{bad:?}");
         }
@@ -342,10 +348,11 @@ mod tests {
     /// takes it back, and a malformed mark is refused at parse time.
     #[test]
     fn a_file_marked_symmetrized_parses_symmetrized() {
-        use wtw_core::symmetry::META_INFERENCE;
         let write_marked = |v: f32, name: &str| {
             let mut t = OwnedTensors::from_bytes(default_policy()).unwrap();
-            t.tensors.extend(with(&[(META_INFERENCE, vec![v])]).tensors);
+            let mut mark = Inference::Symmetrized.to_tensor();
+            mark.data = vec![v];
+            t.tensors.push(mark);
             let path = std::env::temp_dir()
                 .join(format!("wtw-sim-policy-{name}-{}.wtwb", std::process::id()));
             std::fs::write(&path, t.to_blob().unwrap()).unwrap();
@@ -356,11 +363,15 @@ mod tests {
         let spec = PolicySpec::parse(p, None).unwrap();
         assert!(spec.is_symmetrized());
         assert_eq!(spec.label(), format!("{p} (symmetrized)"));
-        assert!(matches!(spec.policy().unwrap(), Go1Policy::Symmetrized(_)));
-        let plain = spec.symmetrized(Some(false));
+        let inference = |s: &PolicySpec| match s.policy().unwrap() {
+            Go1Policy::Trained(p) => p.inference(),
+            Go1Policy::Zero => unreachable!(),
+        };
+        assert_eq!(inference(&spec), Inference::Symmetrized);
+        let plain = spec.symmetrized(Some(Inference::AsTrained));
         assert!(!plain.is_symmetrized());
         assert_eq!(plain.label(), p);
-        assert!(matches!(plain.policy().unwrap(), Go1Policy::Trained(_)));
+        assert_eq!(inference(&plain), Inference::AsTrained);
         let kept = PolicySpec::parse(p, None).unwrap().symmetrized(None);
         assert!(kept.is_symmetrized());
 
@@ -369,7 +380,9 @@ mod tests {
             !default.is_symmetrized(),
             "the embedded default is unmarked"
         );
-        assert!(default.symmetrized(Some(true)).is_symmetrized());
+        assert!(default
+            .symmetrized(Some(Inference::Symmetrized))
+            .is_symmetrized());
 
         let bad = write_marked(2.0, "badmark");
         let err = PolicySpec::parse(bad.to_str().unwrap(), None)

@@ -449,7 +449,10 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
         );
         f(p, "mean_yaw_rate")
     };
-    let (plain, _) = fly("in-place-plain", "in-place", &[]);
+    // Plain said out loud: were the default ever marked symmetrized, an unflagged run would
+    // be symmetrized too.
+    let (plain, rp) = fly_with("in-place-plain", "in-place", &[], &["--as-trained"]);
+    assert_eq!(rp["symmetrized"], false);
     let (sym, r) = fly_with("in-place-sym", "in-place", &[], &["--symmetrize"]);
     assert_eq!(r["symmetrized"], true);
     for s in [&plain, &sym] {

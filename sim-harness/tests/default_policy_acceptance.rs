@@ -11,6 +11,7 @@
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use wtw_core::symmetry::Inference;
 use wtw_sim::policy::PolicySpec;
 use wtw_sim::runner::{run, RunConfig};
 use wtw_sim::scenario::{CommandPatch, Scenario};
@@ -159,8 +160,8 @@ fn symmetrize_removes_the_yaw_drift(
     plain_min: f64,
     sym_max: f64,
 ) -> wtw_sim::metrics::Metrics {
-    let plain = zero_command_run(file, gait, false);
-    let sym = zero_command_run(file, gait, true);
+    let plain = zero_command_run(file, gait, Inference::AsTrained);
+    let sym = zero_command_run(file, gait, Inference::Symmetrized);
     eprintln!(
         "{gait} yaw rate at zero command: {:+.4} plain, {:+.4} symmetrized (r_cf {:.3} / {:.3})",
         plain.mean_yaw_rate, sym.mean_yaw_rate, plain.r_cf, sym.r_cf
@@ -178,11 +179,11 @@ fn symmetrize_removes_the_yaw_drift(
 }
 
 /// `file`'s built-in `gait` scenario at a zero command, 10 s, seed 0, at its training
-/// condition, plain or symmetrized.
-fn zero_command_run(file: &Path, gait: &str, symmetrize: bool) -> wtw_sim::metrics::Metrics {
+/// condition, as trained or symmetrized (whatever the file says).
+fn zero_command_run(file: &Path, gait: &str, inference: Inference) -> wtw_sim::metrics::Metrics {
     let spec = PolicySpec::parse(file.to_str().unwrap(), None)
         .unwrap()
-        .symmetrized(Some(symmetrize));
+        .symmetrized(Some(inference));
     let mut cfg = RunConfig::new(Scenario::load(gait).unwrap())
         .at_training_condition(spec.trained().unwrap());
     cfg.seconds = Some(10.0);

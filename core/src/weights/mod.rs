@@ -341,6 +341,51 @@ impl<'a, 's> TensorCursor<'a, 's> {
     }
 }
 
+/// Why a policy file's meta scalar ([`meta_scalar`]) was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MetaError {
+    /// Two tensors carry the name: which one counts would be a guess.
+    Twice,
+    /// Not one f32 of shape [1].
+    NotOneF32,
+    /// The source lists a tensor it cannot show (a dtype it does not read), so the name
+    /// cannot be ruled out.
+    Unreadable,
+}
+
+impl fmt::Display for MetaError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            MetaError::Twice => "appears twice",
+            MetaError::NotOneF32 => "must be one f32 value (shape [1])",
+            MetaError::Unreadable => {
+                "cannot be ruled out: the file holds a tensor this reader cannot show"
+            }
+        })
+    }
+}
+
+/// The value of the meta tensor `name` in a policy file (`meta.*`: one f32 beside the
+/// networks, which the network loaders never read): `None` when there is none. The one reader
+/// of every meta scalar, so each obeys the same rules: present once, shape [1], f32.
+pub fn meta_scalar(source: &dyn TensorSource<'_>, name: &str) -> Result<Option<f32>, MetaError> {
+    let mut found = None;
+    for i in 0..source.tensor_count() {
+        let t = source.tensor_any(i).ok_or(MetaError::Unreadable)?;
+        if t.name != name {
+            continue;
+        }
+        if found.is_some() {
+            return Err(MetaError::Twice);
+        }
+        found = Some(match (t.shape.as_slice(), t.data) {
+            ([1], TensorData::F32([v])) => *v,
+            _ => return Err(MetaError::NotOneF32),
+        });
+    }
+    Ok(found)
+}
+
 /// The name prefix to load one module with: `want` (e.g. `"body."`) if any tensor of `source`
 /// carries it — a merged file holding several modules — else `""` (a file of one module whose
 /// names have no prefix, such as upstream `.jit` files).
