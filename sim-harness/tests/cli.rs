@@ -140,3 +140,48 @@ fn go2_walk_json_has_the_issue_keys() {
     }
     assert_eq!(v["walks"], true);
 }
+
+/// `run` flies a policy file the way its `meta.inference` says (the JSON's `policy` label ends
+/// in "(symmetrized)"), `--as-trained` overrides the mark, and the two flags together are
+/// refused.
+#[test]
+fn run_flies_a_file_as_its_inference_mark_says() {
+    use wtw_core::symmetry::Inference;
+    use wtw_core::weights::owned::OwnedTensors;
+    let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+    t.tensors.push(Inference::Symmetrized.to_tensor());
+    let path = std::env::temp_dir().join(format!("wtw-sim-cli-marked-{}.wtwb", std::process::id()));
+    std::fs::write(&path, t.to_blob().unwrap()).unwrap();
+    let p = path.to_str().unwrap();
+    let label = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--policy",
+            p,
+            "--scenario",
+            "trot",
+            "--seconds",
+            "0.4",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let (ok, stdout) = wtw_sim(&args);
+        assert!(ok, "{extra:?}: {stdout}");
+        let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+        v["policy"].as_str().unwrap().to_string()
+    };
+    assert_eq!(label(&[]), format!("{p} (symmetrized)"));
+    assert_eq!(label(&["--symmetrize"]), format!("{p} (symmetrized)"));
+    assert_eq!(label(&["--as-trained"]), p);
+    let (ok, _) = wtw_sim(&[
+        "run",
+        "--policy",
+        p,
+        "--symmetrize",
+        "--as-trained",
+        "--seconds",
+        "0.4",
+    ]);
+    assert!(!ok, "both flags at once were accepted");
+    std::fs::remove_file(&path).ok();
+}
