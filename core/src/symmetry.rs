@@ -688,6 +688,21 @@ mod tests {
             }
         }
         assert!(Inference::from_source(&Holey).is_err());
+        // A misspelt mark is not read, but it is named for the loaders to warn about.
+        use crate::weights::unknown_meta;
+        let typo = SliceTensors {
+            tensors: [one("meta.inferences", &[1.0]), other],
+        };
+        assert_eq!(Inference::from_source(&typo), Ok(Inference::AsTrained));
+        assert_eq!(unknown_meta(&typo), Some("meta.inferences"));
+        assert_eq!(unknown_meta(&sym), None);
+        let condition = SliceTensors {
+            tensors: [
+                one("meta.train_actuator", &[1.0]),
+                one("meta.train_action_delay_s", &[0.03]),
+            ],
+        };
+        assert_eq!(unknown_meta(&condition), None);
         for bad in [
             &[one(META_INFERENCE, &[0.5])][..],
             &[one(META_INFERENCE, &[f32::NAN])],

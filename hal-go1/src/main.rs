@@ -459,6 +459,9 @@ fn inference_of(
     body: &wtw_core::weights::owned::OwnedTensors,
 ) -> Result<wtw_core::symmetry::Inference, String> {
     use wtw_core::symmetry::Inference;
+    if let Some(name) = wtw_core::weights::unknown_meta(&body.source()) {
+        eprintln!("[wtw-go1] warning: the policy file has an unknown meta tensor {name} (ignored)");
+    }
     let forced = Inference::forced(a.get_flag("symmetrize"), a.get_flag("as-trained"));
     Inference::resolve(&body.source(), forced).map_err(|e| format!("the policy file: {e}"))
 }

@@ -64,9 +64,9 @@ impl Policy for Go1Policy<'_> {
 /// Blob tensor holding the action delay a policy was trained with [s] (one f32). The trainer
 /// writes it beside the networks; the core's loaders read only `adaptation.*`/`body.*` and
 /// ignore it.
-pub const META_ACTION_DELAY: &str = "meta.train_action_delay_s";
+pub const META_ACTION_DELAY: &str = wtw_core::weights::KNOWN_META[0];
 /// Blob tensor holding the actuator model a policy was trained with (one f32: 0 PD, 1 net).
-pub const META_ACTUATOR: &str = "meta.train_actuator";
+pub const META_ACTUATOR: &str = wtw_core::weights::KNOWN_META[1];
 
 /// The simulated conditions a policy was trained under, carried in its file, so that
 /// `wtw-sim run`/`eval` evaluate it there unless told otherwise.
@@ -185,6 +185,9 @@ impl PolicySpec {
         let trained = TrainingCondition::from_tensors(&file)?;
         let inference = Inference::from_source(&file.source())
             .map_err(|e| format!("policy file {policy}: {e}"))?;
+        if let Some(name) = wtw_core::weights::unknown_meta(&file.source()) {
+            eprintln!("warning: policy file {policy}: unknown meta tensor {name} (ignored)");
+        }
         let has = |p: &str| file.tensors.iter().any(|t| t.name.starts_with(p));
         let weights = if has("adaptation.") && has("body.") {
             let split = |p: &str| OwnedTensors {

@@ -386,6 +386,24 @@ pub fn meta_scalar(source: &dyn TensorSource<'_>, name: &str) -> Result<Option<f
     Ok(found)
 }
 
+/// Every meta tensor a policy file may carry: the training condition the trainer writes
+/// (`sim-harness`: action delay, actuator model) and how the file is run
+/// ([`crate::symmetry::META_INFERENCE`]).
+pub const KNOWN_META: [&str; 3] = [
+    "meta.train_action_delay_s",
+    "meta.train_actuator",
+    crate::symmetry::META_INFERENCE,
+];
+
+/// The first `meta.*` tensor of `source` that no reader knows ([`KNOWN_META`]), if any: a
+/// misspelt mark (`meta.inferences`) would otherwise be ignored without a word, so loaders warn.
+pub fn unknown_meta<'a>(source: &dyn TensorSource<'a>) -> Option<&'a str> {
+    (0..source.tensor_count())
+        .filter_map(|i| source.tensor_any(i))
+        .map(|t| t.name)
+        .find(|name| name.starts_with("meta.") && !KNOWN_META.contains(name))
+}
+
 /// The name prefix to load one module with: `want` (e.g. `"body."`) if any tensor of `source`
 /// carries it — a merged file holding several modules — else `""` (a file of one module whose
 /// names have no prefix, such as upstream `.jit` files).
