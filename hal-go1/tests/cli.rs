@@ -413,7 +413,7 @@ fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
 }
 
 /// A policy file marked `meta.inference` = 1 runs symmetrized without the flag, and
-/// `--as-trained` overrides it.
+/// `--as-trained` overrides it; a misspelt mark is warned about and not read.
 #[test]
 fn a_policy_file_marked_symmetrized_runs_symmetrized() {
     if !common::enter_netns("a_policy_file_marked_symmetrized_runs_symmetrized") {
@@ -426,6 +426,22 @@ fn a_policy_file_marked_symmetrized_runs_symmetrized() {
     assert_eq!(v["symmetrized"], true, "{v}");
     let (stderr, v) = brief_run_report("marked-plain", sym, &["--as-trained"]);
     assert!(!stderr.contains("policy symmetrized"), "{stderr}");
+    assert_eq!(v["symmetrized"], false, "{v}");
+    std::fs::remove_file(path).ok();
+
+    // A misspelt mark is not read (the file runs as trained), and the runner says so.
+    use wtw_core::weights::owned::OwnedTensors;
+    let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+    let mut typo = wtw_core::symmetry::Inference::Symmetrized.to_tensor();
+    typo.name = "meta.inferences".into();
+    t.tensors.push(typo);
+    let path = std::env::temp_dir().join(format!("wtw-go1-typo-{}.wtwb", std::process::id()));
+    std::fs::write(&path, t.to_blob().unwrap()).unwrap();
+    let (stderr, v) = brief_run_report("typo", path.to_str().unwrap(), &[]);
+    assert!(
+        stderr.contains("unknown meta tensor meta.inferences"),
+        "{stderr}"
+    );
     assert_eq!(v["symmetrized"], false, "{v}");
     std::fs::remove_file(path).ok();
 }
