@@ -946,6 +946,14 @@ mod tests {
         );
         k27.rewards.standing_tracking_sigma = k26.rewards.standing_tracking_sigma;
         assert_eq!(k27, k26, "standing-sigma.json differs from K26's elsewhere");
+        // Leg K28: K27's with the symmetry loss 10× stronger (coefficient 1.0 in place of 0.1:
+        // K27's exports turn at a zero command unless symmetrized) and its own wall limit.
+        let k27 = shipped("standing-sigma.json");
+        let mut k28 = shipped("strong-symmetry.json");
+        assert_eq!((k28.ppo.symmetry_coef, k27.ppo.symmetry_coef), (1.0, 0.1));
+        k28.ppo.symmetry_coef = k27.ppo.symmetry_coef;
+        k28.run = k27.run.clone();
+        assert_eq!(k28, k27, "strong-symmetry.json differs from K27's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
