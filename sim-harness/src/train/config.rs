@@ -953,7 +953,10 @@ mod tests {
         assert_eq!((k28.ppo.symmetry_coef, k27.ppo.symmetry_coef), (1.0, 0.1));
         k28.ppo.symmetry_coef = k27.ppo.symmetry_coef;
         k28.run = k27.run.clone();
-        assert_eq!(k28, k27, "strong-symmetry.json differs from K27's elsewhere");
+        assert_eq!(
+            k28, k27,
+            "strong-symmetry.json differs from K27's elsewhere"
+        );
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
