@@ -14,4 +14,9 @@ if [ -n "$undefined" ]; then
 fi
 file "$bin" 2>/dev/null || true
 size "$bin" 2>/dev/null || true
-"$bin"
+# The marked slot must have been read as marked (the example exits non-zero if a slot's ticks fail).
+out=$("$bin")
+echo "$out"
+if ! grep -q 'trot-small marked symmetrized: symmetrized, 50 ticks, ok=true' <<<"$out"; then
+  echo "nostd-link: the blob marked meta.inference = 1 did not run symmetrized"; exit 1
+fi

@@ -250,11 +250,11 @@ impl Inference {
                 "meta.inference must be 0 (as trained) or 1 (symmetrized)",
             )),
             Err(MetaError::Twice) => Err(WeightError::Format("meta.inference appears twice")),
-            Err(MetaError::NotOneF32) => {
-                Err(WeightError::Format("meta.inference must be one f32 value"))
-            }
+            Err(MetaError::NotOneF32) => Err(WeightError::Format(
+                "meta.inference must be one f32 value (shape [1])",
+            )),
             Err(MetaError::Unreadable) => Err(WeightError::Format(
-                "meta.inference cannot be ruled out: a tensor of the file is unreadable",
+                "meta.inference cannot be ruled out: the file holds a tensor this reader cannot show",
             )),
         }
     }

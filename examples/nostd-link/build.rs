@@ -1,4 +1,5 @@
-//! Packs the real adaptation module and the stand-in body into one WTWB blob for `include_bytes!`.
+//! Packs the real adaptation module and the stand-in body into one WTWB blob for `include_bytes!`,
+//! and a copy of the trot-small policy marked `meta.inference` = 1 (run symmetrized).
 use std::path::PathBuf;
 use wtw_core::weights::owned::OwnedTensors;
 
@@ -13,4 +14,13 @@ fn main() {
     let blob = all.to_blob().expect("blob");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("policy.wtwb");
     std::fs::write(out, blob).unwrap();
+
+    let small = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../policies/go1-trot-small/policy.wtwb");
+    println!("cargo:rerun-if-changed={}", small.display());
+    let mut marked = OwnedTensors::from_file(&small).expect("trot-small");
+    marked
+        .tensors
+        .push(wtw_core::symmetry::Inference::Symmetrized.to_tensor());
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("trot-small-symmetrized.wtwb");
+    std::fs::write(out, marked.to_blob().expect("blob")).unwrap();
 }

@@ -463,7 +463,12 @@ fn inference_of(
         eprintln!("[wtw-go1] warning: the policy file has an unknown meta tensor {name} (ignored)");
     }
     let forced = Inference::forced(a.get_flag("symmetrize"), a.get_flag("as-trained"));
-    Inference::resolve(&body.source(), forced).map_err(|e| format!("the policy file: {e}"))
+    let file =
+        Inference::resolve(&body.source(), None).map_err(|e| format!("the policy file: {e}"))?;
+    if forced == Some(Inference::AsTrained) && file == Inference::Symmetrized {
+        eprintln!("[wtw-go1] --as-trained: the policy file's mark (symmetrized) is overridden");
+    }
+    Ok(forced.unwrap_or(file))
 }
 
 /// The controller's history length in frames (the reference's 30).

@@ -460,4 +460,18 @@ fn a_malformed_inference_mark_is_refused_whatever_the_flags() {
         assert!(stderr.contains("meta.inference"), "{flags:?}: {stderr}");
     }
     std::fs::remove_file(bad).ok();
+    // And the two flags together are refused, on any file.
+    let out = wtw(&[
+        "run",
+        "--policy",
+        "default",
+        "--symmetrize",
+        "--as-trained",
+        "--no-status",
+    ])
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("cannot be used with"), "{stderr}");
 }

@@ -173,15 +173,20 @@ fn run_flies_a_file_as_its_inference_mark_says() {
     assert_eq!(label(&[]), format!("{p} (symmetrized)"));
     assert_eq!(label(&["--symmetrize"]), format!("{p} (symmetrized)"));
     assert_eq!(label(&["--as-trained"]), p);
-    let (ok, _) = wtw_sim(&[
-        "run",
-        "--policy",
-        p,
-        "--symmetrize",
-        "--as-trained",
-        "--seconds",
-        "0.4",
-    ]);
-    assert!(!ok, "both flags at once were accepted");
+    let both = Command::new(env!("CARGO_BIN_EXE_wtw-sim"))
+        .args([
+            "run",
+            "--policy",
+            p,
+            "--symmetrize",
+            "--as-trained",
+            "--seconds",
+            "0.4",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&both.stderr);
+    assert!(!both.status.success(), "both flags at once were accepted");
+    assert!(stderr.contains("cannot be used with"), "{stderr}");
     std::fs::remove_file(&path).ok();
 }

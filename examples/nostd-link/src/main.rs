@@ -24,16 +24,21 @@ type Flown = MaybeSymmetrized<'static, AnyShape<'static>, 2100>;
 /// The validated blob index and the controller live in statics (.bss): no heap, and the stack
 /// only carries one tick's activations.
 /// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy, 2: the
-/// 5-frame trot-small).
-static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; 3] =
-    [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
-static mut CONTROLLER: [MaybeUninit<Controller<Flown, 30>>; 3] =
-    [MaybeUninit::uninit(), MaybeUninit::uninit(), MaybeUninit::uninit()];
+/// 5-frame trot-small, 3: trot-small marked to run symmetrized).
+static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; SLOTS] = [const { MaybeUninit::uninit() }; SLOTS];
+static mut CONTROLLER: [MaybeUninit<Controller<Flown, 30>>; SLOTS] =
+    [const { MaybeUninit::uninit() }; SLOTS];
+const SLOTS: usize = 4;
 
 /// The reduced 5-frame shape (`policies/go1-trot-small`, the first default), so the link proof
 /// covers every trained shape.
 static TROT_SMALL: &Aligned<[u8]> =
     &Aligned(*include_bytes!("../../../policies/go1-trot-small/policy.wtwb"));
+/// The same, marked `meta.inference` = 1 by build.rs: the slot runs it symmetrized.
+static TROT_SMALL_SYMMETRIZED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(
+    env!("OUT_DIR"),
+    "/trot-small-symmetrized.wtwb"
+)));
 
 core::arch::global_asm!(
     ".globl _start",
@@ -111,7 +116,11 @@ fn run(out: &mut Stdout) -> i32 {
     if code != 0 {
         return code;
     }
-    fly(out, 2, "5-frame trot-small policy", &TROT_SMALL.0)
+    let code = fly(out, 2, "5-frame trot-small policy", &TROT_SMALL.0);
+    if code != 0 {
+        return code;
+    }
+    fly(out, 3, "trot-small marked symmetrized", &TROT_SMALL_SYMMETRIZED.0)
 }
 
 /// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and
@@ -166,7 +175,11 @@ fn fly(out: &mut Stdout, k: usize, label: &str, bytes: &'static [u8]) -> i32 {
     let q = targets.q_des;
     let _ = writeln!(
         out,
-        "wtw-nostd-link: {label}: 50 ticks, ok={ok}, latent=({}, {}), q_des[FR]=({}, {}, {})",
+        "wtw-nostd-link: {label}: {}, 50 ticks, ok={ok}, latent=({}, {}), q_des[FR]=({}, {}, {})",
+        match inference {
+            Inference::AsTrained => "as trained",
+            Inference::Symmetrized => "symmetrized",
+        },
         Fixed4(latent[0]),
         Fixed4(latent[1]),
         Fixed4(q[0]),

@@ -683,6 +683,17 @@ fn teacher_from_policy_file(
     };
     let (adaptation, body) = (layers("adaptation."), layers("body."));
     let bad = |why: String| err(format!("kickstart teacher {}: {why}", path.display()));
+    // A teacher gives its raw network's means; a file marked to run symmetrized would teach
+    // something else than it flies, so it is refused rather than taught unlike its mark.
+    match wtw_core::symmetry::Inference::from_source(&file.source()) {
+        Ok(wtw_core::symmetry::Inference::AsTrained) => {}
+        Ok(wtw_core::symmetry::Inference::Symmetrized) => {
+            return Err(bad(
+                "marked meta.inference = 1 (symmetrized); a teacher runs as trained: give an unmarked copy".into(),
+            ))
+        }
+        Err(e) => return Err(bad(e.to_string())),
+    }
     let (Some(first), Some(last)) = (adaptation.first(), body.last()) else {
         return Err(bad(
             "not a policy export (no adaptation.0 / body.0 weights)".into(),
@@ -1159,7 +1170,8 @@ mod tests {
 
     /// A teacher read from a policy export computes the exported network's means: the trainer's
     /// own export of a one-frame model, read back, agrees with the model; a file with more
-    /// frames than the student's history, or one that is no policy, is refused.
+    /// frames than the student's history, one marked to run symmetrized, or one that is no
+    /// policy, is refused.
     #[test]
     fn a_teacher_from_a_policy_export_computes_its_means() {
         use crate::train::config::NetworkConfig;
@@ -1191,6 +1203,19 @@ mod tests {
         assert_eq!(want, got);
         let refused = teacher_from_policy_file(&path, FRAME_LEN, 99).unwrap_err();
         assert!(refused.contains("frames"), "{refused}");
+        // Marked to fly symmetrized, it would teach its raw means unlike its mark: refused.
+        let mut marked = model.export_policy().unwrap();
+        marked
+            .tensors
+            .push(wtw_core::symmetry::Inference::Symmetrized.to_tensor());
+        let marked_path = dir.join("marked.wtwb");
+        std::fs::write(
+            &marked_path,
+            wtw_core::weights::blob::to_vec(&marked.source()).unwrap(),
+        )
+        .unwrap();
+        let refused = teacher_from_policy_file(&marked_path, 5 * FRAME_LEN, 99).unwrap_err();
+        assert!(refused.contains("meta.inference"), "{refused}");
         std::fs::write(&path, b"not a blob").unwrap();
         assert!(teacher_from_policy_file(&path, 5 * FRAME_LEN, 99).is_err());
         let _ = std::fs::remove_dir_all(&dir);
