@@ -15,7 +15,8 @@ fn main() {
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("policy.wtwb");
     std::fs::write(out, blob).unwrap();
 
-    let small = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../policies/go1-trot-small/policy.wtwb");
+    let small =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../policies/go1-trot-small/policy.wtwb");
     println!("cargo:rerun-if-changed={}", small.display());
     let mut marked = OwnedTensors::from_file(&small).expect("trot-small");
     marked

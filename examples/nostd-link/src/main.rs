@@ -25,15 +25,17 @@ type Flown = MaybeSymmetrized<'static, AnyShape<'static>, 2100>;
 /// only carries one tick's activations.
 /// One of each per policy flown (0: the stand-in WTW shape, 1: the default policy, 2: the
 /// 5-frame trot-small, 3: trot-small marked to run symmetrized).
-static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; SLOTS] = [const { MaybeUninit::uninit() }; SLOTS];
+static mut BLOB_INDEX: [MaybeUninit<Blob<'static>>; SLOTS] =
+    [const { MaybeUninit::uninit() }; SLOTS];
 static mut CONTROLLER: [MaybeUninit<Controller<Flown, 30>>; SLOTS] =
     [const { MaybeUninit::uninit() }; SLOTS];
 const SLOTS: usize = 4;
 
 /// The reduced 5-frame shape (`policies/go1-trot-small`, the first default), so the link proof
 /// covers every trained shape.
-static TROT_SMALL: &Aligned<[u8]> =
-    &Aligned(*include_bytes!("../../../policies/go1-trot-small/policy.wtwb"));
+static TROT_SMALL: &Aligned<[u8]> = &Aligned(*include_bytes!(
+    "../../../policies/go1-trot-small/policy.wtwb"
+));
 /// The same, marked `meta.inference` = 1 by build.rs: the slot runs it symmetrized.
 static TROT_SMALL_SYMMETRIZED: &Aligned<[u8]> = &Aligned(*include_bytes!(concat!(
     env!("OUT_DIR"),
@@ -120,7 +122,12 @@ fn run(out: &mut Stdout) -> i32 {
     if code != 0 {
         return code;
     }
-    fly(out, 3, "trot-small marked symmetrized", &TROT_SMALL_SYMMETRIZED.0)
+    fly(
+        out,
+        3,
+        "trot-small marked symmetrized",
+        &TROT_SMALL_SYMMETRIZED.0,
+    )
 }
 
 /// 50 ticks with the policy in `bytes`; slot `k` of the statics holds its blob index and
