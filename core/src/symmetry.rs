@@ -259,20 +259,10 @@ impl Inference {
         }
     }
 
-    /// The file's word unless an operator's flag overrides it (`--symmetrize`,
-    /// `--as-trained`). The file is read first, so a malformed mark is refused whatever the
-    /// flags say.
-    pub fn resolve(
-        source: &dyn crate::weights::TensorSource<'_>,
-        forced: Option<Inference>,
-    ) -> Result<Self, crate::weights::WeightError> {
-        let file = Inference::from_source(source)?;
-        Ok(forced.unwrap_or(file))
-    }
-
     /// The two operator flags every runner has: `--symmetrize` forces the wrapper on,
     /// `--as-trained` off (the CLIs refuse both at once; here `symmetrize` wins), neither keeps
-    /// the file's word.
+    /// the file's word. A runner reads the file first ([`Inference::from_source`]) and applies
+    /// this after, so a flag overrides a well-formed mark, never a malformed one.
     pub fn forced(symmetrize: bool, as_trained: bool) -> Option<Inference> {
         match (symmetrize, as_trained) {
             (true, _) => Some(Inference::Symmetrized),
@@ -668,15 +658,14 @@ mod tests {
         let sym = SliceTensors {
             tensors: [one(META_INFERENCE, &[1.0])],
         };
-        let bad = SliceTensors {
-            tensors: [one(META_INFERENCE, &[0.5])],
-        };
-        assert_eq!(
-            Inference::resolve(&sym, Some(Inference::AsTrained)),
-            Ok(Inference::AsTrained)
-        );
-        assert_eq!(Inference::resolve(&sym, None), Ok(Inference::Symmetrized));
-        assert!(Inference::resolve(&bad, Some(Inference::Symmetrized)).is_err());
+        assert_eq!(Inference::from_source(&sym), Ok(Inference::Symmetrized));
+        // The flags: each forces its mode, neither keeps the file's word, and --symmetrize
+        // wins the pair the CLIs refuse. (A malformed mark is refused before any flag counts:
+        // hal-go1 `cli::a_malformed_inference_mark_is_refused_whatever_the_flags`.)
+        assert_eq!(Inference::forced(true, false), Some(Inference::Symmetrized));
+        assert_eq!(Inference::forced(false, true), Some(Inference::AsTrained));
+        assert_eq!(Inference::forced(false, false), None);
+        assert_eq!(Inference::forced(true, true), Some(Inference::Symmetrized));
         // A source that lists a tensor it cannot show: the mark could be that one.
         struct Holey;
         impl<'a> crate::weights::TensorSource<'a> for Holey {

@@ -409,14 +409,14 @@ fn run(a: &ArgMatches) -> Res {
             if a.get_one::<u32>("threads").copied().unwrap_or(1) != 1 {
                 return Err("--threads 2 splits the WTW-shape networks only".into());
             }
-            return run_symmetrized_or_not(a, trained, inference, options);
+            return run_with_inference(a, trained, inference, options);
         }
     };
     match a.get_one::<u32>("threads").copied().unwrap_or(1) {
-        1 => run_symmetrized_or_not(a, policy, inference, options),
+        1 => run_with_inference(a, policy, inference, options),
         2 => {
             let worker = wtw_core::mlp::threads::Worker::new()?;
-            run_symmetrized_or_not(a, policy.split_first_layers(&worker), inference, options)
+            run_with_inference(a, policy.split_first_layers(&worker), inference, options)
         }
         n => Err(format!("--threads {n}: expected 1 or 2").into()),
     }
@@ -425,7 +425,7 @@ fn run(a: &ArgMatches) -> Res {
 /// The policy run as its file says (`meta.inference`: as trained, or wrapped in the core's
 /// mirror-equivariant average `wtw_core::symmetry::Symmetrized`, the one `wtw-sim` flies), unless
 /// `--symmetrize` or `--as-trained` says otherwise.
-fn run_symmetrized_or_not<P: wtw_core::policy::Policy>(
+fn run_with_inference<P: wtw_core::policy::Policy>(
     a: &ArgMatches,
     policy: P,
     inference: wtw_core::symmetry::Inference,
@@ -463,8 +463,9 @@ fn inference_of(
         eprintln!("[wtw-go1] warning: the policy file has an unknown meta tensor {name} (ignored)");
     }
     let forced = Inference::forced(a.get_flag("symmetrize"), a.get_flag("as-trained"));
+    // The file first: a flag overrides a well-formed mark, never a malformed one.
     let file =
-        Inference::resolve(&body.source(), None).map_err(|e| format!("the policy file: {e}"))?;
+        Inference::from_source(&body.source()).map_err(|e| format!("the policy file: {e}"))?;
     if forced == Some(Inference::AsTrained) && file == Inference::Symmetrized {
         eprintln!("[wtw-go1] --as-trained: the policy file's mark (symmetrized) is overridden");
     }

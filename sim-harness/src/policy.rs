@@ -146,14 +146,12 @@ impl TrainingCondition {
     }
 }
 
-/// What a symmetrized policy's label ends with.
-const SYMMETRIZED_LABEL: &str = " (symmetrized)";
-
 /// Weights a [`Go1Policy::Trained`] borrows from; keep it alive while the policy runs.
 pub struct PolicyWeights {
     pub adaptation: OwnedTensors,
     pub body: OwnedTensors,
-    /// What the user asked for, for reports.
+    /// What the user named (`default` or a path), for reports ([`PolicySpec::label`] adds the
+    /// inference).
     pub label: String,
     /// What the file says it was trained under (`None`: it does not say).
     pub trained: Option<TrainingCondition>,
@@ -217,7 +215,10 @@ impl PolicySpec {
         };
         // Check now that the networks build, so errors surface before a run starts.
         weights.policy()?;
-        Ok(PolicySpec::Files(weights).symmetrized(Some(inference)))
+        Ok(PolicySpec::Files(PolicyWeights {
+            inference,
+            ..weights
+        }))
     }
 
     /// The same policy run mirror-equivariant or not (`Inference::forced` of `--symmetrize`
@@ -226,14 +227,7 @@ impl PolicySpec {
     /// `zero` is symmetric already and stays as it is.
     pub fn symmetrized(mut self, forced: Option<Inference>) -> Self {
         if let (PolicySpec::Files(w), Some(want)) = (&mut self, forced) {
-            if want != w.inference {
-                w.inference = want;
-                if want == Inference::Symmetrized {
-                    w.label.push_str(SYMMETRIZED_LABEL);
-                } else if let Some(base) = w.label.strip_suffix(SYMMETRIZED_LABEL) {
-                    w.label = base.to_string();
-                }
-            }
+            w.inference = want;
         }
         self
     }
@@ -259,10 +253,14 @@ impl PolicySpec {
         }
     }
 
-    pub fn label(&self) -> &str {
+    /// What the user named, with " (symmetrized)" when it runs so.
+    pub fn label(&self) -> String {
         match self {
-            PolicySpec::Zero => "zero",
-            PolicySpec::Files(w) => &w.label,
+            PolicySpec::Zero => "zero".into(),
+            PolicySpec::Files(w) if w.inference == Inference::Symmetrized => {
+                format!("{} (symmetrized)", w.label)
+            }
+            PolicySpec::Files(w) => w.label.clone(),
         }
     }
 
