@@ -15,9 +15,12 @@
 # conditions (the training condition, 20 and 40 ms action delay, PD) and three seeds
 # (SCENARIO_SEEDS), with the falls named:
 # exports 50 iterations apart swing between falling and not (docs/training.md, legs K9-K10);
-# and how many of 16 speed runs (each gait commanded 1 and 2 m/s, 10 s, seed 0, at the training
-# condition from eval's power.csv and under PD) end without a fall, the falls named: leg K12's
-# 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed;
+# and how many speed runs end without a fall, the falls named with their count of seeds: each
+# gait commanded −1, 1, 1.5, 2 and 3.5 m/s (the remote's full stick), 10 s, at the training
+# condition, 40 ms action delay and PD, seeds SPEED_SEEDS (default 0–2; 180 runs). Leg K12's
+# 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed,
+# and seed 0 alone hid falls that other seeds have: K28's 750 trots at 2 m/s through in seed 1
+# and falls in seeds 0 and 5 (docs/training.md, "Leg K29");
 # and per gait the mean vx and r_cf at 2 Hz for a 1 m/s command (10 s, the training condition):
 # the low end of the frequency range, where leg K19's exports bounded in place and
 # `figure2-walk` fell (its bound at 2 Hz and 1 m/s).
@@ -34,6 +37,7 @@ mkdir -p "$out"
 # export that falls in a third of the seeds pass as fall-free: leg K19's 1750 ran figure2-walk
 # at the training condition through in seed 0 and fell in seeds 3 and 5.
 SCENARIO_SEEDS=${SCENARIO_SEEDS:-0 1 2}
+SPEED_SEEDS=${SPEED_SEEDS:-0 1 2}
 echo "| export | goals met | mean r_vx | mean r_cf | trot vx / r_cf | pronk vx / r_cf | pace vx / r_cf | bound vx / r_cf | worst zero-command \|vx\| | trot vx at 1 / 2 m/s | trot height [m] | yaw slope trot / pronk / pace / bound | scenarios without a fall | speed runs without a fall | 2 Hz at 1 m/s: vx / r_cf trot, pronk, pace, bound |"
 echo "|---|---:|---:|---:|---|---|---|---|---:|---|---:|---|---|---|---|"
 for p in "$@"; do
@@ -52,10 +56,15 @@ for p in "$@"; do
   done
   : >"$out/$name/speed.txt"
   for g in trot pronk pace bound; do
-    for v in 1 2; do
-      surv=$(sim_policy run "$p" --scenario "$g" --vx "$v" --actuator pd --seconds 10 --json \
-        2>/dev/null | run_survival)
-      echo "$g $v pd $surv" >>"$out/$name/speed.txt"
+    for v in -1 1 1.5 2 3.5; do
+      for c in "train:" "40ms:--action-delay-ms 40" "pd:--actuator pd"; do
+        for seed in $SPEED_SEEDS; do
+          # shellcheck disable=SC2086 # the condition's flags split on purpose
+          surv=$(sim_policy run "$p" --scenario "$g" --vx "$v" ${c#*:} --seconds 10 --seed "$seed" \
+            --json 2>/dev/null | run_survival)
+          echo "$g $v ${c%%:*} $surv" >>"$out/$name/speed.txt"
+        done
+      done
     done
   done
   : >"$out/$name/slow.txt"
@@ -96,11 +105,14 @@ def slope(g):
 runs = [l.split() for l in open(f"{d}/scenarios.txt").read().splitlines()]
 falls = [f"{s} {c} {seed} {float(v):.2f}" for s, c, seed, v in runs if float(v) < 1.0]
 scen = f"{len(runs) - len(falls)} of {len(runs)}" + (f" ({', '.join(falls)})" if falls else "")
-speed = [(p["gait"], p["vx"], "train", p["survival"]) for p in power
-         if float(p["vx"]) in (1, 2) and float(p["freq"]) == 3 and float(p["height"]) == 0]
-speed += [tuple(l.split()) for l in open(f"{d}/speed.txt").read().splitlines()]
-speed_falls = [f"{g} {v} {c} {float(x):.2f}" for g, v, c, x in speed if float(x) < 1.0]
-fast = f"{len(speed) - len(speed_falls)} of {len(speed)}" + (f" ({', '.join(speed_falls)})" if speed_falls else "")
+speed = [tuple(l.split()) for l in open(f"{d}/speed.txt").read().splitlines()]
+fell = {}
+for g, v, c, x in speed:
+    if float(x) < 1.0:
+        fell[(g, v, c)] = fell.get((g, v, c), 0) + 1
+n_fell = sum(fell.values())
+fast = f"{len(speed) - n_fell} of {len(speed)}" + (
+    f" ({', '.join(f'{g} {v} {c} ×{n}' for (g, v, c), n in fell.items())})" if fell else "")
 slow = [l.split() for l in open(f"{d}/slow.txt").read().splitlines()]
 slow = ", ".join(f"{float(v):.2f} / {float(c):.2f}" + ("" if float(x) >= 1.0 else f" (falls {float(x):.2f})")
                  for _, v, c, x in slow)

@@ -5,15 +5,36 @@ use crate::mlp::{Activation, Kernel, MlpError, Network, Storage, WtwAdaptation, 
 use crate::types::NUM_JOINTS;
 use crate::weights::{load_network, module_prefix, TensorSource, WeightError};
 
-/// Longest latent a policy may report.
-pub const MAX_LATENT: usize = 4;
+/// Longest latent a policy may report: [`LATENT_WITH_VELOCITY`].
+pub const MAX_LATENT: usize = LATENT_WITH_VELOCITY;
+
+/// The latent of a module that also estimates the body velocity (the paper's estimator:
+/// "body velocity and friction"; the published module estimates friction and restitution
+/// only): [friction, restitution, vx, vy, vz], the velocity in the body frame ×
+/// [`BODY_VELOCITY_SCALE`] (`sim-harness` trains it, `network.estimate_body_velocity`).
+pub const LATENT_WITH_VELOCITY: usize = 5;
+
+/// Scale of the estimated body velocity in the latent: 2.0, the observation's scale of the vx
+/// and vy commands (`obs_scales.lin_vel`), so the network compares the two on one scale.
+pub const BODY_VELOCITY_SCALE: f32 = 2.0;
+
+/// The latent's entry that a left–right mirror negates (the lateral velocity, `vy`), for a
+/// latent of `len` values: friction and restitution are mirror-invariant, as are vx and vz.
+pub fn latent_mirror_sign(index: usize, len: usize) -> f32 {
+    if len == LATENT_WITH_VELOCITY && index == 3 {
+        -1.0
+    } else {
+        1.0
+    }
+}
 
 /// One inference result.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PolicyOutput {
     /// Raw network outputs (before clipping), policy joint order.
     pub actions: [f32; NUM_JOINTS],
-    /// The adaptation module's estimate (WTW: normalised friction, restitution).
+    /// The adaptation module's estimate (WTW: normalised friction, restitution; a
+    /// velocity-estimating module adds vx, vy, vz: [`LATENT_WITH_VELOCITY`]).
     pub latent: [f32; MAX_LATENT],
     pub latent_len: usize,
 }
@@ -276,8 +297,22 @@ pub type Small15Policy<'a, W = f32> = AdaptedPolicy<
     1052,
 >;
 
+/// The multi-gait configuration with a velocity estimate: [`Small15Policy`]'s layers, the
+/// adaptation module estimating the body velocity too ([`LATENT_WITH_VELOCITY`]): adaptation
+/// 1050 → 64 → 32 → 5, body 1055 → 128 → 128 → 64 → 12, ELU. The policy cannot observe how fast
+/// it moves (no velocity in the observation), and the campaign's exports creep at a zero
+/// command; a supervised estimate is what the paper's estimator gives its policy.
+pub type Small15VelPolicy<'a, W = f32> = AdaptedPolicy<
+    crate::mlp::Mlp3<'a, 1050, 64, 32, 5, W>,
+    crate::mlp::Mlp4<'a, 1055, 128, 128, 64, 12, W>,
+    1050,
+    5,
+    1055,
+>;
+
 /// Every policy shape the WTW 30-frame controller runs: the published one, or one the project's
-/// trainer exports (on the newest 5 or 15 frames). Chosen by the tensors' shapes at load time,
+/// trainer exports (on the newest 5 or 15 frames, the latter with or without a velocity
+/// estimate). Chosen by the tensors' shapes at load time,
 /// so a blob says its own shape and each variant is a fixed-size type (no heap).
 #[derive(Clone, Copy, Debug)]
 #[allow(clippy::large_enum_variant)] // copied once per run, never per tick
@@ -285,6 +320,7 @@ pub enum AnyShape<'a> {
     Wtw(WtwPolicy<'a>),
     Small(RecentFrames<SmallPolicy<'a>, 2100>),
     Small15(RecentFrames<Small15Policy<'a>, 2100>),
+    Small15Vel(RecentFrames<Small15VelPolicy<'a>, 2100>),
 }
 
 /// No shape fits: why not, for each.
@@ -293,14 +329,16 @@ pub struct NoShapeFits {
     pub wtw: WeightError,
     pub small: WeightError,
     pub small15: WeightError,
+    pub small15_velocity: WeightError,
 }
 
 impl core::fmt::Display for NoShapeFits {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(
             f,
-            "not the WTW shape ({}), the small 5-frame shape ({}) nor the 15-frame shape ({})",
-            self.wtw, self.small, self.small15
+            "not the WTW shape ({}), the small 5-frame shape ({}), the 15-frame shape ({}) nor \
+             the 15-frame shape with a velocity estimate ({})",
+            self.wtw, self.small, self.small15, self.small15_velocity
         )
     }
 }
@@ -321,12 +359,17 @@ impl<'a> AnyShape<'a> {
             Ok(p) => return Ok(AnyShape::Small(RecentFrames(p))),
             Err(e) => e,
         };
-        Small15Policy::<f32>::load_modules(adaptation, body)
-            .map(|p| AnyShape::Small15(RecentFrames(p)))
-            .map_err(|small15| NoShapeFits {
+        let small15 = match Small15Policy::<f32>::load_modules(adaptation, body) {
+            Ok(p) => return Ok(AnyShape::Small15(RecentFrames(p))),
+            Err(e) => e,
+        };
+        Small15VelPolicy::<f32>::load_modules(adaptation, body)
+            .map(|p| AnyShape::Small15Vel(RecentFrames(p)))
+            .map_err(|small15_velocity| NoShapeFits {
                 wtw,
                 small,
                 small15,
+                small15_velocity,
             })
     }
 
@@ -335,8 +378,13 @@ impl<'a> AnyShape<'a> {
         match self {
             AnyShape::Wtw(_) => 30,
             AnyShape::Small(_) => SMALL_FRAMES,
-            AnyShape::Small15(_) => SMALL15_FRAMES,
+            AnyShape::Small15(_) | AnyShape::Small15Vel(_) => SMALL15_FRAMES,
         }
+    }
+
+    /// Whether the adaptation module estimates the body velocity ([`LATENT_WITH_VELOCITY`]).
+    pub fn estimates_velocity(&self) -> bool {
+        matches!(self, AnyShape::Small15Vel(_))
     }
 }
 
@@ -348,6 +396,7 @@ impl Policy for AnyShape<'_> {
             AnyShape::Wtw(p) => p.infer(history, out),
             AnyShape::Small(p) => p.infer(history, out),
             AnyShape::Small15(p) => p.infer(history, out),
+            AnyShape::Small15Vel(p) => p.infer(history, out),
         }
     }
 
@@ -356,6 +405,7 @@ impl Policy for AnyShape<'_> {
             AnyShape::Wtw(p) => p.warm(),
             AnyShape::Small(p) => p.warm(),
             AnyShape::Small15(p) => p.warm(),
+            AnyShape::Small15Vel(p) => p.warm(),
         }
     }
 }

@@ -199,8 +199,11 @@ impl<P: crate::policy::Policy, const HIST: usize> crate::policy::Policy
         for (a, b) in out.actions.iter_mut().zip(back) {
             *a = 0.5 * (*a + b);
         }
-        for (a, b) in out.latent.iter_mut().zip(at_mirror.latent) {
-            *a = 0.5 * (*a + b);
+        // The latent is reported in the world of `history`: the estimate at the mirror is
+        // mirrored back (its lateral velocity negated) before the two are averaged.
+        let len = out.latent_len;
+        for (k, (a, b)) in out.latent.iter_mut().zip(at_mirror.latent).enumerate() {
+            *a = 0.5 * (*a + crate::policy::latent_mirror_sign(k, len) * b);
         }
         Ok(())
     }
@@ -553,8 +556,11 @@ mod tests {
             for (j, a) in out.actions.iter_mut().enumerate() {
                 *a = 0.1 * j as f32 + h.iter().enumerate().map(|(k, x)| w(j, k) * x).sum::<f32>();
             }
-            out.latent[0] = h.iter().enumerate().map(|(k, x)| w(99, k) * x).sum();
-            out.latent_len = 1;
+            // A latent with a velocity estimate ([friction, restitution, vx, vy, vz]).
+            for (l, v) in out.latent.iter_mut().enumerate() {
+                *v = h.iter().enumerate().map(|(k, x)| w(99 + l, k) * x).sum();
+            }
+            out.latent_len = crate::policy::LATENT_WITH_VELOCITY;
             Ok(())
         }
     }
@@ -571,7 +577,8 @@ mod tests {
 
     /// ½(π(h) + M·π(M·h)) answers the mirrored history with the mirrored action, for a policy that
     /// does not (checked first, so the test cannot pass on a policy symmetric by accident), and
-    /// keeps the mirror-invariant latent the same at both.
+    /// reports the latent of the mirrored history mirrored: the same friction, restitution, vx
+    /// and vz, the lateral velocity negated.
     #[test]
     fn a_symmetrized_policy_answers_the_mirror_with_the_mirror() {
         use crate::policy::{Policy, PolicyOutput};
@@ -602,8 +609,24 @@ mod tests {
                     expected[j]
                 );
             }
-            assert!((out.latent[0] - out_m.latent[0]).abs() < 1e-3);
-            assert_eq!(out.latent_len, 1);
+            assert_eq!(out.latent_len, crate::policy::LATENT_WITH_VELOCITY);
+            let (mut raw_latent_mirrors, mut vy_changes) = (false, false);
+            for k in 0..crate::policy::LATENT_WITH_VELOCITY {
+                let sign = if k == 3 { -1.0 } else { 1.0 };
+                assert!(
+                    (out_m.latent[k] - sign * out.latent[k]).abs() < 1e-3,
+                    "latent {k}: {} vs {}",
+                    out_m.latent[k],
+                    sign * out.latent[k]
+                );
+                raw_latent_mirrors |= (raw_m.latent[k] - sign * raw.latent[k]).abs() > 0.1;
+                vy_changes |= k == 3 && out.latent[k].abs() > 1e-2;
+            }
+            assert!(
+                raw_latent_mirrors,
+                "the test latent is symmetric by accident"
+            );
+            assert!(vy_changes, "a zero vy cannot tell its sign");
         }
     }
 

@@ -2,7 +2,9 @@
 //! example, `wtw-go1` and `wtw-sim` all call) and runs on the newest frames of the 30-frame
 //! history. The networks are checked against a plain f64 MLP written here, not the core's kernels.
 
-use wtw_core::policy::{AnyShape, Policy, PolicyOutput, SMALL15_FRAMES, SMALL_FRAMES};
+use wtw_core::policy::{
+    AnyShape, Policy, PolicyOutput, LATENT_WITH_VELOCITY, SMALL15_FRAMES, SMALL_FRAMES,
+};
 use wtw_core::weights::blob::Blob;
 use wtw_core::weights::owned::{OwnedTensor, OwnedTensors};
 use wtw_core::weights::Shape;
@@ -73,12 +75,13 @@ fn mlp_f64(t: &OwnedTensors, prefix: &str, input: &[f64]) -> Vec<f64> {
     x
 }
 
-/// A trainer-style blob: `adaptation.*` and `body.*` in one file, `frames` of history.
-fn trained_blob(frames: usize, seed: u64) -> OwnedTensors {
+/// A trainer-style blob: `adaptation.*` and `body.*` in one file, `frames` of history, a
+/// latent of `latent` values.
+fn trained_blob(frames: usize, latent: usize, seed: u64) -> OwnedTensors {
     let mut rng = Lcg(seed);
     let hist = frames * FRAME;
-    let mut t = mlp("adaptation.", &[hist, 64, 32, 2], &mut rng);
-    t.extend(mlp("body.", &[hist + 2, 128, 128, 64, 12], &mut rng));
+    let mut t = mlp("adaptation.", &[hist, 64, 32, latent], &mut rng);
+    t.extend(mlp("body.", &[hist + latent, 128, 128, 64, 12], &mut rng));
     t
 }
 
@@ -87,21 +90,25 @@ fn history(seed: u64) -> Vec<f32> {
     (0..30 * FRAME).map(|_| rng.next(1.5)).collect()
 }
 
-fn check_shape(frames: usize) {
-    let tensors = trained_blob(frames, 7 + frames as u64);
+fn check_shape(frames: usize, latent: usize) {
+    let tensors = trained_blob(frames, latent, 7 + frames as u64);
     // Through the blob bytes, as the C ABI and the firmware read it (in place, no copy).
     let bytes = tensors.to_blob().unwrap();
     let blob = Blob::parse(&bytes).unwrap();
     let policy = AnyShape::load_modules(&blob, &blob).unwrap();
     assert_eq!(policy.frames(), frames);
-    match (frames, &policy) {
-        (SMALL_FRAMES, AnyShape::Small(_)) | (SMALL15_FRAMES, AnyShape::Small15(_)) => {}
-        _ => panic!("{frames} frames loaded as {policy:?}"),
+    match (frames, latent, &policy) {
+        (SMALL_FRAMES, 2, AnyShape::Small(_))
+        | (SMALL15_FRAMES, 2, AnyShape::Small15(_))
+        | (SMALL15_FRAMES, LATENT_WITH_VELOCITY, AnyShape::Small15Vel(_)) => {}
+        _ => panic!("{frames} frames, latent {latent} loaded as {policy:?}"),
     }
+    assert_eq!(policy.estimates_velocity(), latent == LATENT_WITH_VELOCITY);
 
     let h = history(frames as u64);
     let mut out = PolicyOutput::default();
     policy.infer(&h, &mut out).unwrap();
+    assert_eq!(out.latent().len(), latent);
 
     // Reference: the newest `frames` frames (the tail of the oldest-first window).
     let newest: Vec<f64> = h[(30 - frames) * FRAME..]
@@ -136,27 +143,35 @@ fn check_shape(frames: usize) {
 
 #[test]
 fn five_frame_exports_load_and_read_the_newest_frames() {
-    check_shape(SMALL_FRAMES);
+    check_shape(SMALL_FRAMES, 2);
 }
 
 #[test]
 fn fifteen_frame_exports_load_and_read_the_newest_frames() {
-    check_shape(SMALL15_FRAMES);
+    check_shape(SMALL15_FRAMES, 2);
+}
+
+#[test]
+fn fifteen_frame_exports_with_a_velocity_estimate_load_and_read_the_newest_frames() {
+    check_shape(SMALL15_FRAMES, LATENT_WITH_VELOCITY);
 }
 
 #[test]
 fn a_shape_the_core_has_no_type_for_is_refused_with_each_reason() {
     // 10 frames: the trainer can train it, the core has no fixed-size type for it.
-    let bytes = trained_blob(10, 3).to_blob().unwrap();
+    let bytes = trained_blob(10, 2, 3).to_blob().unwrap();
     let blob = Blob::parse(&bytes).unwrap();
     let err = AnyShape::load_modules(&blob, &blob).unwrap_err();
     let text = err.to_string();
     assert!(
-        text.contains("WTW shape") && text.contains("5-frame") && text.contains("15-frame"),
+        text.contains("WTW shape")
+            && text.contains("5-frame")
+            && text.contains("15-frame")
+            && text.contains("velocity estimate"),
         "{text}"
     );
     // The history length is what fails, for every shape.
-    for e in [err.wtw, err.small, err.small15] {
+    for e in [err.wtw, err.small, err.small15, err.small15_velocity] {
         assert!(
             matches!(e, wtw_core::weights::WeightError::ShapeMismatch { .. }),
             "{e:?}"

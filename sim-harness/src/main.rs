@@ -720,6 +720,9 @@ fn print_table(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) {
     row("deadline misses", format!("{}", t.deadline_misses));
     row("dropped ticks", format!("{}", t.dropped_ticks));
     row("clamped-cmd ticks", format!("{}", r.clamped_ticks));
+    if let Some(e) = r.velocity_estimate_rms_m_s {
+        row("v estimate rms [m/s]", format!("{e:.3}"));
+    }
     outln!("+----------------------+------------+");
     if let Some(at) = r.fell_at {
         outln!(
@@ -763,6 +766,7 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
         "deadline_misses": t.deadline_misses,
         "dropped_ticks": t.dropped_ticks,
         "clamped_ticks": r.clamped_ticks,
+        "velocity_estimate_rms_m_s": r.velocity_estimate_rms_m_s,
         "fell_at": r.fell_at,
         "fault": r.fault,
     })

@@ -127,6 +127,10 @@ pub struct RunResult {
     pub clamped_ticks: u64,
     /// The action delay the run simulated [s].
     pub action_delay_s: f64,
+    /// For a policy whose adaptation module estimates the body velocity
+    /// (`wtw_core::policy::LATENT_WITH_VELOCITY`): the RMS error of its vx and vy estimates
+    /// against the simulator's [m/s], over the ticks it ran. `None` for other policies.
+    pub velocity_estimate_rms_m_s: Option<f64>,
     #[serde(skip)]
     pub trace: Vec<TraceTick>,
     #[serde(skip)]
@@ -228,6 +232,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     );
     let mut timing = Timing::default();
     let mut clamped_ticks = 0;
+    let (mut estimate_sq, mut estimates) = (0.0f64, 0u64);
     let mut fell_at = None;
 
     let mut recorder = match &cfg.video {
@@ -261,6 +266,8 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         sim.control_period();
         phys_us.push(t0.elapsed().as_secs_f64() * 1e6);
         let truth = sim.truth();
+        // The state the next tick observes, which its velocity estimate is about.
+        let observed_velocity = [truth.base_lin_vel_body[0], truth.base_lin_vel_body[1]];
 
         let clamped = clamp_command(&GO1_WTW, &cmd).map(|c| c.0).unwrap_or(cmd);
         let measured = truth.foot_force.map(|f| f > CONTACT_FORCE_N);
@@ -342,6 +349,12 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         if report.clamped_commands.any() {
             clamped_ticks += 1;
         }
+        if let [_, _, vx, vy, _] = report.policy.latent() {
+            let scale = wtw_core::policy::BODY_VELOCITY_SCALE as f64;
+            estimate_sq += (*vx as f64 / scale - observed_velocity[0]).powi(2)
+                + (*vy as f64 / scale - observed_velocity[1]).powi(2);
+            estimates += 2;
+        }
         desired = sdk_feet(report.desired_contacts);
         if controller.fault().is_some() {
             // A latched fault puts the robot down (damping): the run ends there.
@@ -371,6 +384,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         fell_at,
         fault: controller.fault().map(|f| format!("{f:?}")),
         clamped_ticks,
+        velocity_estimate_rms_m_s: (estimates > 0).then(|| (estimate_sq / estimates as f64).sqrt()),
         action_delay_s: delay,
         trace,
     })

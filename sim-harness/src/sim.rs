@@ -646,6 +646,16 @@ impl RobotSim {
         self.data.model_opt_mut().gravity = g;
     }
 
+    /// The trunk's linear velocity in its own frame [m/s] (the velocity-tracking rewards', and
+    /// what a velocity-estimating adaptation module is taught to estimate).
+    pub fn base_lin_vel_body(&self) -> [f64; 3] {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        rotate_inverse(
+            [qpos[3], qpos[4], qpos[5], qpos[6]],
+            [qvel[0], qvel[1], qvel[2]],
+        )
+    }
+
     /// Everything the training rewards and terminations read, at this instant.
     pub fn train_state(&self) -> TrainState {
         let (q, qd) = self.joint_state();
@@ -655,7 +665,7 @@ impl RobotSim {
         let mut s = TrainState {
             base_pos: [qpos[0], qpos[1], qpos[2]],
             quat,
-            lin_vel_body: rotate_inverse(quat, [qvel[0], qvel[1], qvel[2]]),
+            lin_vel_body: self.base_lin_vel_body(),
             ang_vel_body: [qvel[3], qvel[4], qvel[5]],
             qd,
             q,

@@ -440,3 +440,60 @@ fn kickstart_trains_towards_a_teacher_and_refuses_a_bad_one() {
     assert!(!ok && stderr.contains("kickstart teacher"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `network.estimate_body_velocity` end to end: a 15-frame run without the estimate is
+/// continued with it (`--init-from` widens the networks and says so), trains, resumes, and
+/// exports a policy the core loads as the velocity-estimating shape, whose estimate
+/// `wtw-sim run` scores against the simulator's velocity; the plain export reports none.
+#[test]
+fn a_velocity_estimating_run_widens_trains_and_exports_a_runnable_policy() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-vel-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifteen = |name: &str, velocity: bool, iterations: u64| {
+        let text = std::fs::read_to_string(tiny_config(&dir, iterations))
+            .unwrap()
+            .replace("\"history_frames\": 5", "\"history_frames\": 15")
+            .replace(
+                "\"adaptation_hidden\": [64, 32]",
+                &format!("\"adaptation_hidden\": [64, 32], \"estimate_body_velocity\": {velocity}"),
+            );
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let plain = dir.join("plain");
+    let (ok, _, stderr) = train_no_eval(&fifteen("plain.json", false, 1), &plain, &[]);
+    assert!(ok, "{stderr}");
+    let velocity = dir.join("velocity");
+    let velocity_config = fifteen("velocity.json", true, 2);
+    let (ok, _, stderr) = train_no_eval(
+        &velocity_config,
+        &velocity,
+        &["--init-from", plain.to_str().unwrap()],
+    );
+    assert!(ok, "{stderr}");
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(velocity.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert!(
+        state["init_from"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("widened"),
+        "{state}"
+    );
+    let more = fifteen("velocity-3.json", true, 3);
+    let (ok, _, stderr) = train_no_eval(&more, &velocity, &["--resume"]);
+    assert!(ok, "{stderr}");
+    let blob = std::fs::read(velocity.join("policy.wtwb")).unwrap();
+    let tensors = wtw_core::weights::blob::Blob::parse(&blob).unwrap();
+    let policy = wtw_core::policy::AnyShape::load_modules(&tensors, &tensors).unwrap();
+    assert!(policy.estimates_velocity(), "{policy:?}");
+    let rms = run_json(&velocity.join("policy.wtwb"), "1", &[])["velocity_estimate_rms_m_s"]
+        .as_f64()
+        .expect("a velocity-estimating policy's run scores its estimate");
+    assert!(rms.is_finite() && rms >= 0.0, "{rms}");
+    assert!(run_json(&plain.join("policy.wtwb"), "1", &[])["velocity_estimate_rms_m_s"].is_null());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -345,6 +345,24 @@ pub struct NetworkConfig {
     pub critic_hidden: Vec<usize>,
     pub adaptation_hidden: Vec<usize>,
     pub init_std: f64,
+    /// The adaptation module also estimates the body velocity (the paper's estimator; the
+    /// published module estimates friction and restitution only), taught by regression on the
+    /// simulator's, which the critic sees too: the policy observes no velocity and the
+    /// campaign's exports creep at a zero command. Exported as the core's `Small15Vel` shape
+    /// (15 frames only). Off by default.
+    pub estimate_body_velocity: bool,
+}
+
+impl NetworkConfig {
+    /// Values of privileged observation: the adaptation module's output and the critic's extra
+    /// input (`train::env::PRIVILEGED_LEN`, or `PRIVILEGED_WITH_VELOCITY`).
+    pub fn privileged_len(&self) -> usize {
+        if self.estimate_body_velocity {
+            crate::train::env::PRIVILEGED_WITH_VELOCITY
+        } else {
+            crate::train::env::PRIVILEGED_LEN
+        }
+    }
 }
 
 /// The exportable (history frames, actor hidden sizes, adaptation hidden sizes): the core's
@@ -365,6 +383,7 @@ impl Default for NetworkConfig {
             critic_hidden: vec![512, 256, 128],
             adaptation_hidden: vec![256, 128],
             init_std: 1.0,
+            estimate_body_velocity: false,
         }
     }
 }
@@ -574,6 +593,12 @@ impl TrainConfig {
                 "network.history_frames, actor_hidden and adaptation_hidden must be a shape the \
                  core loads: 5 or 15 frames with [128, 128, 64] and [64, 32], or 30 frames with \
                  [512, 256, 128] and [256, 128]",
+            );
+        }
+        if n.estimate_body_velocity && n.history_frames != 15 {
+            return e(
+                "network.estimate_body_velocity needs 15 history frames: the core's only shape \
+                 with a velocity estimate is Small15Vel",
             );
         }
         let nets = [
@@ -957,6 +982,23 @@ mod tests {
             k28, k27,
             "strong-symmetry.json differs from K27's elsewhere"
         );
+        // Leg K29: K28's config, started from K28's export 750 (a start point, not a setting),
+        // with its own wall limit.
+        let k28 = shipped("strong-symmetry.json");
+        let mut k29 = shipped("from-750.json");
+        assert_ne!(k29.run.max_wall_s, k28.run.max_wall_s);
+        k29.run = k28.run.clone();
+        assert_eq!(k29, k28, "from-750.json differs from K28's elsewhere");
+        // Leg K30: K28's with the adaptation module estimating the body velocity too.
+        let mut k30 = shipped("velocity-estimate.json");
+        assert!(k30.network.estimate_body_velocity && !k28.network.estimate_body_velocity);
+        assert_eq!(k30.network.privileged_len(), 5);
+        k30.network.estimate_body_velocity = false;
+        k30.run = k28.run.clone();
+        assert_eq!(
+            k30, k28,
+            "velocity-estimate.json differs from K28's elsewhere"
+        );
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1043,13 +1085,21 @@ mod tests {
     /// Each shape the trainer may export loads in the core's `AnyShape`, as the frames it says.
     #[test]
     fn every_deployable_shape_loads_in_the_core() {
-        for (frames, actor, adaptation) in DEPLOYABLE_SHAPES {
+        let velocity = [(15, true)];
+        let shapes = DEPLOYABLE_SHAPES.iter().map(|s| (*s, false)).chain(
+            DEPLOYABLE_SHAPES
+                .iter()
+                .filter(|s| velocity.contains(&(s.0, true)))
+                .map(|s| (*s, true)),
+        );
+        for ((frames, actor, adaptation), estimate_body_velocity) in shapes {
             let network = NetworkConfig {
                 history_frames: frames,
                 actor_hidden: actor.to_vec(),
                 critic_hidden: vec![16],
                 adaptation_hidden: adaptation.to_vec(),
                 init_std: 1.0,
+                estimate_body_velocity,
             };
             let model = crate::train::ppo::ActorCritic::new(frames * 70, &network, 1).unwrap();
             let export = model.export_policy().unwrap();
@@ -1057,7 +1107,15 @@ mod tests {
                 wtw_core::policy::AnyShape::load_modules(&export.source(), &export.source())
                     .unwrap_or_else(|e| panic!("{frames} frames: {e}"));
             assert_eq!(policy.frames(), frames);
+            assert_eq!(policy.estimates_velocity(), estimate_body_velocity);
         }
+        // The velocity estimate exists in the core for 15 frames only.
+        let text = r#"{"network": {"history_frames": 5, "actor_hidden": [128, 128, 64],
+                       "critic_hidden": [16], "adaptation_hidden": [64, 32],
+                       "estimate_body_velocity": true}}"#;
+        assert!(TrainConfig::from_json(text)
+            .unwrap_err()
+            .contains("needs 15 history frames"));
         // One hidden size off is refused before any training.
         let text = r#"{"network": {"history_frames": 15, "actor_hidden": [128, 128, 32],
                        "critic_hidden": [16], "adaptation_hidden": [64, 32]}}"#;

@@ -18,8 +18,11 @@ use wtw_core::policy::{Policy, PolicyOutput};
 use wtw_core::types::{Command, NUM_JOINTS};
 use wtw_core::{Controller, ControllerOptions, Fault, GO1_WTW};
 
-/// Values of privileged observation: normalised friction and restitution.
+/// Values of privileged observation: normalised friction and restitution (`training.md` § 8).
 pub const PRIVILEGED_LEN: usize = 2;
+/// With `network.estimate_body_velocity`: friction, restitution and the body-frame velocity ×
+/// [`wtw_core::policy::BODY_VELOCITY_SCALE`] (the core's `LATENT_WITH_VELOCITY` layout).
+pub const PRIVILEGED_WITH_VELOCITY: usize = wtw_core::policy::LATENT_WITH_VELOCITY;
 const NUM_TERMS: usize = TERM_NAMES.len();
 
 /// The controller's policy slot during training: the learner computes the actions, so this
@@ -240,12 +243,18 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         Ok(())
     }
 
-    /// The critic's privileged observation (`training.md` § 8): [(μ − 0.5)·2, (e − 0.5)·2].
-    pub fn privileged(&self) -> [f32; PRIVILEGED_LEN] {
-        [
-            ((self.friction - 0.5) * 2.0) as f32,
-            ((self.restitution - 0.5) * 2.0) as f32,
-        ]
+    /// The critic's privileged observation and the adaptation module's target (`training.md`
+    /// § 8): [(μ − 0.5)·2, (e − 0.5)·2], and when `out` has room for
+    /// [`PRIVILEGED_WITH_VELOCITY`] values the body-frame velocity × `BODY_VELOCITY_SCALE`.
+    pub fn privileged(&self, out: &mut [f32]) {
+        out[0] = ((self.friction - 0.5) * 2.0) as f32;
+        out[1] = ((self.restitution - 0.5) * 2.0) as f32;
+        if out.len() == PRIVILEGED_WITH_VELOCITY {
+            let v = self.sim.base_lin_vel_body();
+            for (o, v) in out[PRIVILEGED_LEN..].iter_mut().zip(v) {
+                *o = v as f32 * wtw_core::policy::BODY_VELOCITY_SCALE;
+            }
+        }
     }
 
     pub fn gait(&self) -> usize {
@@ -531,11 +540,16 @@ fn write_controller<const N: usize, const F: usize>(w: &mut Writer, c: &Controll
     w.u32(rep.limited_joints as u32);
     write_fault(w, rep.fault);
     w.f32s(&rep.policy.actions);
-    w.f32s(&rep.policy.latent);
-    w.u64(rep.policy.latent_len as u64);
+    w.f32s(&rep.policy.latent[..SAVED_LATENT]);
+    w.u64(rep.policy.latent_len.min(SAVED_LATENT) as u64);
     w.f64(rep.gait_index);
     w.f64s(&rep.desired_contacts);
 }
+
+/// Latent values an `envs.bin` keeps per controller report: the 4 the core's `MAX_LATENT` was
+/// when the format was set, so checkpoints written before it grew to 5 still resume. The
+/// training controllers' policy slot ([`LearnerActions`]) reports no latent at all.
+const SAVED_LATENT: usize = 4;
 
 fn read_controller<const N: usize, const F: usize>(
     r: &mut Reader,
@@ -559,8 +573,9 @@ fn read_controller<const N: usize, const F: usize>(
     c.report.limited_joints = r.u32()? as u16;
     c.report.fault = read_fault(r)?;
     r.f32s_into(&mut c.report.policy.actions)?;
-    r.f32s_into(&mut c.report.policy.latent)?;
-    c.report.policy.latent_len = (r.u64()? as usize).min(wtw_core::policy::MAX_LATENT);
+    c.report.policy.latent = [0.0; wtw_core::policy::MAX_LATENT];
+    r.f32s_into(&mut c.report.policy.latent[..SAVED_LATENT])?;
+    c.report.policy.latent_len = (r.u64()? as usize).min(SAVED_LATENT);
     c.report.gait_index = r.f64()?;
     r.f64s_into(&mut c.report.desired_contacts)?;
     Ok(())
@@ -652,12 +667,12 @@ impl<const F: usize, const LEN: usize> VecEnv<F, LEN> {
         self.envs
             .par_iter_mut()
             .zip(obs.par_chunks_mut(LEN))
-            .zip(privileged.par_chunks_mut(PRIVILEGED_LEN))
+            .zip(privileged.par_chunks_mut(cfg.network.privileged_len()))
             .for_each(|((e, o), p)| {
                 let started = std::time::Instant::now();
                 e.observe(o, cfg, curricula);
                 e.busy_s += started.elapsed().as_secs_f64();
-                p.copy_from_slice(&e.privileged());
+                e.privileged(p);
             });
     }
 

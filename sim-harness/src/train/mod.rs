@@ -17,7 +17,8 @@ pub mod rewards;
 use crate::rng::SplitMix64;
 use config::TrainConfig;
 use curriculum::GridCurriculum;
-use env::{EpisodeRecord, VecEnv, PRIVILEGED_LEN};
+use env::{EpisodeRecord, VecEnv, PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY};
+use nn::Slot;
 use ppo::{ActorCritic, Ppo, Rollout};
 use rewards::TERM_NAMES;
 use serde::{Deserialize, Serialize};
@@ -346,13 +347,12 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             // A teacher with fewer frames reads the newest ones (a history is oldest first).
             let len = teacher.obs_len.min(LEN);
             let mut obs = Vec::with_capacity(rows.len() * len);
-            let mut privileged = Vec::with_capacity(rows.len() * PRIVILEGED_LEN);
             for &e in &rows {
                 obs.extend_from_slice(&self.obs[(e + 1) * LEN - len..(e + 1) * LEN]);
-                privileged.extend_from_slice(
-                    &self.privileged[e * PRIVILEGED_LEN..(e + 1) * PRIVILEGED_LEN],
-                );
             }
+            // Only the teacher's means are read (its actor runs on its own estimated latent);
+            // its critic gets zeros, so a teacher's privileged layout need not be the student's.
+            let privileged = vec![0.0f32; rows.len() * teacher.priv_len];
             let f = teacher.forward(&obs, &privileged, rows.len());
             for (k, &e) in rows.iter().enumerate() {
                 out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS]
@@ -622,20 +622,74 @@ fn init_parameters(
     curricula: &mut [GridCurriculum],
 ) -> Result<String, String> {
     let source = load_state(from)?;
-    if source.config.network != cfg.network {
+    let adds_velocity = !source.config.network.estimate_body_velocity
+        && cfg.network.estimate_body_velocity
+        && config::NetworkConfig {
+            estimate_body_velocity: true,
+            ..source.config.network.clone()
+        } == cfg.network;
+    if source.config.network != cfg.network && !adds_velocity {
         return Err(format!(
             "train: --init-from {}: its network settings differ from this config's",
             from.display()
         ));
     }
-    load_parameters(from, &mut ppo.model, &source)?;
+    if adds_velocity {
+        let mut old = ActorCritic::new(ppo.model.obs_len, &source.config.network, cfg.seed)?;
+        load_parameters(from, &mut old, &source)?;
+        widen(&old, &mut ppo.model);
+    } else {
+        load_parameters(from, &mut ppo.model, &source)?;
+    }
     let carried = carry_curricula(&source, cfg, curricula);
     Ok(format!(
-        "{} at iteration {}{}",
+        "{} at iteration {}{}{}",
         from.display(),
         source.iteration,
-        if carried { " (with its curricula)" } else { "" }
+        if carried { " (with its curricula)" } else { "" },
+        if adds_velocity {
+            " (widened: the velocity estimate starts at 0 and the actor and critic read it \
+             with weight 0)"
+        } else {
+            ""
+        }
     ))
+}
+
+/// `new` := `old` where their tensors overlap, 0 elsewhere: a run without the velocity
+/// estimate continued with it. The adaptation module's three new outputs start at 0 and the
+/// actor's and critic's three new inputs are read with weight 0, so the widened policy acts
+/// exactly as the old one until training moves them.
+fn widen(old: &ActorCritic, new: &mut ActorCritic) {
+    let pairs = [
+        (&old.adaptation, &new.adaptation),
+        (&old.actor, &new.actor),
+        (&old.critic, &new.critic),
+    ];
+    let mut slots: Vec<(Slot, Slot)> = pairs
+        .iter()
+        .flat_map(|(o, n)| {
+            o.layers
+                .iter()
+                .zip(&n.layers)
+                .flat_map(|((ow, ob), (nw, nb))| {
+                    [(ow.clone(), nw.clone()), (ob.clone(), nb.clone())]
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    slots.push((old.std.clone(), new.std.clone()));
+    for (o, n) in slots {
+        let dims = |s: &Slot| (s.dims[0], s.dims.get(1).copied().unwrap_or(1));
+        let ((o_rows, o_cols), (n_rows, n_cols)) = (dims(&o), dims(&n));
+        let dst = &mut new.params[n.range()];
+        dst.fill(0.0);
+        for r in 0..o_rows.min(n_rows) {
+            for c in 0..o_cols.min(n_cols) {
+                dst[r * n_cols + c] = old.params[o.offset + r * o_cols + c];
+            }
+        }
+    }
 }
 
 /// Copies `source`'s curricula into `curricula` when they are graded alike; says whether.
@@ -706,7 +760,12 @@ fn teacher_from_policy_file(
              config's {max_obs_len}"
         )));
     }
-    if body[0].1 != obs_len + PRIVILEGED_LEN || last.0 != NUM_JOINTS {
+    let latent = adaptation.last().map_or(0, |l| l.0);
+    let estimate_body_velocity = latent == PRIVILEGED_WITH_VELOCITY;
+    if !(latent == PRIVILEGED_LEN || estimate_body_velocity)
+        || body[0].1 != obs_len + latent
+        || last.0 != NUM_JOINTS
+    {
         return Err(bad(format!(
             "body layers {body:?} do not fit its {obs_len} inputs"
         )));
@@ -718,6 +777,7 @@ fn teacher_from_policy_file(
         critic_hidden: hidden(&body),
         adaptation_hidden: hidden(&adaptation),
         init_std: 1.0,
+        estimate_body_velocity,
     };
     let mut model = ActorCritic::new(obs_len, &net, seed)?;
     for (prefix, mlp) in [("adaptation.", &model.adaptation), ("body.", &model.actor)] {
@@ -805,7 +865,7 @@ fn run<const F: usize, const LEN: usize>(
         venv,
         action_rngs: Vec::new(),
         obs: vec![0.0f32; envs * LEN],
-        privileged: vec![0.0f32; envs * PRIVILEGED_LEN],
+        privileged: vec![0.0f32; envs * cfg.network.privileged_len()],
         reward_norm: cfg
             .ppo
             .normalize_rewards
@@ -1147,7 +1207,8 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 mod tests {
     use super::{
         carry_curricula, csv_header, csv_header_with, curriculum, diverged, load_teachers,
-        migrate_log, ppo, teacher_from_policy_file, CheckpointState, ReturnNormalizer,
+        migrate_log, ppo, teacher_from_policy_file, widen, CheckpointState, ReturnNormalizer,
+        PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY,
     };
     use crate::train::config::TrainConfig;
     use crate::train::curriculum::GridCurriculum;
@@ -1168,6 +1229,52 @@ mod tests {
         }
     }
 
+    /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
+    /// from, and its velocity estimate starts at 0; the new weights are free to train.
+    #[test]
+    fn widening_to_a_velocity_estimate_keeps_the_policy() {
+        use crate::train::config::NetworkConfig;
+        use wtw_core::observation::FRAME_LEN;
+        let net = NetworkConfig {
+            history_frames: 2,
+            actor_hidden: vec![16, 8],
+            critic_hidden: vec![4],
+            adaptation_hidden: vec![8],
+            init_std: 0.7,
+            estimate_body_velocity: false,
+        };
+        let old = ppo::ActorCritic::new(2 * FRAME_LEN, &net, 3).unwrap();
+        let wide_net = NetworkConfig {
+            estimate_body_velocity: true,
+            ..net
+        };
+        let mut wide = ppo::ActorCritic::new(2 * FRAME_LEN, &wide_net, 4).unwrap();
+        let before = wide.params.clone();
+        widen(&old, &mut wide);
+        assert_ne!(before, wide.params);
+        let rows = 4;
+        let mut g = crate::rng::SplitMix64::new(8);
+        let mut v = |k: usize| -> Vec<f32> { (0..k).map(|_| g.uniform() as f32).collect() };
+        let obs = v(rows * 2 * FRAME_LEN);
+        let privileged = v(rows * PRIVILEGED_WITH_VELOCITY);
+        let narrow: Vec<f32> = privileged
+            .chunks(PRIVILEGED_WITH_VELOCITY)
+            .flat_map(|r| r[..PRIVILEGED_LEN].to_vec())
+            .collect();
+        let (a, b) = (
+            old.forward(&obs, &narrow, rows),
+            wide.forward(&obs, &privileged, rows),
+        );
+        assert_eq!(a.means(), b.means());
+        assert_eq!(a.values(), b.values());
+        assert_eq!(old.std(), wide.std());
+        for r in 0..rows {
+            let latent = &b.adaptation.output()[r * 5..(r + 1) * 5];
+            assert_eq!(&latent[2..], &[0.0; 3]);
+            assert_eq!(&latent[..2], &a.adaptation.output()[r * 2..(r + 1) * 2]);
+        }
+    }
+
     /// A teacher read from a policy export computes the exported network's means: the trainer's
     /// own export of a one-frame model, read back, agrees with the model; a file with more
     /// frames than the student's history, one marked to run symmetrized, or one that is no
@@ -1182,6 +1289,7 @@ mod tests {
             critic_hidden: vec![4],
             adaptation_hidden: vec![8],
             init_std: 0.7,
+            estimate_body_velocity: false,
         };
         let model = ppo::ActorCritic::new(2 * FRAME_LEN, &net, 11).unwrap();
         let blob =
@@ -1201,6 +1309,26 @@ mod tests {
         let want = model.forward(&obs, &privileged, rows).means().to_vec();
         let got = teacher.forward(&obs, &privileged, rows).means().to_vec();
         assert_eq!(want, got);
+        // An export whose adaptation module estimates the velocity too teaches as well.
+        let velocity_net = NetworkConfig {
+            estimate_body_velocity: true,
+            ..net.clone()
+        };
+        let velocity_model = ppo::ActorCritic::new(2 * FRAME_LEN, &velocity_net, 12).unwrap();
+        let velocity_path = dir.join("velocity.wtwb");
+        std::fs::write(
+            &velocity_path,
+            wtw_core::weights::blob::to_vec(&velocity_model.export_policy().unwrap().source())
+                .unwrap(),
+        )
+        .unwrap();
+        let velocity_teacher = teacher_from_policy_file(&velocity_path, 5 * FRAME_LEN, 99).unwrap();
+        assert_eq!(velocity_teacher.priv_len, PRIVILEGED_WITH_VELOCITY);
+        let privileged = vec![0.0f32; rows * PRIVILEGED_WITH_VELOCITY];
+        assert_eq!(
+            velocity_model.forward(&obs, &privileged, rows).means(),
+            velocity_teacher.forward(&obs, &privileged, rows).means()
+        );
         let refused = teacher_from_policy_file(&path, FRAME_LEN, 99).unwrap_err();
         assert!(refused.contains("frames"), "{refused}");
         // Marked to fly symmetrized, it would teach its raw means unlike its mark: refused.

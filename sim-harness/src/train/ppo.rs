@@ -10,7 +10,8 @@
 //! autodiff of the same loss written the autodiff way.
 
 use super::config::{NetworkConfig, PpoConfig};
-use super::env::PRIVILEGED_LEN;
+#[cfg(test)]
+use super::env::{PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY};
 pub use super::nn::Slot;
 use super::nn::{Adam, Mlp, Tape};
 use crate::rng::SplitMix64;
@@ -45,6 +46,9 @@ pub struct ActorCritic {
     pub critic: Mlp,
     pub std: Slot,
     pub obs_len: usize,
+    /// Values of privileged observation (`NetworkConfig::privileged_len`): the adaptation
+    /// module's output, the actor's latent input and the critic's extra input.
+    pub priv_len: usize,
 }
 
 /// The smallest σ the loss uses (Adam could step σ through zero; upstream would then fail).
@@ -97,20 +101,21 @@ impl ActorCritic {
             s
         };
         let (mut params, mut slots) = (Vec::new(), Vec::new());
+        let priv_len = net.privileged_len();
         let adaptation = Mlp::new(
-            &sizes(obs_len, &net.adaptation_hidden, PRIVILEGED_LEN),
+            &sizes(obs_len, &net.adaptation_hidden, priv_len),
             &mut rng,
             &mut params,
             &mut slots,
         );
         let actor = Mlp::new(
-            &sizes(obs_len + PRIVILEGED_LEN, &net.actor_hidden, NUM_JOINTS),
+            &sizes(obs_len + priv_len, &net.actor_hidden, NUM_JOINTS),
             &mut rng,
             &mut params,
             &mut slots,
         );
         let critic = Mlp::new(
-            &sizes(obs_len + PRIVILEGED_LEN, &net.critic_hidden, 1),
+            &sizes(obs_len + priv_len, &net.critic_hidden, 1),
             &mut rng,
             &mut params,
             &mut slots,
@@ -129,6 +134,7 @@ impl ActorCritic {
             critic,
             std,
             obs_len,
+            priv_len,
         })
     }
 
@@ -163,11 +169,11 @@ impl ActorCritic {
             obs,
             self.obs_len,
             f.adaptation.output(),
-            PRIVILEGED_LEN,
+            self.priv_len,
             rows,
         );
         self.actor.forward(p, &f.actor_input, rows, &mut f.actor);
-        f.critic_input = concat_columns(obs, self.obs_len, privileged, PRIVILEGED_LEN, rows);
+        f.critic_input = concat_columns(obs, self.obs_len, privileged, self.priv_len, rows);
         self.critic.forward(p, &f.critic_input, rows, &mut f.critic);
         f
     }
@@ -425,7 +431,7 @@ impl Minibatch {
     /// for every rollout row; `mirrored_half`: see the field.
     pub fn gather(
         ro: &Rollout,
-        obs_len: usize,
+        (obs_len, priv_len): (usize, usize),
         (adv, ret): (&[f32], &[f32]),
         (kl_means, kl_log_std): (&[f32], &[f32]),
         mirrored_half: bool,
@@ -435,7 +441,7 @@ impl Minibatch {
         Minibatch {
             rows: idx.len(),
             obs: gather(&ro.obs, obs_len, idx),
-            privileged: gather(&ro.privileged, PRIVILEGED_LEN, idx),
+            privileged: gather(&ro.privileged, priv_len, idx),
             actions: gather(&ro.actions, NUM_JOINTS, idx),
             old_means: gather(kl_means, NUM_JOINTS, idx),
             old_log_std: gather(kl_log_std, NUM_JOINTS, idx),
@@ -632,7 +638,8 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
     model
         .critic
         .backward(p, &f.critic_input, &f.critic, dvalue, &mut grads, None);
-    let mut dlatent = vec![0.0f32; m * PRIVILEGED_LEN];
+    let priv_len = model.priv_len;
+    let mut dlatent = vec![0.0f32; m * priv_len];
     model.actor.backward(
         p,
         &f.actor_input,
@@ -657,15 +664,15 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
     // The adaptation regression on this forward pass's latent: the first `split` rows train,
     // the rest test (the reference runs a second forward after the PPO step).
     let split = ((m as f64 * c.adaptation_train_fraction) as usize).clamp(1, m - 1);
-    let mut dlat = vec![0.0f32; m * PRIVILEGED_LEN];
+    let mut dlat = vec![0.0f32; m * priv_len];
     let (mut train, mut test) = (0.0f64, 0.0f64);
     for r in 0..m {
-        for k in 0..PRIVILEGED_LEN {
-            let i = r * PRIVILEGED_LEN + k;
+        for k in 0..priv_len {
+            let i = r * priv_len + k;
             let e = (latent[i] - mb.privileged[i]) as f64;
             if r < split {
                 train += e * e;
-                dlat[i] = (2.0 * e / (split * PRIVILEGED_LEN) as f64) as f32;
+                dlat[i] = (2.0 * e / (split * priv_len) as f64) as f32;
             } else {
                 test += e * e;
             }
@@ -683,8 +690,8 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
             value: value_loss,
             entropy,
             kl,
-            adaptation_train: train / (split * PRIVILEGED_LEN) as f64,
-            adaptation_test: test / ((m - split) * PRIVILEGED_LEN) as f64,
+            adaptation_train: train / (split * priv_len) as f64,
+            adaptation_test: test / ((m - split) * priv_len) as f64,
             symmetry,
             bound,
             kickstart,
@@ -706,7 +713,7 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
 /// `means` of the mirrored rows are the mirrored acting means and `values` the originals'; both
 /// are placeholders that [`Ppo::update`] replaces with the start policy's at the mirrored states
 /// (the KL's reference and the value clip's anchor).
-pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
+pub fn mirror_augmented(ro: &Rollout, obs_len: usize, priv_len: usize) -> Rollout {
     let cfg = &wtw_core::GO1_WTW;
     let joints = |v: &[f32]| -> Vec<f32> {
         let mut out = v.to_vec();
@@ -722,9 +729,17 @@ pub fn mirror_augmented(ro: &Rollout, obs_len: usize) -> Rollout {
         mirror_frames_in_place(cfg, row);
     }
     let cat = |a: &[f32], b: Vec<f32>| [a, &b[..]].concat();
+    // Friction and restitution are the same in the mirrored world; a velocity's lateral part
+    // is negated (`latent_mirror_sign`), so the estimate learns to mirror with the history.
+    let mut privileged = ro.privileged.clone();
+    for row in privileged.chunks_exact_mut(priv_len) {
+        for (k, v) in row.iter_mut().enumerate() {
+            *v *= wtw_core::policy::latent_mirror_sign(k, priv_len);
+        }
+    }
     Rollout {
         obs: cat(&ro.obs, obs),
-        privileged: ro.privileged.repeat(2),
+        privileged: cat(&ro.privileged, privileged),
         actions: cat(&ro.actions, joints(&ro.actions)),
         log_probs: ro.log_probs.repeat(2),
         values: ro.values.repeat(2),
@@ -854,14 +869,14 @@ impl Ppo {
         let kl_log_std: Vec<f32> = kl_log_std.repeat(n);
         let mut augmented;
         let (ro, adv, ret, kl_means, kl_log_std) = if c.mirror {
-            augmented = mirror_augmented(ro, self.model.obs_len);
+            augmented = mirror_augmented(ro, self.model.obs_len, self.model.priv_len);
             // The KL of a mirrored row is measured from the policy this update starts at, at the
             // mirrored state: it then counts this update's step only. (Measured from the mirrored
             // acting means it also counted the policy's asymmetry, and the adaptive schedule cut
             // the learning rate to a third: docs/training.md.)
             let start = self.model.forward(
                 &augmented.obs[n * self.model.obs_len..],
-                &augmented.privileged[n * PRIVILEGED_LEN..],
+                &augmented.privileged[n * self.model.priv_len..],
                 n,
             );
             // The value clip's anchor of a mirrored row: the critic at the mirrored state (V(o)
@@ -902,7 +917,7 @@ impl Ppo {
             for chunk in perm.chunks(mb).take(c.minibatches) {
                 let batch = Minibatch::gather(
                     ro,
-                    self.model.obs_len,
+                    (self.model.obs_len, self.model.priv_len),
                     (&adv, &ret),
                     (&kl_means, &kl_log_std),
                     paired,
@@ -1012,6 +1027,7 @@ mod tests {
             critic_hidden: vec![16],
             adaptation_hidden: vec![8],
             init_std: 1.0,
+            estimate_body_velocity: false,
         }
     }
 
@@ -1120,6 +1136,7 @@ mod tests {
             critic_hidden: vec![16],
             adaptation_hidden: vec![8],
             init_std: 1.0,
+            estimate_body_velocity: false,
         };
         let model =
             ActorCritic::new(wtw_core::observation::FRAME_LEN, &net, 3).expect("a valid network");
@@ -1476,7 +1493,7 @@ mod tests {
             let zeros = vec![0.0f32; n];
             let mb = Minibatch::gather(
                 &ro,
-                ppo.model.obs_len,
+                (ppo.model.obs_len, ppo.model.priv_len),
                 (&zeros, &zeros),
                 (&ro.means, &log_std),
                 false,
@@ -1507,7 +1524,7 @@ mod tests {
         let mut v = |k: usize| -> Vec<f32> { (0..k).map(|_| g.uniform() as f32).collect() };
         let ro = Rollout {
             obs: v(n * obs_len),
-            privileged: v(n * 2),
+            privileged: v(n * PRIVILEGED_WITH_VELOCITY),
             actions: v(n * 12),
             log_probs: v(n),
             values: v(n),
@@ -1519,7 +1536,8 @@ mod tests {
             teacher_means: v(n * 12),
             teacher_weights: Vec::new(),
         };
-        let m = mirror_augmented(&ro, obs_len);
+        let p = PRIVILEGED_WITH_VELOCITY;
+        let m = mirror_augmented(&ro, obs_len, p);
         assert_eq!(m.len(), 2 * n);
         for r in 0..n {
             let mut frames = ro.obs[r * obs_len..(r + 1) * obs_len].to_vec();
@@ -1534,7 +1552,17 @@ mod tests {
                 &mirror_joints(&a)
             );
             assert_eq!(m.log_probs[n + r], ro.log_probs[r]);
-            assert_eq!(m.privileged[(n + r) * 2], ro.privileged[r * 2]);
+            // Friction, restitution, vx and vz carried over; the lateral velocity negated.
+            let (orig, mirrored) = (
+                &ro.privileged[r * p..(r + 1) * p],
+                &m.privileged[(n + r) * p..(n + r + 1) * p],
+            );
+            assert_eq!(&m.privileged[r * p..(r + 1) * p], orig);
+            for k in 0..p {
+                let sign = if k == 3 { -1.0 } else { 1.0 };
+                assert_eq!(mirrored[k], sign * orig[k], "privileged {k}");
+            }
+            assert!(orig[3] != 0.0);
             assert_eq!(m.means[(n + r) * 12], -ro.means[r * 12 + 3]);
         }
         assert_eq!(&m.obs[..n * obs_len], &ro.obs[..]);

@@ -163,6 +163,7 @@ fn learner_matches_candle_autodiff() {
         critic_hidden: vec![24],
         adaptation_hidden: vec![16, 8],
         init_std: 0.8,
+        estimate_body_velocity: false,
     };
     let obs_len = 20;
     let model = ActorCritic::new(obs_len, &net, 11).unwrap();
