@@ -767,6 +767,7 @@ fn result_json(spec: &PolicySpec, r: &RunResult, actuator: ActuatorModel) -> ser
         "dropped_ticks": t.dropped_ticks,
         "clamped_ticks": r.clamped_ticks,
         "velocity_estimate_rms_m_s": r.velocity_estimate_rms_m_s,
+        "mean_velocity_estimate": r.mean_velocity_estimate,
         "fell_at": r.fell_at,
         "fault": r.fault,
     })

@@ -131,6 +131,10 @@ pub struct RunResult {
     /// (`wtw_core::policy::LATENT_WITH_VELOCITY`): the RMS error of its vx and vy estimates
     /// against the simulator's [m/s], over the ticks it ran. `None` for other policies.
     pub velocity_estimate_rms_m_s: Option<f64>,
+    /// The same policy's mean estimated (vx, vy) [m/s] over the run: set against the measured
+    /// means (`Metrics::mean_vx`, `mean_vy`) it shows the estimate's bias, which a policy that
+    /// holds its estimate at the command would creep by.
+    pub mean_velocity_estimate: Option<[f64; 2]>,
     #[serde(skip)]
     pub trace: Vec<TraceTick>,
     #[serde(skip)]
@@ -233,6 +237,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     let mut timing = Timing::default();
     let mut clamped_ticks = 0;
     let (mut estimate_sq, mut estimates) = (0.0f64, 0u64);
+    let mut estimate_sum = [0.0f64; 2];
     let mut fell_at = None;
 
     let mut recorder = match &cfg.video {
@@ -351,9 +356,12 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         }
         if let [_, _, vx, vy, _] = report.policy.latent() {
             let scale = wtw_core::policy::BODY_VELOCITY_SCALE as f64;
-            estimate_sq += (*vx as f64 / scale - observed_velocity[0]).powi(2)
-                + (*vy as f64 / scale - observed_velocity[1]).powi(2);
+            let estimate = [*vx as f64 / scale, *vy as f64 / scale];
+            estimate_sq += (estimate[0] - observed_velocity[0]).powi(2)
+                + (estimate[1] - observed_velocity[1]).powi(2);
             estimates += 2;
+            estimate_sum[0] += estimate[0];
+            estimate_sum[1] += estimate[1];
         }
         desired = sdk_feet(report.desired_contacts);
         if controller.fault().is_some() {
@@ -385,6 +393,10 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         fault: controller.fault().map(|f| format!("{f:?}")),
         clamped_ticks,
         velocity_estimate_rms_m_s: (estimates > 0).then(|| (estimate_sq / estimates as f64).sqrt()),
+        mean_velocity_estimate: (estimates > 0).then(|| {
+            let ticks = (estimates / 2) as f64;
+            [estimate_sum[0] / ticks, estimate_sum[1] / ticks]
+        }),
         action_delay_s: delay,
         trace,
     })

@@ -490,10 +490,18 @@ fn a_velocity_estimating_run_widens_trains_and_exports_a_runnable_policy() {
     let tensors = wtw_core::weights::blob::Blob::parse(&blob).unwrap();
     let policy = wtw_core::policy::AnyShape::load_modules(&tensors, &tensors).unwrap();
     assert!(policy.estimates_velocity(), "{policy:?}");
-    let rms = run_json(&velocity.join("policy.wtwb"), "1", &[])["velocity_estimate_rms_m_s"]
+    let run = run_json(&velocity.join("policy.wtwb"), "1", &[]);
+    let rms = run["velocity_estimate_rms_m_s"]
         .as_f64()
         .expect("a velocity-estimating policy's run scores its estimate");
     assert!(rms.is_finite() && rms >= 0.0, "{rms}");
-    assert!(run_json(&plain.join("policy.wtwb"), "1", &[])["velocity_estimate_rms_m_s"].is_null());
+    assert_eq!(
+        run["mean_velocity_estimate"].as_array().map(Vec::len),
+        Some(2),
+        "{run}"
+    );
+    let plain_run = run_json(&plain.join("policy.wtwb"), "1", &[]);
+    assert!(plain_run["velocity_estimate_rms_m_s"].is_null());
+    assert!(plain_run["mean_velocity_estimate"].is_null());
     let _ = std::fs::remove_dir_all(&dir);
 }
