@@ -19,8 +19,8 @@
 # gait commanded −1, 1, 1.5, 2 and 3.5 m/s (the remote's full stick), 10 s, at the training
 # condition, 40 ms action delay and PD, seeds SPEED_SEEDS (default 0–2; 180 runs). Leg K12's
 # 600 ran 20 of 20 scenario runs yet pronked into the ground at 1 m/s under PD in every seed,
-# and seed 0 alone hid falls that other seeds have: K28's 750 trots at 2 m/s through in seed 1
-# and falls in seeds 0 and 5 (docs/training.md, "Leg K29");
+# and seed 0 alone hid falls that other seeds have: K28's 750, symmetrized, bounds at 1 m/s
+# under PD through in seed 0 and falls in seed 1 (docs/training.md, "Leg K29");
 # and per gait the mean vx and r_cf at 2 Hz for a 1 m/s command (10 s, the training condition):
 # the low end of the frequency range, where leg K19's exports bounded in place and
 # `figure2-walk` fell (its bound at 2 Hz and 1 m/s).

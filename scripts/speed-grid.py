@@ -6,7 +6,8 @@
 One `wtw-sim run --policy POLICY --scenario GAIT --vx V --seconds SECS --seed S --json` per cell,
 two at a time; prints per (condition, gait, vx) the falls out of the seeds and each run's
 survival / mean vx. Environment: GAITS (default "trot pronk pace bound"), VXS ("-1.0 1.0 1.25
-1.5 2.0 3.5"), CONDS ("train pd d40": the policy's training condition, PD, 40 ms action delay),
+1.5 2.0 3.5"), CONDS ("train pd d40": the policy's training condition, PD, 40 ms action delay;
+also d20, 20 ms),
 SEEDS ("0 1 2 3 4 5"), SECS (10). docs/training.md ("Leg K29") quotes its counts for the default
 and K28's 750; scripts/rank-exports.sh runs a smaller grid per export.
 """
@@ -22,6 +23,8 @@ def main():
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     policy, flags = sys.argv[1], sys.argv[2:]
+    if policy not in ("default", "zero"):
+        policy = os.path.abspath(policy)  # the runs start in the repository root
     env = lambda k, d: os.environ.get(k, d).split()
     gaits, vxs = env("GAITS", "trot pronk pace bound"), env("VXS", "-1.0 1.0 1.25 1.5 2.0 3.5")
     conds, seeds = env("CONDS", "train pd d40"), env("SEEDS", "0 1 2 3 4 5")
@@ -34,12 +37,15 @@ def main():
                               "--vx", v, "--seconds", secs, "--seed", s, "--json"],
                              capture_output=True, text=True, cwd=ROOT)
         if out.returncode != 0:
-            sys.exit(f"wtw-sim run failed on {cell}: {out.stderr.strip()}")
+            return cell, f"wtw-sim run failed on {cell}: {out.stderr.strip()}"
         return cell, json.loads(out.stdout.strip().splitlines()[-1])
 
     grid = {}
     with ThreadPoolExecutor(2) as pool:
         for (c, g, v, _), d in pool.map(run, cells):
+            if isinstance(d, str):
+                pool.shutdown(wait=False, cancel_futures=True)
+                sys.exit(d)
             grid.setdefault((c, g, v), []).append(d)
     total = 0
     for (c, g, v), runs in grid.items():

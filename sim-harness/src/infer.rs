@@ -2,7 +2,7 @@
 //! outputs, so anyone can check the core's numerics against their own runtime.
 //!
 //! Input: `{"cases": [{"name": .., "obs_history": [2100 floats]}, ..]}`.
-//! Output: one JSON line per case, `{"name": .., "latent": [2], "actions": [12]}` (actions are the
+//! Output: one JSON line per case, `{"name": .., "latent": [2 or 5], "actions": [12]}` (actions are the
 //! raw network output, before clipping).
 
 use std::path::Path;

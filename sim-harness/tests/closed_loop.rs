@@ -310,3 +310,49 @@ fn friction_change_during_a_run_reaches_the_floor() {
         "on ice the stance must sink as the feet slide: {normal:?} vs {ice:?}"
     );
 }
+
+/// A policy whose latent says the trunk moves at (0.4, −0.2) m/s (× the core's velocity scale)
+/// whatever happens, with zero actions (it stands).
+struct ConstantVelocityEstimate;
+impl wtw_core::policy::Policy for ConstantVelocityEstimate {
+    const HISTORY_LEN: usize = 2100;
+    fn infer(
+        &self,
+        _history: &[f32],
+        out: &mut wtw_core::policy::PolicyOutput,
+    ) -> Result<(), wtw_core::mlp::MlpError> {
+        let s = wtw_core::policy::BODY_VELOCITY_SCALE;
+        *out = wtw_core::policy::PolicyOutput::default();
+        out.latent[..5].copy_from_slice(&[0.3, -0.2, 0.4 * s, -0.2 * s, 0.1 * s]);
+        out.latent_len = wtw_core::policy::LATENT_WITH_VELOCITY;
+        Ok(())
+    }
+}
+
+/// The run scores a velocity estimate against the simulator's velocity at the instant the
+/// estimate observed: the mean is the latent's vx, vy unscaled, the RMS error is the one the
+/// trace's velocities give; a policy with a 2-value latent (the zero policy) gets none.
+#[test]
+fn a_velocity_estimate_is_scored_against_the_simulators_velocity() {
+    let r = run(ConstantVelocityEstimate, &stand_config(2.0)).unwrap();
+    assert_eq!(r.metrics.survival, 1.0, "{r:?}");
+    let [mx, my] = r
+        .mean_velocity_estimate
+        .expect("a 5-value latent is scored");
+    assert!(
+        (mx - 0.4).abs() < 1e-6 && (my + 0.2).abs() < 1e-6,
+        "{mx} {my}"
+    );
+    let sq: f64 = r
+        .trace
+        .iter()
+        .map(|t| (0.4 - t.vx).powi(2) + (-0.2 - t.vy).powi(2))
+        .sum();
+    let want = (sq / (2 * r.trace.len()) as f64).sqrt();
+    let rms = r.velocity_estimate_rms_m_s.unwrap();
+    assert!((rms - want).abs() < 1e-5, "{rms} vs {want}");
+    // Standing still, the estimate is off by about its own size: √((0.4² + 0.2²)/2) ≈ 0.32.
+    assert!(want > 0.3, "{want}");
+    let zero = run(Go1Policy::Zero, &stand_config(1.0)).unwrap();
+    assert!(zero.velocity_estimate_rms_m_s.is_none() && zero.mean_velocity_estimate.is_none());
+}

@@ -858,6 +858,46 @@ mod tests {
         assert_eq!(tracking(0.0, 0.01), tracking(0.0, rewards::TRACKING_SIGMA));
     }
 
+    /// With `network.estimate_body_velocity` the privileged row is friction, restitution and
+    /// the trunk's body-frame velocity × `BODY_VELOCITY_SCALE`, taken at the observed instant;
+    /// without it, the first two alone.
+    #[test]
+    fn the_privileged_row_carries_the_body_velocity_when_estimated() {
+        let mut cfg = TrainConfig::default();
+        cfg.env.num_envs = 2;
+        cfg.network.estimate_body_velocity = true;
+        let n = cfg.network.privileged_len();
+        assert_eq!(n, PRIVILEGED_WITH_VELOCITY);
+        let mut venv = VecEnv::<5, 350>::new(&cfg).unwrap();
+        let actions = vec![0.0f32; 2 * NUM_JOINTS];
+        for _ in 0..10 {
+            venv.step(&actions);
+        }
+        let (mut obs, mut privileged) = (vec![0.0f32; 2 * 350], vec![0.0f32; 2 * n]);
+        venv.observe(&mut obs, &mut privileged);
+        let mut moving = false;
+        for (e, row) in venv.envs.iter().zip(privileged.chunks(n)) {
+            let v = e.sim().base_lin_vel_body();
+            for k in 0..3 {
+                let want = v[k] as f32 * wtw_core::policy::BODY_VELOCITY_SCALE;
+                assert!(
+                    (row[2 + k] - want).abs() < 1e-6,
+                    "v[{k}]: {} vs {want}",
+                    row[2 + k]
+                );
+                moving |= v[k].abs() > 1e-3;
+            }
+            let mut plain = [0.0f32; PRIVILEGED_LEN];
+            e.privileged(&mut plain);
+            assert_eq!(&row[..PRIVILEGED_LEN], &plain[..]);
+            assert_eq!(plain[0], ((e.friction - 0.5) * 2.0) as f32);
+        }
+        assert!(
+            moving,
+            "robots at rest cannot tell the velocity's scale or sign"
+        );
+    }
+
     /// A standing interval grades no curriculum cell and is not in the log's per-gait scores:
     /// with every score passing (thresholds at −∞) the curricula grow from intervals of sampled
     /// commands and the log gets them; standing ones do neither.

@@ -1265,14 +1265,60 @@ mod tests {
             old.forward(&obs, &narrow, rows),
             wide.forward(&obs, &privileged, rows),
         );
-        assert_eq!(a.means(), b.means());
-        assert_eq!(a.values(), b.values());
+        // Equal up to summation order (the matrix kernels may block 145 inputs unlike 142).
+        let close = |x: &[f32], y: &[f32]| {
+            x.len() == y.len()
+                && x.iter()
+                    .zip(y)
+                    .all(|(p, q)| (p - q).abs() <= 1e-5 * (1.0 + p.abs()))
+        };
+        assert!(
+            close(a.means(), b.means()),
+            "{:?} vs {:?}",
+            a.means(),
+            b.means()
+        );
+        assert!(
+            close(a.values(), b.values()),
+            "{:?} vs {:?}",
+            a.values(),
+            b.values()
+        );
         assert_eq!(old.std(), wide.std());
         for r in 0..rows {
             let latent = &b.adaptation.output()[r * 5..(r + 1) * 5];
             assert_eq!(&latent[2..], &[0.0; 3]);
-            assert_eq!(&latent[..2], &a.adaptation.output()[r * 2..(r + 1) * 2]);
+            assert!(close(
+                &latent[..2],
+                &a.adaptation.output()[r * 2..(r + 1) * 2]
+            ));
         }
+        // The new weights train: the regression's gradient reaches the velocity rows of the
+        // adaptation module's last layer (their targets are not 0).
+        let mb = ppo::Minibatch {
+            rows,
+            obs: obs.clone(),
+            privileged: privileged.clone(),
+            actions: b.means().to_vec(),
+            old_means: b.means().to_vec(),
+            old_log_std: wide.log_std().repeat(rows),
+            old_log_probs: vec![0.0; rows],
+            old_values: b.values().to_vec(),
+            advantages: vec![1.0; rows],
+            returns: vec![0.0; rows],
+            mirrored_half: false,
+            teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
+            kickstart_coef: 0.0,
+        };
+        let g = ppo::gradients(&wide, &mb, &crate::train::config::PpoConfig::default());
+        let (w, _) = &wide.adaptation.layers[wide.adaptation.layers.len() - 1];
+        let cols = w.dims[1];
+        let velocity_rows = &g.adaptation[w.offset + 2 * cols..w.offset + 5 * cols];
+        assert!(
+            velocity_rows.iter().any(|x| *x != 0.0),
+            "the velocity rows get no gradient"
+        );
     }
 
     /// A teacher read from a policy export computes the exported network's means: the trainer's

@@ -72,7 +72,8 @@ impl Forward {
     pub fn values(&self) -> &[f32] {
         self.critic.output()
     }
-    /// Estimated latent (friction, restitution), `rows × 2`.
+    /// Estimated latent (friction, restitution, and with `network.estimate_body_velocity` vx,
+    /// vy, vz), `rows × priv_len`.
     pub fn latent(&self) -> &[f32] {
         self.adaptation.output()
     }
@@ -709,7 +710,8 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
 /// log π(M·a|M·o) instead (ρ = 1 at the start) was tried and diverged: for an asymmetric policy
 /// M·a lies many σ from π's mean at M·o, so a small step multiplies ρ by e^20 and a negative
 /// advantage's unclipped term explodes (docs/training.md). Values, advantages and returns repeat: the mirrored
-/// world has the same rewards. Privileged values (friction, restitution) are mirror-invariant.
+/// world has the same rewards. Privileged values (friction, restitution, vx, vz) are mirror-
+/// invariant; an estimated lateral velocity is negated.
 /// `means` of the mirrored rows are the mirrored acting means and `values` the originals'; both
 /// are placeholders that [`Ppo::update`] replaces with the start policy's at the mirrored states
 /// (the KL's reference and the value clip's anchor).

@@ -48,7 +48,7 @@ fn candle_gradients(
     let m = mb.rows;
     let t = |x: &[f32], w: usize| Tensor::from_slice(x, (m, w), &dev);
     let obs = t(&mb.obs, model.obs_len)?;
-    let privileged = t(&mb.privileged, PRIVILEGED_LEN)?;
+    let privileged = t(&mb.privileged, model.priv_len)?;
     let actions = t(&mb.actions, NUM_JOINTS)?;
     let old_lp = Tensor::from_slice(&mb.old_log_probs, m, &dev)?;
     let old_v = Tensor::from_slice(&mb.old_values, m, &dev)?;
@@ -157,13 +157,24 @@ fn candle_gradients(
 
 #[test]
 fn learner_matches_candle_autodiff() {
+    learner_matches_candle_autodiff_with(false);
+}
+
+/// The same with the velocity-estimating adaptation module: five latent values in the actor's
+/// input, the regression and the critic's privileged input.
+#[test]
+fn learner_with_a_velocity_estimate_matches_candle_autodiff() {
+    learner_matches_candle_autodiff_with(true);
+}
+
+fn learner_matches_candle_autodiff_with(estimate_body_velocity: bool) {
     let net = NetworkConfig {
         history_frames: 1,
         actor_hidden: vec![32, 16],
         critic_hidden: vec![24],
         adaptation_hidden: vec![16, 8],
         init_std: 0.8,
-        estimate_body_velocity: false,
+        estimate_body_velocity,
     };
     let obs_len = 20;
     let model = ActorCritic::new(obs_len, &net, 11).unwrap();
@@ -176,7 +187,7 @@ fn learner_matches_candle_autodiff() {
     let mut u =
         |n: usize, s: f64| -> Vec<f32> { (0..n).map(|_| (rng.gaussian() * s) as f32).collect() };
     let obs = u(rows * obs_len, 1.0);
-    let privileged = u(rows * PRIVILEGED_LEN, 0.5);
+    let privileged = u(rows * model.priv_len, 0.5);
     let f = model.forward(&obs, &privileged, rows);
     // Behaviour statistics that put rows on both sides of both clip ranges.
     let actions: Vec<f32> = f
@@ -288,7 +299,7 @@ fn learner_matches_candle_autodiff() {
     let real = Minibatch {
         rows: half,
         obs: mb.obs[..half * obs_len].to_vec(),
-        privileged: mb.privileged[..half * PRIVILEGED_LEN].to_vec(),
+        privileged: mb.privileged[..half * model.priv_len].to_vec(),
         actions: mb.actions[..half * NUM_JOINTS].to_vec(),
         old_means: mb.old_means[..half * NUM_JOINTS].to_vec(),
         old_log_std: mb.old_log_std[..half * NUM_JOINTS].to_vec(),
