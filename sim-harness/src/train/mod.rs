@@ -1229,20 +1229,25 @@ mod tests {
         }
     }
 
-    /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
-    /// from, and its velocity estimate starts at 0; the new weights are free to train.
-    #[test]
-    fn widening_to_a_velocity_estimate_keeps_the_policy() {
-        use crate::train::config::NetworkConfig;
-        use wtw_core::observation::FRAME_LEN;
-        let net = NetworkConfig {
+    /// A tiny two-frame network for the tests that export or widen one.
+    fn two_frame_net() -> crate::train::config::NetworkConfig {
+        crate::train::config::NetworkConfig {
             history_frames: 2,
             actor_hidden: vec![16, 8],
             critic_hidden: vec![4],
             adaptation_hidden: vec![8],
             init_std: 0.7,
             estimate_body_velocity: false,
-        };
+        }
+    }
+
+    /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
+    /// from, and its velocity estimate starts at 0; the new weights are free to train.
+    #[test]
+    fn widening_to_a_velocity_estimate_keeps_the_policy() {
+        use crate::train::config::NetworkConfig;
+        use wtw_core::observation::FRAME_LEN;
+        let net = two_frame_net();
         let old = ppo::ActorCritic::new(2 * FRAME_LEN, &net, 3).unwrap();
         let wide_net = NetworkConfig {
             estimate_body_velocity: true,
@@ -1329,14 +1334,7 @@ mod tests {
     fn a_teacher_from_a_policy_export_computes_its_means() {
         use crate::train::config::NetworkConfig;
         use wtw_core::observation::FRAME_LEN;
-        let net = NetworkConfig {
-            history_frames: 2,
-            actor_hidden: vec![16, 8],
-            critic_hidden: vec![4],
-            adaptation_hidden: vec![8],
-            init_std: 0.7,
-            estimate_body_velocity: false,
-        };
+        let net = two_frame_net();
         let model = ppo::ActorCritic::new(2 * FRAME_LEN, &net, 11).unwrap();
         let blob =
             wtw_core::weights::blob::to_vec(&model.export_policy().unwrap().source()).unwrap();
