@@ -34,4 +34,11 @@ fn control_ticks_allocate_nothing_for_every_policy_type() {
         AnyShape::Small15(p) => ticks_allocate_nothing(p),
         _ => panic!("the campaign export is the 15-frame shape"),
     }
+    // The 15-frame shape with a velocity estimate (leg K30's export).
+    let path = common::data("../../policies/go1-gaits-k30/policy-1550.wtwb");
+    let t = OwnedTensors::from_file(&path).unwrap();
+    match AnyShape::load_modules(&t.source(), &t.source()).unwrap() {
+        AnyShape::Small15Vel(p) => ticks_allocate_nothing(p),
+        _ => panic!("leg K30's export is the 15-frame shape with a velocity estimate"),
+    }
 }

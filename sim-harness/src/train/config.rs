@@ -534,7 +534,9 @@ impl TrainConfig {
 
     /// The file's JSON with its `extends` chain applied; `depth` stops a cycle.
     fn resolve(path: &std::path::Path, depth: usize) -> Result<serde_json::Value, String> {
-        const MAX_DEPTH: usize = 8;
+        // A campaign's line grows a level per leg (K30's config is 8 deep), and a resume config
+        // extends the leg's once more: the bound is there to stop a cycle, not to cap a line.
+        const MAX_DEPTH: usize = 32;
         if depth > MAX_DEPTH {
             return Err(format!(
                 "training config {}: more than {MAX_DEPTH} levels of \"extends\" (a cycle?)",
@@ -810,6 +812,23 @@ mod tests {
         assert!(err("number.json").contains("must be a file name"));
         assert!(err("typo.json").contains("num_env"), "{}", err("typo.json"));
         assert_eq!(TrainConfig::load(&dir.join("ok.json")).unwrap().seed, 2);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The newest leg's config extended once more (what a resume raising `run.max_wall_s`
+    /// writes, docs/training.md) loads: its line is deep, and the cycle guard must not cut it.
+    #[test]
+    fn the_newest_legs_config_can_be_extended_by_a_resume_config() {
+        let shipped =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/velocity-estimate.json");
+        let text = format!(
+            r#"{{"extends": {:?}, "run": {{"max_wall_s": 7200.0}}}}"#,
+            shipped.to_str().unwrap()
+        );
+        let dir = config_dir("extends-resume", &[("resume.json", &text)]);
+        let c = TrainConfig::load(&dir.join("resume.json")).unwrap();
+        assert_eq!(c.run.max_wall_s, 7200.0);
+        assert!(c.network.estimate_body_velocity);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
