@@ -43,6 +43,15 @@ impl PolicyOutput {
     pub fn latent(&self) -> &[f32] {
         &self.latent[..self.latent_len.min(MAX_LATENT)]
     }
+
+    /// The body-frame velocity estimate [m/s] of a velocity-estimating module
+    /// ([`LATENT_WITH_VELOCITY`], unscaled); `None` for any other latent.
+    pub fn velocity_estimate(&self) -> Option<[f32; 3]> {
+        match self.latent() {
+            [_, _, vx, vy, vz] => Some([vx, vy, vz].map(|v| v / BODY_VELOCITY_SCALE)),
+            _ => None,
+        }
+    }
 }
 
 pub trait Policy {

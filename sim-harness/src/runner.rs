@@ -354,9 +354,8 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
         if report.clamped_commands.any() {
             clamped_ticks += 1;
         }
-        if let [_, _, vx, vy, _] = report.policy.latent() {
-            let scale = wtw_core::policy::BODY_VELOCITY_SCALE as f64;
-            let estimate = [*vx as f64 / scale, *vy as f64 / scale];
+        if let Some([vx, vy, _]) = report.policy.velocity_estimate() {
+            let estimate = [vx as f64, vy as f64];
             estimate_sq += (estimate[0] - observed_velocity[0]).powi(2)
                 + (estimate[1] - observed_velocity[1]).powi(2);
             estimates += 2;
