@@ -109,6 +109,18 @@ fn check_shape(frames: usize, latent: usize) {
     let mut out = PolicyOutput::default();
     policy.infer(&h, &mut out).unwrap();
     assert_eq!(out.latent().len(), latent);
+    match out.velocity_estimate() {
+        Some(v) => {
+            assert_eq!(latent, LATENT_WITH_VELOCITY);
+            for k in 0..3 {
+                assert_eq!(
+                    v[k],
+                    out.latent()[2 + k] / wtw_core::policy::BODY_VELOCITY_SCALE
+                );
+            }
+        }
+        None => assert_ne!(latent, LATENT_WITH_VELOCITY),
+    }
 
     // Reference: the newest `frames` frames (the tail of the oldest-first window).
     let newest: Vec<f64> = h[(30 - frames) * FRAME..]
