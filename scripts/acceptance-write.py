@@ -1,7 +1,9 @@
 """Writes a policy folder's acceptance.json from `scripts/acceptance-measure.sh` output (stdin):
 bands from each measured value with a margin — mean vx ± 0.12 m/s, r_cf floor 0.04 below the
 measurement, step-frequency tolerance the measured error + 3 points (at least 5 %), and for a run
-with a yaw-rate command its yaw rate ± 0.15 rad/s.
+with a yaw-rate command its yaw rate ± 0.15 rad/s; a zero-command run (vx 0, yaw 0) has its yaw
+rate held within ± 0.05 rad/s of the measurement (issue 12's drift goal as the margin), so a
+default that starts to turn on the spot fails CI.
 
     bash scripts/acceptance-measure.sh P.wtwb | python3 scripts/acceptance-write.py FOLDER "ABOUT"
 """
@@ -30,6 +32,10 @@ for line in sys.stdin:
         # A turning run: its yaw rate within ±0.15 rad/s of the measurement.
         run["yaw"] = yaw
         run["yaw_rate"] = [round(myaw - 0.15, 2), round(myaw + 0.15, 2)]
+        run["measured"] += f", yaw rate {myaw:.3f}"
+    elif vx == 0.0:
+        # Standing still on command: the zero-command drift, ±0.05 rad/s of the measurement.
+        run["yaw_rate"] = [round(myaw - 0.05, 3), round(myaw + 0.05, 3)]
         run["measured"] += f", yaw rate {myaw:.3f}"
     runs.append(run)
 # The gait-switching scenarios a folder lists are kept: they are chosen by hand, not measured here.

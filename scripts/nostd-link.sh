@@ -20,3 +20,8 @@ echo "$out"
 if ! grep -q 'trot-small marked symmetrized: symmetrized, 50 ticks, ok=true' <<<"$out"; then
   echo "nostd-link: the blob marked meta.inference = 1 did not run symmetrized"; exit 1
 fi
+# The embedded default's file is marked symmetrized (policies/go1-gaits-k30-1550): the firmware
+# must fly it so, as every other runner does.
+if ! grep -q 'default policy: symmetrized, 50 ticks, ok=true' <<<"$out"; then
+  echo "nostd-link: the embedded default (marked meta.inference = 1) did not run symmetrized"; exit 1
+fi

@@ -9,14 +9,18 @@
 #[repr(C, align(64))]
 struct Aligned<T: ?Sized>(T);
 
-static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!("../../policies/go1-gaits-k10/policy.wtwb"));
+static BLOB: &Aligned<[u8]> = &Aligned(*include_bytes!(
+    "../../policies/go1-gaits-k30-1550/policy.wtwb"
+));
 
 /// The folder (from the repository root) the embedded bytes come from, with the policy's README,
 /// training log and acceptance runs. `include_bytes!` needs a literal, so the path is written
 /// twice; `the_source_folder_holds_these_bytes` (sim-harness) ties the two.
-pub const SOURCE: &str = "policies/go1-gaits-k10";
+pub const SOURCE: &str = "policies/go1-gaits-k30-1550";
 
-/// The default policy's WTWB bytes (adaptation module + body, the reduced 15-frame shape).
+/// The default policy's WTWB bytes (adaptation module + body: the 15-frame shape whose adaptation
+/// module also estimates the body velocity, `Small15VelPolicy`). The file is marked
+/// `meta.inference` = symmetrized, so every runner flies it mirror-averaged unless told otherwise.
 pub fn wtwb() -> &'static [u8] {
     &BLOB.0
 }

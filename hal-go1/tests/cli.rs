@@ -382,7 +382,8 @@ fn without_rt_priority_the_report_says_the_loop_was_not_real_time() {
         serde_json::json!(wtw_rt::current_fifo_priority()),
         "{v}"
     );
-    assert_eq!(v["symmetrized"], false, "{v}");
+    // The embedded default's file is marked symmetrized, so it flies so without a flag.
+    assert_eq!(v["symmetrized"], true, "{v}");
 }
 
 /// `--symmetrize` is accepted and the report says so (with no bridge no state comes, so no
@@ -399,11 +400,22 @@ fn symmetrize_is_accepted_and_reported() {
     assert_eq!(v["symmetrized"], true, "{v}");
 }
 
+/// The default policy's tensors without its `meta.inference` mark (the default's file is
+/// marked symmetrized; a second mark would be refused as written twice).
+fn default_unmarked() -> wtw_core::weights::owned::OwnedTensors {
+    let mut t =
+        wtw_core::weights::owned::OwnedTensors::from_bytes(wtw_core::default_policy::wtwb())
+            .unwrap();
+    t.tensors
+        .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
+    t
+}
+
 /// A copy of the default policy file with `meta.inference` = `v`, at a fresh temporary path.
 fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
     use wtw_core::symmetry::Inference;
     use wtw_core::weights::owned::OwnedTensors;
-    let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+    let mut t = default_unmarked();
     let mut mark = Inference::Symmetrized.to_tensor();
     mark.data = vec![v];
     t.tensors.push(mark);
@@ -430,8 +442,7 @@ fn a_policy_file_marked_symmetrized_runs_symmetrized() {
     std::fs::remove_file(path).ok();
 
     // A misspelt mark is not read (the file runs as trained), and the runner says so.
-    use wtw_core::weights::owned::OwnedTensors;
-    let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
+    let mut t = default_unmarked();
     let mut typo = wtw_core::symmetry::Inference::Symmetrized.to_tensor();
     typo.name = "meta.inferences".into();
     t.tensors.push(typo);

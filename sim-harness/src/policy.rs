@@ -268,7 +268,7 @@ impl PolicySpec {
     pub fn disclaimer(&self) -> &'static str {
         match self {
             PolicySpec::Zero => "policy zero: every action 0, i.e. the WTW default pose under PD (kp 20, kd 0.5). It stands; it does not walk. No trained WTW body is available yet. No network runs, so controller times here exclude inference (give --policy FILE to time the networks).",
-            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained four-gait policy (policies/go1-gaits-k10, 15-frame history; trained in MuJoCo only, never on a robot; short of the paper's figures, see docs/results.md).",
+            PolicySpec::Files(w) if w.label.starts_with("default") => "policy default: the project's PPO-trained four-gait policy (policies/go1-gaits-k30-1550, 15-frame history, run mirror-symmetrized as its file is marked; trained in MuJoCo only, never on a robot; short of the paper's figures, see docs/results.md).",
             PolicySpec::Files(_) => "policy from file: results are only as good as its weights (the tests/data stand-in body is random and does not walk).",
         }
     }
@@ -351,6 +351,9 @@ mod tests {
     fn a_file_marked_symmetrized_parses_symmetrized() {
         let write_marked = |v: f32, name: &str| {
             let mut t = OwnedTensors::from_bytes(default_policy()).unwrap();
+            // The default's own mark out first: a file marked twice is refused.
+            t.tensors
+                .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
             let mut mark = Inference::Symmetrized.to_tensor();
             mark.data = vec![v];
             t.tensors.push(mark);
@@ -376,14 +379,14 @@ mod tests {
         let kept = PolicySpec::parse(p, None).unwrap().symmetrized(None);
         assert!(kept.is_symmetrized());
 
+        // The embedded default is marked (chosen for what it does symmetrized), and the plain
+        // flag still reaches its weights as trained.
         let default = PolicySpec::parse("default", None).unwrap();
-        assert!(
-            !default.is_symmetrized(),
-            "the embedded default is unmarked"
-        );
-        assert!(default
-            .symmetrized(Some(Inference::Symmetrized))
-            .is_symmetrized());
+        assert!(default.is_symmetrized(), "the embedded default is marked");
+        assert_eq!(inference(&default), Inference::Symmetrized);
+        let default_plain = default.symmetrized(Some(Inference::AsTrained));
+        assert!(!default_plain.is_symmetrized());
+        assert_eq!(inference(&default_plain), Inference::AsTrained);
 
         let bad = write_marked(2.0, "badmark");
         let err = PolicySpec::parse(bad.to_str().unwrap(), None)

@@ -15,9 +15,11 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use wtw_testkit as common;
 
-/// The default policy's trot at the stick's 0.5 m/s through the bridge: measured 0.34–0.36 m/s
-/// with leg K10's 600 on 2026-12-20 (walk, rc_back, the sequence), with a margin.
-const WALK_VX: std::ops::Range<f64> = 0.22..0.8;
+/// The default policy's trot at the stick's 0.5 m/s through the bridge: measured 0.59–0.63 m/s
+/// with leg K30's 1550, symmetrized, on 2026-12-21 (walk, the trot button, the sequence, the
+/// killed-runner and lossy-link walks; K10's 600, the default before, trotted 0.34–0.36), with
+/// a margin: a default as slow as K10's fails.
+const WALK_VX: std::ops::Range<f64> = 0.45..0.8;
 
 fn wtw_sim() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_wtw-sim"))
@@ -67,9 +69,9 @@ fn spawn_bridge(rc: &str, extra: &[&str]) -> Child {
         .expect("start wtw-sim bridge")
 }
 
-fn spawn_runner(seconds: f64, report: &std::path::Path, extra: &[&str]) -> Child {
+fn spawn_runner(seconds: f64, report: &std::path::Path, policy: &str, extra: &[&str]) -> Child {
     Command::new(wtw_go1())
-        .args(["run", "--policy", "default", "--no-status"])
+        .args(["run", "--policy", policy, "--no-status"])
         .args(extra)
         .arg("--seconds")
         .arg(format!("{seconds}"))
@@ -123,6 +125,18 @@ fn fly(name: &str, rc: &str, bridge_args: &[&str]) -> (Value, Value) {
 }
 
 fn fly_with(name: &str, rc: &str, bridge_args: &[&str], runner_args: &[&str]) -> (Value, Value) {
+    fly_policy(name, rc, "default", bridge_args, runner_args)
+}
+
+/// As [`fly_with`], the runner flying `policy` (a file, or `default`); the bridge's drives stay
+/// the default's training condition.
+fn fly_policy(
+    name: &str,
+    rc: &str,
+    policy: &str,
+    bridge_args: &[&str],
+    runner_args: &[&str],
+) -> (Value, Value) {
     let dir = scratch(name);
     let report = dir.join("runner.json");
     let bridge = spawn_bridge(rc, bridge_args);
@@ -130,7 +144,7 @@ fn fly_with(name: &str, rc: &str, bridge_args: &[&str], runner_args: &[&str]) ->
     let seconds = wtw_sim::bridge::rc_script::RcScript::load(rc)
         .unwrap()
         .seconds;
-    let runner = spawn_runner(seconds + 30.0, &report, runner_args);
+    let runner = spawn_runner(seconds + 30.0, &report, policy, runner_args);
     let summary = bridge_summary(bridge);
     (summary, runner_report(runner, &report))
 }
@@ -177,9 +191,9 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     let trot = phase(&s, "trot_in_place");
     assert_eq!(trot["gait"], "trot");
     assert!(f(trot, "mean_vx").abs() < 0.2);
-    // vx 0.5 m/s from the stick (3.5·ly): measured 0.35 here with leg K10's 600, the default
-    // since 2026-12-20, which trots slowly (0.47 with K5's 1100); the band is the regression
-    // guard, the measurement ± ~0.12 as in the acceptance runs (WALK_VX).
+    // vx 0.5 m/s from the stick (3.5·ly): measured 0.63 here with leg K30's 1550, the default
+    // since 2026-12-21 (0.35 with K10's 600, 0.47 with K5's 1100); the band is the regression
+    // guard, the measurement −0.14 / +0.17 (WALK_VX).
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
     let vx = f(walk, "mean_vx");
@@ -223,6 +237,11 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     assert!(f(pause, "mean_vx").abs() < 0.1);
     assert_eq!(r["final_phase"], "press-R2-to-start");
     assert_eq!(r["damping_entries"], 0);
+    // The default's file is marked symmetrized: the runner flies it so without a flag.
+    assert_eq!(
+        r["symmetrized"], true,
+        "the default's mark reaches the runner"
+    );
     println!(
         "in→out through the real loop: runner latency p50 {} µs / p99 {} µs, state age p99 {} µs; bridge-seen p50 {:.0} µs / p99 {:.0} µs",
         r["latency"]["p50_us"], r["latency"]["p99_us"], r["state_age"]["p99_us"],
@@ -341,7 +360,7 @@ fn fly_and_kill(name: &str, bridge_args: &[&str]) -> Value {
     let bridge = spawn_bridge("runner-kill", bridge_args);
     let t0 = Instant::now();
     std::thread::sleep(Duration::from_millis(200));
-    let mut runner = spawn_runner(30.0, &dir.join("runner.json"), &[]);
+    let mut runner = spawn_runner(30.0, &dir.join("runner.json"), "default", &[]);
     std::thread::sleep(Duration::from_secs(7).saturating_sub(t0.elapsed()));
     runner.kill().unwrap();
     runner.wait().unwrap();
@@ -426,18 +445,31 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
     assert_eq!(r["final_phase"], "running");
 }
 
-/// `wtw-go1 run --symmetrize` on the virtual Go1: at a zero command the default's plain pronk
-/// and pace turn (the premise, ~0.2 rad/s in `wtw-sim run`), and the symmetrized runner holds
+/// `wtw-go1 run --symmetrize` on the virtual Go1: at a zero command leg K10's plain pronk and
+/// pace turn (the premise, ~0.2 rad/s in `wtw-sim run`), and the symmetrized runner holds
 /// its heading in the pace entered from the trot in place and in the pronk entered from that
 /// pace, still pacing and pronking (the gait named from the feet's contacts) on the spot; a
 /// pace entered from the pronk turns less than half as fast as the plain one's. The same core
 /// wrapper as `wtw-sim run --symmetrize` (docs/results.md, "Symmetrized inference"), here through
-/// the real runner, LCM and the bridge's latency.
+/// the real runner, LCM and the bridge's latency. K10's 600 (the default before K30) flies,
+/// since the premise needs a policy that turns plain and the default since K30 hardly does.
 #[test]
 fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
     if !common::enter_netns("the_symmetrized_runner_holds_its_heading_at_a_zero_command") {
         return;
     }
+    let k10 = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../policies/go1-gaits-k10/policy.wtwb"
+    );
+    // The bridge's drives are the default's training condition: K10 trained under the same.
+    let trained = |p: &str| {
+        wtw_sim::policy::PolicySpec::parse(p, None)
+            .unwrap()
+            .trained()
+            .unwrap()
+    };
+    assert_eq!(trained(k10), trained("default"));
     let turn = |s: &Value, name: &str| -> f64 {
         let p = phase(s, name);
         println!(
@@ -449,11 +481,9 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
         );
         f(p, "mean_yaw_rate")
     };
-    // Plain said out loud: were the default ever marked symmetrized, an unflagged run would
-    // be symmetrized too.
-    let (plain, rp) = fly_with("in-place-plain", "in-place", &[], &["--as-trained"]);
+    let (plain, rp) = fly_policy("in-place-plain", "in-place", k10, &[], &[]);
     assert_eq!(rp["symmetrized"], false);
-    let (sym, r) = fly_with("in-place-sym", "in-place", &[], &["--symmetrize"]);
+    let (sym, r) = fly_policy("in-place-sym", "in-place", k10, &[], &["--symmetrize"]);
     assert_eq!(r["symmetrized"], true);
     for s in [&plain, &sym] {
         assert_eq!(s["fell_at"], Value::Null, "stayed up");
@@ -469,7 +499,7 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
     ];
     assert!(
         plain_turn.iter().all(|w| w.abs() > 0.1),
-        "the plain default no longer turns at a zero command ({plain_turn:?}): retire the premise"
+        "K10's plain export no longer turns at a zero command ({plain_turn:?}): retire the premise"
     );
     for (name, gait, w) in [
         ("pronk_in_place", "pronk", sym_turn[0]),

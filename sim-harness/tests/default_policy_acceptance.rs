@@ -1,13 +1,15 @@
 //! Acceptance of the embedded default policy, so that a regression of it fails CI: the runs its
 //! folder's `acceptance.json` lists (gait, speed, frequency), each asserting survival, a band on
 //! the mean forward speed, the measured step frequency within 5 % of the command (or the run's
-//! own `step_hz_tolerance`), an r_cf floor and, where a run gives a yaw-rate command and a
-//! `yaw_rate` band, the measured yaw rate in it — at the condition the policy file says it was
-//! trained under, and the built-in scenarios it lists under `scenarios` (the gait-switching
-//! sequences) without a fall. The first default (`policies/go1-trot-small`) and the multi-gait
-//! campaign's other exports (`policies/go1-gaits`, the symmetric line's `policies/go1-gaits-sym`
-//! and the kickstarted lines' `policies/go1-gaits-kick` and `policies/go1-gaits-k2`) are held to
-//! their own `acceptance.json` the same way, so a change that breaks their gaits fails CI too.
+//! own `step_hz_tolerance`), an r_cf floor and, where a run has a `yaw_rate` band (a turning
+//! run, or a zero-command run guarding the drift), the measured yaw rate in it — at the
+//! condition the policy file says it was trained under and run as the file is marked (plain or
+//! symmetrized) — and the built-in scenarios it lists under `scenarios` (the gait-switching
+//! sequences) without a fall. The first default (`policies/go1-trot-small`), the earlier
+//! defaults (legs K2, K5 and K10) and the campaign's other exports (`policies/go1-gaits`, the
+//! symmetric line's `policies/go1-gaits-sym`, the kickstarted line's `policies/go1-gaits-kick`)
+//! are held to their own `acceptance.json` the same way, so a change that breaks their gaits
+//! fails CI too.
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -49,7 +51,8 @@ struct Run {
     /// Yaw-rate command [rad/s] (0 when absent).
     #[serde(default)]
     yaw: f32,
-    /// Band on the measured mean yaw rate [rad/s], where the folder guards turning.
+    /// Band on the measured mean yaw rate [rad/s], where the folder guards turning (or, at a zero
+    /// command, the drift).
     #[serde(default)]
     yaw_rate: Option<[f64; 2]>,
 }
@@ -89,6 +92,14 @@ fn the_default_policy_passes_its_acceptance_runs() {
 #[test]
 fn the_first_default_trot_small_passes_its_acceptance_runs() {
     check_export("policies/go1-trot-small");
+}
+
+/// Leg K10's 600 (`policies/go1-gaits-k10`: the default before K30, run as trained) stays
+/// guarded the same way: its four gaits, its three turning runs and its five gait-switching
+/// scenarios in seeds 0–2.
+#[test]
+fn the_k10_campaign_export_passes_its_acceptance_runs() {
+    check_export("policies/go1-gaits-k10");
 }
 
 /// Leg K2 (`policies/go1-gaits-k2`: kickstarted with a teacher per gait; the default before
@@ -138,14 +149,14 @@ fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
     assert!(sym.survival == 1.0 && sym.r_cf > 0.8 && (sym.step_frequency_hz - 3.0).abs() < 0.15);
 }
 
-/// The same wrapper on the embedded default (docs/results.md, "Symmetrized inference"): pronk
-/// and pace turn at a zero command (~0.2 rad/s), and symmetrized they do not, still on the
-/// clock and standing.
+/// The same wrapper on leg K10's 600, the default before K30 (docs/results.md, "Symmetrized
+/// inference"): pronk and pace turn at a zero command (~0.2 rad/s), and symmetrized they do not,
+/// still on the clock and standing. (K10's, because the default since K30 hardly turns plain:
+/// the premise needs a policy that does; the default's own zero-command yaw rate is held by its
+/// acceptance runs.)
 #[test]
-fn the_symmetrized_default_does_not_turn_at_a_zero_command() {
-    let file = repo()
-        .join(wtw_core::default_policy::SOURCE)
-        .join("policy.wtwb");
+fn the_symmetrized_k10_export_does_not_turn_at_a_zero_command() {
+    let file = repo().join("policies/go1-gaits-k10/policy.wtwb");
     for gait in ["pronk", "pace"] {
         let sym = symmetrize_removes_the_yaw_drift(&file, gait, 0.1, 0.05);
         assert!(sym.survival == 1.0 && sym.r_cf > 0.8, "{gait}: {sym:?}");
