@@ -6,8 +6,10 @@
 //! - `control_step/f32_2threads`: f32, the first layer of each network split with a persistent
 //!   worker thread (feature `threads`);
 //! - `control_step/default`, `control_step/default_symmetrized`: the embedded default (the
-//!   campaign's 15-frame shape) as trained and mirror-symmetrized (`MaybeSymmetrized`, what a
-//!   file marked `meta.inference` = 1 runs: two inferences and the mirrored history per tick);
+//!   campaign's velocity-estimating 15-frame shape) as trained and mirror-symmetrized
+//!   (`MaybeSymmetrized`, what a file marked `meta.inference` = 1 runs: two inferences and the
+//!   mirrored history per tick). The default's file is marked, so `default_symmetrized` is the
+//!   tick the runners fly;
 //! - `adaptation/f32`, `body/f32`: each network alone on the standing history;
 //! - `weight_stream_floor`: reading the same 7.3 MB of weights once (a vectorised sum), the
 //!   memory floor of any implementation on this machine.
