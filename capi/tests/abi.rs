@@ -118,8 +118,8 @@ fn a_blob_marked_symmetrized_runs_symmetrized() {
     use wtw_core::symmetry::{Inference, Symmetrized};
     use wtw_core::{Command, Controller, SensorFrame, GO1_WTW};
 
-    // The campaign's 15-frame default (an export trained with the mirror, but not exactly
-    // symmetric: its pronk turns at a zero command).
+    // Leg K10's 15-frame export, the default before K30 (trained with the mirror, but not
+    // exactly symmetric: its pronk turns at a zero command).
     let plain_bytes = std::fs::read(
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../policies/go1-gaits-k10/policy.wtwb"),

@@ -395,9 +395,21 @@ fn symmetrize_is_accepted_and_reported() {
     if !common::enter_netns("symmetrize_is_accepted_and_reported") {
         return;
     }
-    let (stderr, v) = brief_run_report("sym", "default", &["--symmetrize"]);
-    assert!(stderr.contains("policy symmetrized"), "{stderr}");
+    // A file marked "as trained" (the default's weights: the default itself is marked
+    // symmetrized, so it would report symmetrized without the flag): plain without the flag,
+    // symmetrized by it.
+    let path = default_marked(wtw_core::symmetry::Inference::AsTrained.value(), "plain");
+    let plain = path.to_str().unwrap();
+    let (stderr, v) = brief_run_report("plain", plain, &[]);
+    assert!(!stderr.contains("policy symmetrized"), "{stderr}");
+    assert_eq!(v["symmetrized"], false, "{v}");
+    let (stderr, v) = brief_run_report("sym", plain, &["--symmetrize"]);
+    assert!(
+        stderr.contains("policy symmetrized (--symmetrize)"),
+        "{stderr}"
+    );
     assert_eq!(v["symmetrized"], true, "{v}");
+    std::fs::remove_file(path).ok();
 }
 
 /// The default policy's tensors without its `meta.inference` mark (the default's file is
@@ -414,7 +426,6 @@ fn default_unmarked() -> wtw_core::weights::owned::OwnedTensors {
 /// A copy of the default policy file with `meta.inference` = `v`, at a fresh temporary path.
 fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
     use wtw_core::symmetry::Inference;
-    use wtw_core::weights::owned::OwnedTensors;
     let mut t = default_unmarked();
     let mut mark = Inference::Symmetrized.to_tensor();
     mark.data = vec![v];

@@ -16,9 +16,10 @@ use std::time::{Duration, Instant};
 use wtw_testkit as common;
 
 /// The default policy's trot at the stick's 0.5 m/s through the bridge: measured 0.59–0.63 m/s
-/// with leg K30's 1550, symmetrized, on 2026-12-21 (walk, the trot button, the sequence, the
-/// killed-runner and lossy-link walks; K10's 600, the default before, trotted 0.34–0.36), with
-/// a margin: a default as slow as K10's fails.
+/// with leg K30's 1550, symmetrized, on 2026-12-21 (walk 0.633, the trot button 0.594, the
+/// sequence 0.619, the remote-loss drill's walk 0.616 and `rc_back` 0.618, the lossy link's walk
+/// 0.628; K10's 600, the default before, trotted 0.34–0.36), with a margin: a default as slow as
+/// K10's fails.
 const WALK_VX: std::ops::Range<f64> = 0.45..0.8;
 
 fn wtw_sim() -> PathBuf {
@@ -193,7 +194,7 @@ fn the_runner_flies_the_virtual_go1_through_the_operator_sequence() {
     assert!(f(trot, "mean_vx").abs() < 0.2);
     // vx 0.5 m/s from the stick (3.5·ly): measured 0.63 here with leg K30's 1550, the default
     // since 2026-12-21 (0.35 with K10's 600, 0.47 with K5's 1100); the band is the regression
-    // guard, the measurement −0.14 / +0.17 (WALK_VX).
+    // guard, the slowest of the measurements above −0.14, the fastest +0.17 (WALK_VX).
     let walk = phase(&s, "walk");
     assert_eq!(walk["gait"], "trot");
     let vx = f(walk, "mean_vx");
@@ -451,8 +452,9 @@ fn a_dpad_behaviour_sequence_flies_and_r2_aborts_it() {
 /// pace, still pacing and pronking (the gait named from the feet's contacts) on the spot; a
 /// pace entered from the pronk turns less than half as fast as the plain one's. The same core
 /// wrapper as `wtw-sim run --symmetrize` (docs/results.md, "Symmetrized inference"), here through
-/// the real runner, LCM and the bridge's latency. K10's 600 (the default before K30) flies,
-/// since the premise needs a policy that turns plain and the default since K30 hardly does.
+/// the real runner, LCM and the bridge's latency. K10's 600 (the default before K30) flies: the
+/// premise needs a plain policy that turns faster than 0.1 rad/s, and the default since K30
+/// turns at 0.095 pronking and 0.036 pacing in `wtw-sim run`.
 #[test]
 fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
     if !common::enter_netns("the_symmetrized_runner_holds_its_heading_at_a_zero_command") {

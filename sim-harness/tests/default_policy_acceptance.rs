@@ -151,9 +151,9 @@ fn the_symmetrized_trot_small_policy_does_not_drift_in_yaw() {
 
 /// The same wrapper on leg K10's 600, the default before K30 (docs/results.md, "Symmetrized
 /// inference"): pronk and pace turn at a zero command (~0.2 rad/s), and symmetrized they do not,
-/// still on the clock and standing. (K10's, because the default since K30 hardly turns plain:
-/// the premise needs a policy that does; the default's own zero-command yaw rate is held by its
-/// acceptance runs.)
+/// still on the clock and standing. (K10's, because the premise needs a plain policy that turns
+/// faster than 0.1 rad/s, and the default since K30 turns at 0.095 pronking and 0.036 pacing;
+/// the default's own zero-command yaw rate is held by its acceptance runs.)
 #[test]
 fn the_symmetrized_k10_export_does_not_turn_at_a_zero_command() {
     let file = repo().join("policies/go1-gaits-k10/policy.wtwb");
