@@ -838,7 +838,8 @@ mod tests {
     /// is K12's with 1 024 envs, K18 K12's with footswing's penalty ×3, K19 K13's with σ ≤ 0.25,
     /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
     /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound, K24
-    /// K23's with a quarter of the envs on PD, K25 K23's with the commands resampled every 5 s.
+    /// K23's with a quarter of the envs on PD, K25 K23's with the commands resampled every 5 s; …
+    /// K30 K28's with the velocity estimate, K31 K30's with a later wall limit.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -1017,6 +1018,16 @@ mod tests {
         assert_eq!(
             k30, k28,
             "velocity-estimate.json differs from K28's elsewhere"
+        );
+        // Leg K31: K30 resumed; only the wall limit rises past K30's 3602 s (what `--resume`
+        // accepts).
+        let k30 = shipped("velocity-estimate.json");
+        let mut k31 = shipped("velocity-estimate-k31.json");
+        assert!(k31.run.max_wall_s > 3602.0);
+        k31.run.max_wall_s = k30.run.max_wall_s;
+        assert_eq!(
+            k31, k30,
+            "velocity-estimate-k31.json differs from K30's elsewhere"
         );
     }
 
