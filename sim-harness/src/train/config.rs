@@ -839,7 +839,8 @@ mod tests {
     /// K20 K19's with the frequency from 1.5 Hz, K21 K20's without the bound's teacher, K22
     /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound, K24
     /// K23's with a quarter of the envs on PD, K25 K23's with the commands resampled every 5 s; …
-    /// K30 K28's with the velocity estimate, K31 K30's with a later wall limit.
+    /// K30 K28's with the velocity estimate, K31 K30's with a later wall limit, K32 K30's with the
+    /// teachers fading out.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -1028,6 +1029,22 @@ mod tests {
         assert_eq!(
             k31, k30,
             "velocity-estimate-k31.json differs from K30's elsewhere"
+        );
+        // Leg K32: K30's with the K10 teachers fading to 0 over 500 iterations (as K10's own
+        // bound teacher did), and its own wall limit.
+        let mut k32 = shipped("fade-k10-teacher.json");
+        assert_eq!(
+            (
+                k32.kickstart.decay_iterations,
+                k30.kickstart.decay_iterations
+            ),
+            (500, 0)
+        );
+        k32.kickstart.decay_iterations = 0;
+        k32.run = k30.run.clone();
+        assert_eq!(
+            k32, k30,
+            "fade-k10-teacher.json differs from K30's elsewhere"
         );
     }
 
