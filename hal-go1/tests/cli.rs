@@ -412,24 +412,16 @@ fn symmetrize_is_accepted_and_reported() {
     std::fs::remove_file(path).ok();
 }
 
-/// The default policy's tensors without its `meta.inference` mark (the default's file is
-/// marked symmetrized; a second mark would be refused as written twice).
-fn default_unmarked() -> wtw_core::weights::owned::OwnedTensors {
+/// A copy of the default policy file with `meta.inference` = `v` (in place of its own mark),
+/// at a fresh temporary path.
+fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
+    use wtw_core::symmetry::Inference;
     let mut t =
         wtw_core::weights::owned::OwnedTensors::from_bytes(wtw_core::default_policy::wtwb())
             .unwrap();
-    t.tensors
-        .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
-    t
-}
-
-/// A copy of the default policy file with `meta.inference` = `v`, at a fresh temporary path.
-fn default_marked(v: f32, name: &str) -> std::path::PathBuf {
-    use wtw_core::symmetry::Inference;
-    let mut t = default_unmarked();
     let mut mark = Inference::Symmetrized.to_tensor();
     mark.data = vec![v];
-    t.tensors.push(mark);
+    t.set(mark);
     let path = std::env::temp_dir().join(format!("wtw-go1-{name}-{}.wtwb", std::process::id()));
     std::fs::write(&path, t.to_blob().unwrap()).unwrap();
     path
@@ -453,7 +445,12 @@ fn a_policy_file_marked_symmetrized_runs_symmetrized() {
     std::fs::remove_file(path).ok();
 
     // A misspelt mark is not read (the file runs as trained), and the runner says so.
-    let mut t = default_unmarked();
+    // The default's own mark out, so that only the misspelt one is left to (not) read.
+    let mut t =
+        wtw_core::weights::owned::OwnedTensors::from_bytes(wtw_core::default_policy::wtwb())
+            .unwrap();
+    t.tensors
+        .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
     let mut typo = wtw_core::symmetry::Inference::Symmetrized.to_tensor();
     typo.name = "meta.inferences".into();
     t.tensors.push(typo);

@@ -351,12 +351,10 @@ mod tests {
     fn a_file_marked_symmetrized_parses_symmetrized() {
         let write_marked = |v: f32, name: &str| {
             let mut t = OwnedTensors::from_bytes(default_policy()).unwrap();
-            // The default's own mark out first: a file marked twice is refused.
-            t.tensors
-                .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
             let mut mark = Inference::Symmetrized.to_tensor();
             mark.data = vec![v];
-            t.tensors.push(mark);
+            // In place of the default's own mark: a file marked twice is refused.
+            t.set(mark);
             let path = std::env::temp_dir()
                 .join(format!("wtw-sim-policy-{name}-{}.wtwb", std::process::id()));
             std::fs::write(&path, t.to_blob().unwrap()).unwrap();

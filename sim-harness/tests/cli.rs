@@ -150,9 +150,7 @@ fn run_flies_a_file_as_its_inference_mark_says() {
     use wtw_core::weights::owned::OwnedTensors;
     let mut t = OwnedTensors::from_bytes(wtw_core::default_policy::wtwb()).unwrap();
     // Whatever the default's own mark, this copy carries exactly one: symmetrized.
-    t.tensors
-        .retain(|x| x.name != wtw_core::symmetry::META_INFERENCE);
-    t.tensors.push(Inference::Symmetrized.to_tensor());
+    t.set(Inference::Symmetrized.to_tensor());
     let path = std::env::temp_dir().join(format!("wtw-sim-cli-marked-{}.wtwb", std::process::id()));
     std::fs::write(&path, t.to_blob().unwrap()).unwrap();
     let p = path.to_str().unwrap();

@@ -173,6 +173,16 @@ impl OwnedTensors {
         OwnedTensors { tensors }
     }
 
+    /// Puts `tensor` in place of the one of the same name, or appends it: how a file's meta
+    /// tensor (`meta.inference`, the training condition) is set, since its readers refuse one
+    /// written twice.
+    pub fn set(&mut self, tensor: OwnedTensor) {
+        match self.tensors.iter_mut().find(|t| t.name == tensor.name) {
+            Some(slot) => *slot = tensor,
+            None => self.tensors.push(tensor),
+        }
+    }
+
     /// Appends another set of tensors.
     pub fn extend(&mut self, other: OwnedTensors) {
         self.tensors.extend(other.tensors);
@@ -348,6 +358,23 @@ impl<'a> TensorSource<'a> for OwnedSource<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn set_replaces_a_tensor_of_the_same_name_or_appends() {
+        let mk = |n: &str, v: f32| OwnedTensor {
+            name: n.into(),
+            shape: Shape::default(),
+            data: std::vec![v],
+        };
+        let mut t = OwnedTensors {
+            tensors: std::vec![mk("a", 1.0), mk("meta.x", 2.0)],
+        };
+        t.set(mk("meta.x", 3.0));
+        assert_eq!(t.tensors, std::vec![mk("a", 1.0), mk("meta.x", 3.0)]);
+        t.set(mk("meta.y", 4.0));
+        assert_eq!(t.tensors.len(), 3);
+        assert_eq!(t.tensors[2], mk("meta.y", 4.0));
+    }
 
     #[test]
     fn natural_order_puts_weight_first_and_numbers_numerically() {
