@@ -42,14 +42,14 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// Bridge flags that fly the default policy at its training condition
+/// Bridge flags that fly `policy` (a file, or `default`) at its training condition
 /// (`wtw_sim::bridge::drives_for`: its actuator model as the drives, its action delay less the
 /// runner's share as command latency).
-fn training_condition_of_the_default() -> Vec<String> {
-    let trained = wtw_sim::policy::PolicySpec::parse("default", None)
+fn training_condition_of(policy: &str) -> Vec<String> {
+    let trained = wtw_sim::policy::PolicySpec::parse(policy, None)
         .unwrap()
         .trained()
-        .expect("the default policy names its training condition");
+        .expect("the policy names its training condition");
     let (actuator, latency_ms) = wtw_sim::bridge::drives_for(&trained);
     vec![
         "--actuator".into(),
@@ -59,10 +59,10 @@ fn training_condition_of_the_default() -> Vec<String> {
     ]
 }
 
-fn spawn_bridge(rc: &str, extra: &[&str]) -> Child {
+fn spawn_bridge(rc: &str, policy: &str, extra: &[&str]) -> Child {
     Command::new(wtw_sim())
         .args(["bridge", "--rc", rc, "--json"])
-        .args(training_condition_of_the_default())
+        .args(training_condition_of(policy))
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -129,8 +129,8 @@ fn fly_with(name: &str, rc: &str, bridge_args: &[&str], runner_args: &[&str]) ->
     fly_policy(name, rc, "default", bridge_args, runner_args)
 }
 
-/// As [`fly_with`], the runner flying `policy` (a file, or `default`); the bridge's drives stay
-/// the default's training condition.
+/// As [`fly_with`], the runner flying `policy` (a file, or `default`), the bridge's drives and
+/// latency at that policy's training condition.
 fn fly_policy(
     name: &str,
     rc: &str,
@@ -140,7 +140,7 @@ fn fly_policy(
 ) -> (Value, Value) {
     let dir = scratch(name);
     let report = dir.join("runner.json");
-    let bridge = spawn_bridge(rc, bridge_args);
+    let bridge = spawn_bridge(rc, policy, bridge_args);
     std::thread::sleep(Duration::from_millis(200));
     let seconds = wtw_sim::bridge::rc_script::RcScript::load(rc)
         .unwrap()
@@ -358,7 +358,7 @@ fn lossy_duplicating_reordering_state_link_walks_on_newest_state_only() {
 /// Kills the runner (SIGKILL: no exit damping) at about 7 s of the bridge's clock.
 fn fly_and_kill(name: &str, bridge_args: &[&str]) -> Value {
     let dir = scratch(name);
-    let bridge = spawn_bridge("runner-kill", bridge_args);
+    let bridge = spawn_bridge("runner-kill", "default", bridge_args);
     let t0 = Instant::now();
     std::thread::sleep(Duration::from_millis(200));
     let mut runner = spawn_runner(30.0, &dir.join("runner.json"), "default", &[]);
@@ -464,14 +464,6 @@ fn the_symmetrized_runner_holds_its_heading_at_a_zero_command() {
         env!("CARGO_MANIFEST_DIR"),
         "/../policies/go1-gaits-k10/policy.wtwb"
     );
-    // The bridge's drives are the default's training condition: K10 trained under the same.
-    let trained = |p: &str| {
-        wtw_sim::policy::PolicySpec::parse(p, None)
-            .unwrap()
-            .trained()
-            .unwrap()
-    };
-    assert_eq!(trained(k10), trained("default"));
     let turn = |s: &Value, name: &str| -> f64 {
         let p = phase(s, name);
         println!(
