@@ -450,6 +450,12 @@ pub struct PpoConfig {
     /// followed it (apex 0.073 m for 0.04–0.20 m commands); docs/training.md, "Footswing's
     /// learning-rate gain". Not in the reference; all 1 = off.
     pub command_lr_gain: [f64; 15],
+    /// Per-command centre, in command units and order: the three networks read command k as
+    /// (command − centre[k]) × its scale, and the export folds the centre into the first-layer
+    /// biases, so the deployed observation stays the reference's (`ppo::obs_shift`). Only for
+    /// commands the mirror leaves alone (footswing, height, frequency, …). Not in the
+    /// reference; all 0 = off.
+    pub command_center: [f64; 15],
 }
 
 impl Default for PpoConfig {
@@ -477,6 +483,7 @@ impl Default for PpoConfig {
             bound_coef: 1.0,
             max_std: 0.0,
             command_lr_gain: [1.0; 15],
+            command_center: [0.0; 15],
         }
     }
 }
@@ -632,6 +639,21 @@ impl TrainConfig {
         }
         if !p.command_lr_gain.iter().all(|g| g.is_finite() && *g > 0.0) {
             return e("ppo.command_lr_gain: each gain must be a finite number > 0");
+        }
+        if !p.command_center.iter().all(|c| c.is_finite()) {
+            return e("ppo.command_center: each centre must be a finite number");
+        }
+        let mirror_keeps = |k: usize| {
+            [0.3f32, 0.7].iter().all(|&v| {
+                let mut c = [0.0f32; 15];
+                c[k] = v;
+                wtw_core::symmetry::mirror_command(&c)[k] == v
+            })
+        };
+        if let Some(k) = (0..15).find(|&k| p.command_center[k] != 0.0 && !mirror_keeps(k)) {
+            return e(&format!(
+                "ppo.command_center[{k}]: the mirror changes this command, so its centre must be 0"
+            ));
         }
         if p.symmetry_coef > 0.0 && !p.mirror {
             return e("ppo.symmetry_coef needs ppo.mirror (it acts on the mirrored rows)");
@@ -1046,6 +1068,23 @@ mod tests {
             k32, k30,
             "fade-k10-teacher.json differs from K30's elsewhere"
         );
+        // Leg K33: K31's with footswing read centred at 0.14 m (its trained range's middle) and
+        // stepped at K14's learning-rate gain, and its own wall limit.
+        let mut k33 = shipped("footswing-centre.json");
+        let mut centre = [0.0; 15];
+        centre[9] = 0.14;
+        assert_eq!(k33.ppo.command_center, centre);
+        let mut gain = [1.0; 15];
+        gain[9] = 6.667;
+        assert_eq!(k33.ppo.command_lr_gain, gain);
+        k33.ppo.command_center = [0.0; 15];
+        k33.ppo.command_lr_gain = [1.0; 15];
+        let k31 = shipped("velocity-estimate-k31.json");
+        k33.run = k31.run.clone();
+        assert_eq!(
+            k33, k31,
+            "footswing-centre.json differs from K31's elsewhere"
+        );
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1220,6 +1259,14 @@ mod tests {
             ),
             (r#"{"ppo": {"gamma": 1.5}}"#, "gamma"),
             (r#"{"kickstart": {"coef": -1}}"#, "kickstart.coef"),
+            (
+                r#"{"ppo": {"command_center": [0,0.1,0,0,0,0,0,0,0,0,0,0,0,0,0]}}"#,
+                "command_center[1]",
+            ),
+            (
+                r#"{"ppo": {"command_center": [0,0,0,0,0,0.5,0,0,0,0,0,0,0,0,0]}}"#,
+                "command_center[5]",
+            ),
             (r#"{"typo": 1}"#, "unknown field"),
         ] {
             let e = TrainConfig::from_json(text).unwrap_err();

@@ -205,6 +205,8 @@ fn load_parameters(
 ) -> Result<bool, String> {
     let slots = model.slots.clone();
     load_group(out, 0, &slots, &mut model.params)?;
+    // The parameters read the observation as that run shifted it.
+    model.obs_shift = ppo::obs_shift(&state.config.ppo.command_center, model.obs_len);
     if state.std_is_sigma {
         return Ok(false);
     }
@@ -638,9 +640,13 @@ fn init_parameters(
         let mut old = ActorCritic::new(ppo.model.obs_len, &source.config.network, cfg.seed)?;
         load_parameters(from, &mut old, &source)?;
         widen(&old, &mut ppo.model);
+        ppo.model.obs_shift = old.obs_shift.clone();
     } else {
         load_parameters(from, &mut ppo.model, &source)?;
     }
+    // Same function, read with this config's centres.
+    let shift = ppo::obs_shift(&cfg.ppo.command_center, ppo.model.obs_len);
+    ppo.model.rebase_obs_shift(shift);
     let carried = carry_curricula(&source, cfg, curricula);
     Ok(format!(
         "{} at iteration {}{}{}",
@@ -842,7 +848,8 @@ fn run<const F: usize, const LEN: usize>(
     let started = Instant::now();
     let mut venv = VecEnv::<F, LEN>::new(cfg)?;
     let envs = venv.num_envs();
-    let model = ActorCritic::new(LEN, &cfg.network, cfg.seed)?;
+    let mut model = ActorCritic::new(LEN, &cfg.network, cfg.seed)?;
+    model.obs_shift = ppo::obs_shift(&cfg.ppo.command_center, LEN);
     let mut ppo = Ppo::new(model, &cfg.ppo, cfg.seed);
     let mut state = CheckpointState {
         iteration: 0,
@@ -1206,8 +1213,9 @@ fn progress_bar(show: bool, total: u64, start: u64) -> Option<indicatif::Progres
 #[cfg(test)]
 mod tests {
     use super::{
-        carry_curricula, csv_header, csv_header_with, curriculum, diverged, load_teachers,
-        migrate_log, ppo, teacher_from_policy_file, widen, CheckpointState, ReturnNormalizer,
+        carry_curricula, csv_header, csv_header_with, curriculum, diverged, init_parameters,
+        load_parameters, load_state, load_teachers, migrate_log, ppo, save_checkpoint,
+        teacher_from_policy_file, widen, ActorCritic, CheckpointState, Ppo, ReturnNormalizer,
         PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY,
     };
     use crate::train::config::TrainConfig;
@@ -1512,6 +1520,69 @@ mod tests {
         assert!(!carry_curricula(&source, &cfg, &mut mine));
         assert_ne!(finer_grid.weights.len(), fresh.weights.len());
         assert_eq!(mine, vec![fresh; 4]);
+    }
+
+    /// `--init-from` a run without centres into a config with them (`ppo.command_center`) keeps
+    /// the policy, and a centred run's checkpoint loads back with its centres (as `--resume`
+    /// and a checkpoint teacher load it).
+    #[test]
+    fn init_from_into_a_centred_config_keeps_the_policy() {
+        use wtw_core::observation::FRAME_LEN;
+        let dir = std::env::temp_dir().join(format!("wtw-centre-{}", std::process::id()));
+        let (parent_dir, child_dir) = (dir.join("parent"), dir.join("child"));
+        let mut cfg = TrainConfig::default();
+        cfg.network = two_frame_net();
+        let obs_len = 2 * FRAME_LEN;
+        let curricula = vec![GridCurriculum::new(&cfg.curriculum); 4];
+        let parent = Ppo::new(
+            ActorCritic::new(obs_len, &cfg.network, 3).unwrap(),
+            &cfg.ppo,
+            1,
+        );
+        save_checkpoint(
+            &parent_dir,
+            &parent,
+            &state_with(curricula.clone(), cfg.clone()),
+            None,
+        )
+        .unwrap();
+
+        let mut child_cfg = cfg.clone();
+        child_cfg.ppo.command_center[9] = 0.14;
+        let shift = ppo::obs_shift(&child_cfg.ppo.command_center, obs_len);
+        let mut child_model = ActorCritic::new(obs_len, &child_cfg.network, 4).unwrap();
+        child_model.obs_shift = shift.clone();
+        let mut child = Ppo::new(child_model, &child_cfg.ppo, 2);
+        let mut child_curricula = curricula.clone();
+        init_parameters(&parent_dir, &mut child, &child_cfg, &mut child_curricula).unwrap();
+        assert_eq!(child.model.obs_shift, shift);
+
+        let rows = 4;
+        let mut g = crate::rng::SplitMix64::new(8);
+        let mut v = |k: usize| -> Vec<f32> { (0..k).map(|_| g.uniform() as f32).collect() };
+        let obs = v(rows * obs_len);
+        let privileged = v(rows * PRIVILEGED_LEN);
+        let close = |x: &[f32], y: &[f32]| {
+            x.iter()
+                .zip(y)
+                .all(|(p, q)| (p - q).abs() <= 1e-4 * (1.0 + p.abs()))
+        };
+        let means = |m: &ActorCritic| m.forward(&obs, &privileged, rows).means().to_vec();
+        assert!(close(&means(&parent.model), &means(&child.model)));
+        assert_ne!(parent.model.params, child.model.params);
+
+        save_checkpoint(
+            &child_dir,
+            &child,
+            &state_with(curricula, child_cfg.clone()),
+            None,
+        )
+        .unwrap();
+        let mut reloaded = ActorCritic::new(obs_len, &child_cfg.network, 5).unwrap();
+        load_parameters(&child_dir, &mut reloaded, &load_state(&child_dir).unwrap()).unwrap();
+        assert_eq!(reloaded.obs_shift, shift);
+        assert!(close(&means(&parent.model), &means(&reloaded)));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A resumed log from before the last columns were added is brought up to today's header

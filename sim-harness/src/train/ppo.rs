@@ -49,6 +49,10 @@ pub struct ActorCritic {
     /// Values of privileged observation (`NetworkConfig::privileged_len`): the adaptation
     /// module's output, the actor's latent input and the critic's extra input.
     pub priv_len: usize,
+    /// Subtracted from every observation row before the three networks read it
+    /// (`ppo.command_center`, [`obs_shift`]); empty = none. The exported policy folds it into
+    /// the first-layer biases, so it reads the reference's observation unchanged.
+    pub obs_shift: Vec<f32>,
 }
 
 /// The smallest σ the loss uses (Adam could step σ through zero; upstream would then fail).
@@ -57,6 +61,9 @@ const MIN_STD: f32 = 1e-4;
 /// One forward pass of the three networks over a batch, kept for the backward pass.
 #[derive(Clone, Debug, Default)]
 pub struct Forward {
+    /// The observation rows the networks read: the input less `obs_shift`; empty when the
+    /// model has no shift (then they read the input itself).
+    pub obs: Vec<f32>,
     pub adaptation: Tape,
     pub actor_input: Vec<f32>,
     pub actor: Tape,
@@ -76,6 +83,15 @@ impl Forward {
     /// vy, vz), `rows × priv_len`.
     pub fn latent(&self) -> &[f32] {
         self.adaptation.output()
+    }
+    /// The observation rows the adaptation module read, given the rows passed to `forward`
+    /// (the backward pass needs the shifted rows the first layer saw).
+    pub fn obs_read<'a>(&'a self, passed: &'a [f32]) -> &'a [f32] {
+        if self.obs.is_empty() {
+            passed
+        } else {
+            &self.obs
+        }
     }
 }
 
@@ -136,7 +152,38 @@ impl ActorCritic {
             std,
             obs_len,
             priv_len,
+            obs_shift: Vec::new(),
         })
+    }
+
+    /// The first layers of the three networks, each with the number of its inputs that are
+    /// observation columns (the rest are the latent).
+    fn first_layers(&self) -> [(Slot, Slot); 3] {
+        [&self.adaptation, &self.actor, &self.critic].map(|mlp| mlp.layers[0].clone())
+    }
+
+    /// Makes `shift` the model's observation shift while keeping the function it computes:
+    /// each first-layer bias b becomes b + W·(shift − old shift) over the observation columns,
+    /// so W·(x − shift) + b is what W·(x − old) + b was. For `--init-from` a run trained with
+    /// another `ppo.command_center` (or none).
+    pub fn rebase_obs_shift(&mut self, shift: Vec<f32>) {
+        let old = std::mem::take(&mut self.obs_shift);
+        let at = |v: &[f32], c: usize| v.get(c).copied().unwrap_or(0.0);
+        for (w, b) in self.first_layers() {
+            let (outputs, inputs) = (w.dims[0], w.dims[1]);
+            for o in 0..outputs {
+                let row = &self.params[w.offset + o * inputs..w.offset + (o + 1) * inputs];
+                let delta: f64 = (0..self.obs_len.min(inputs))
+                    .map(|c| row[c] as f64 * (at(&shift, c) - at(&old, c)) as f64)
+                    .sum();
+                self.params[b.offset + o] += delta as f32;
+            }
+        }
+        self.obs_shift = if shift.iter().all(|&x| x == 0.0) {
+            Vec::new()
+        } else {
+            shift
+        };
     }
 
     /// Parameters `[0, adaptation_len)` are the adaptation module's (its own optimiser's range).
@@ -165,6 +212,16 @@ impl ActorCritic {
     pub fn forward(&self, obs: &[f32], privileged: &[f32], rows: usize) -> Forward {
         let p = &self.params;
         let mut f = Forward::default();
+        let mut shifted = Vec::new();
+        if !self.obs_shift.is_empty() {
+            shifted = obs.to_vec();
+            for row in shifted.chunks_exact_mut(self.obs_len) {
+                for (x, s) in row.iter_mut().zip(&self.obs_shift) {
+                    *x -= s;
+                }
+            }
+        }
+        let obs = if shifted.is_empty() { obs } else { &shifted };
         self.adaptation.forward(p, obs, rows, &mut f.adaptation);
         f.actor_input = concat_columns(
             obs,
@@ -176,11 +233,19 @@ impl ActorCritic {
         self.actor.forward(p, &f.actor_input, rows, &mut f.actor);
         f.critic_input = concat_columns(obs, self.obs_len, privileged, self.priv_len, rows);
         self.critic.forward(p, &f.critic_input, rows, &mut f.critic);
+        f.obs = shifted;
         f
     }
 
     /// The deployable policy: `adaptation.*` then `body.*` (the actor), as the core loads it.
+    /// An observation shift is folded into the first-layer biases: the policy reads the
+    /// reference's observation as it is.
     pub fn export_policy(&self) -> Result<OwnedTensors, String> {
+        if !self.obs_shift.is_empty() {
+            let mut folded = self.clone();
+            folded.rebase_obs_shift(Vec::new());
+            return folded.export_policy();
+        }
         let mut tensors = Vec::new();
         for (prefix, mlp) in [("adaptation.", &self.adaptation), ("body.", &self.actor)] {
             for (k, (w, b)) in mlp.layers.iter().enumerate() {
@@ -649,9 +714,14 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         &mut grads,
         Some((&mut dlatent, model.obs_len)),
     );
-    model
-        .adaptation
-        .backward(p, &mb.obs, &f.adaptation, dlatent, &mut grads, None);
+    model.adaptation.backward(
+        p,
+        f.obs_read(&mb.obs),
+        &f.adaptation,
+        dlatent,
+        &mut grads,
+        None,
+    );
     // Entropy Σ ln σ + const: ∂/∂σ = 1/σ (zero where σ sits at its floor).
     let raw = &p[model.std.range()];
     for (j, g) in grads[model.std.range()].iter_mut().enumerate() {
@@ -680,9 +750,14 @@ pub fn gradients(model: &ActorCritic, mb: &Minibatch, c: &PpoConfig) -> Gradient
         }
     }
     let mut adaptation = vec![0.0f32; model.adaptation_len()];
-    model
-        .adaptation
-        .backward(p, &mb.obs, &f.adaptation, dlat, &mut adaptation, None);
+    model.adaptation.backward(
+        p,
+        f.obs_read(&mb.obs),
+        &f.adaptation,
+        dlat,
+        &mut adaptation,
+        None,
+    );
     Gradients {
         ppo: grads,
         adaptation,
@@ -789,6 +864,26 @@ pub fn command_lr_gains(model: &ActorCritic, gain: &[f64; 15]) -> Vec<f32> {
         }
     }
     gains
+}
+
+/// The observation shift of `ppo.command_center` for `obs_len`-value histories: centre[k] ×
+/// command k's observation scale at command k of every frame, 0 elsewhere; empty when every
+/// centre is 0. Why: a command observed as a small positive number (footswing: 0.005–0.04)
+/// gives its first-layer weights a gradient that is mostly the bias's (∂W = δ·x with x ≈ its
+/// mean), so Adam moves them as a second bias; read centred, their gradient is the part that
+/// tells one command value from another (docs/training.md, "Leg K33").
+pub fn obs_shift(center: &[f64; 15], obs_len: usize) -> Vec<f32> {
+    if center.iter().all(|&c| c == 0.0) {
+        return Vec::new();
+    }
+    let scales = wtw_core::GO1_WTW.command_scales;
+    let mut shift = vec![0.0f32; obs_len];
+    for f in 0..obs_len / FRAME_LEN {
+        for (k, &c) in center.iter().enumerate() {
+            shift[f * FRAME_LEN + layout::COMMANDS.start + k] = (c * scales[k] as f64) as f32;
+        }
+    }
+    shift
 }
 
 /// The learner: model, both optimisers, the adaptive learning rate.
@@ -1131,6 +1226,111 @@ mod tests {
     }
 
     /// The small one-frame actor-critic the mirror tests train (seed 3).
+    /// A model with the footswing/height/frequency centres of `ppo.command_center`.
+    fn centred(model: &ActorCritic) -> (ActorCritic, Vec<f32>) {
+        let mut center = [0.0; 15];
+        (center[3], center[4], center[9]) = (-0.05, 2.75, 0.14);
+        let shift = obs_shift(&center, model.obs_len);
+        let mut m = model.clone();
+        m.rebase_obs_shift(shift.clone());
+        (m, shift)
+    }
+
+    /// `ppo.command_center` changes how the model is parameterised, not what it computes or
+    /// exports: rebased onto a shift it gives the same actions, values and latent, and its
+    /// export (the shift folded back into the biases) is the unshifted model's.
+    #[test]
+    fn an_observation_shift_keeps_the_function_and_folds_into_the_export() {
+        let net = tiny_net(2);
+        let obs_len = 2 * FRAME_LEN;
+        let mut model = ActorCritic::new(obs_len, &net, 5).unwrap();
+        let n = 8;
+        // Observations whose command columns sit near their trained values.
+        let mut obs = random_frames(n * 2, 3, 1.0);
+        let (centre_model, shift) = centred(&model);
+        for row in obs.chunks_exact_mut(obs_len) {
+            for (x, s) in row.iter_mut().zip(&shift) {
+                *x += s;
+            }
+        }
+        assert_eq!(shift.iter().filter(|&&s| s != 0.0).count(), 2 * 3);
+        assert!((shift[layout::COMMANDS.start + 9] - 0.14 * 0.15).abs() < 1e-7);
+        let privileged = random_frames(n, 4, 0.1)[..n * 2].to_vec();
+        let (a, b) = (
+            model.forward(&obs, &privileged, n),
+            centre_model.forward(&obs, &privileged, n),
+        );
+        let close = |x: &[f32], y: &[f32]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-4);
+        assert!(close(a.means(), b.means()) && close(a.values(), b.values()));
+        assert!(close(a.latent(), b.latent()));
+        // The biases did move: the parameterisation is not the old one.
+        assert!(model.params != centre_model.params);
+
+        let plain = model.export_policy().unwrap();
+        let folded = centre_model.export_policy().unwrap();
+        assert_eq!(plain.tensors.len(), folded.tensors.len());
+        for (p, f) in plain.tensors.iter().zip(&folded.tensors) {
+            assert_eq!(p.name, f.name);
+            assert!(close(&p.data, &f.data), "{} differs after folding", p.name);
+        }
+        // Rebased back, the parameters are the original ones.
+        let mut back = centre_model.clone();
+        back.rebase_obs_shift(Vec::new());
+        assert!(back.obs_shift.is_empty());
+        assert!(close(&back.params, &model.params));
+        model.rebase_obs_shift(vec![0.0; obs_len]);
+        assert!(model.obs_shift.is_empty(), "an all-zero shift is no shift");
+    }
+
+    /// The backward pass reads the shifted observation the first layers saw: the gradients of a
+    /// shifted model at x are the unshifted model's at x − shift (with raw x in the backward,
+    /// the first-layer weight gradients would be δ·x, not δ·(x − shift)).
+    #[test]
+    fn gradients_with_a_shift_are_the_gradients_at_the_shifted_observation() {
+        let net = tiny_net(2);
+        let obs_len = 2 * FRAME_LEN;
+        let model = ActorCritic::new(obs_len, &net, 9).unwrap();
+        let (shifted_model, shift) = centred(&model);
+        // The same parameters, one model with the shift and one without.
+        let mut plain = shifted_model.clone();
+        plain.obs_shift = Vec::new();
+        let n = 16;
+        let obs = random_frames(n * 2, 21, 1.0);
+        let minus_shift: Vec<f32> = obs
+            .chunks_exact(obs_len)
+            .flat_map(|row| row.iter().zip(&shift).map(|(x, s)| x - s))
+            .collect();
+        let mb = |obs: Vec<f32>| Minibatch {
+            rows: n,
+            obs,
+            privileged: random_frames(n, 5, 0.1)[..n * 2].to_vec(),
+            actions: random_frames(n, 6, 1.0)[..n * 12].to_vec(),
+            old_means: vec![0.0; n * 12],
+            old_log_std: vec![0.0; n * 12],
+            old_log_probs: vec![-10.0; n],
+            old_values: vec![0.0; n],
+            advantages: (0..n).map(|i| i as f32 - 7.5).collect(),
+            returns: vec![1.0; n],
+            mirrored_half: false,
+            teacher_means: Vec::new(),
+            teacher_weights: Vec::new(),
+            kickstart_coef: 0.0,
+        };
+        let cfg = PpoConfig::default();
+        let g_shifted = gradients(&shifted_model, &mb(obs.clone()), &cfg);
+        let g_plain = gradients(&plain, &mb(minus_shift), &cfg);
+        let close = |x: &[f32], y: &[f32]| {
+            x.iter()
+                .zip(y)
+                .all(|(p, q)| (p - q).abs() <= 1e-5 * (1.0 + p.abs()))
+        };
+        assert!(close(&g_shifted.ppo, &g_plain.ppo));
+        assert!(close(&g_shifted.adaptation, &g_plain.adaptation));
+        // And they are not the unshifted gradients at x.
+        let g_raw = gradients(&plain, &mb(obs), &cfg);
+        assert!(!close(&g_shifted.ppo, &g_raw.ppo));
+    }
+
     fn one_frame_ppo(cfg: &PpoConfig) -> Ppo {
         let net = NetworkConfig {
             history_frames: 1,
