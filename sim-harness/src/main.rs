@@ -224,6 +224,11 @@ struct RunArgs {
     /// Write contacts.png, velocity.png and torques.png into this folder.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Write every control tick to this CSV file: commanded and measured velocity, base
+    /// height, gait index, per foot the sole height, the footswing target, the desired and the
+    /// measured contact, and per joint the angle, the target and the torque.
+    #[arg(long)]
+    trace: Option<PathBuf>,
     /// Render the run to an animated GIF (offscreen over EGL, camera following the trunk,
     /// caption: time, gait, commanded / measured velocity, feet contacts).
     #[arg(long)]
@@ -600,7 +605,7 @@ fn run(args: &RunArgs) -> Result<(), String> {
     cfg.action_delay_s = args.action_delay_ms.map(|ms| ms / 1000.0);
     cfg.policy_delay_s = spec.trained().map(|t| t.action_delay_s);
     cfg.drop_probability = args.drop_prob;
-    cfg.record_trace = args.plot.is_some();
+    cfg.record_trace = args.plot.is_some() || args.trace.is_some();
     cfg.progress = true;
     cfg.viewer = args.viewer;
     cfg.video = match &args.video {
@@ -665,6 +670,11 @@ fn run(args: &RunArgs) -> Result<(), String> {
             Ok(files) => outln!("plots: {}", files.join(", ")),
             Err(e) => eprintln!("wtw-sim: {e}"),
         }
+    }
+    if let Some(path) = &args.trace {
+        std::fs::write(path, wtw_sim::runner::trace_csv(&result.trace))
+            .map_err(|e| format!("--trace {}: {e}", path.display()))?;
+        outln!("trace: {} ({} ticks)", path.display(), result.trace.len());
     }
     if args.json {
         outln!("{}", result_json(&spec, &result, actuator));

@@ -11,7 +11,7 @@ use serde::Serialize;
 use std::time::Instant;
 use wtw_core::observation::clamp_command;
 use wtw_core::policy::Policy;
-use wtw_core::types::{Command, NUM_JOINTS};
+use wtw_core::types::{Command, NUM_FEET, NUM_JOINTS};
 use wtw_core::{Controller, ControllerOptions, GO1_WTW};
 
 /// Control period [s] (50 Hz).
@@ -95,6 +95,85 @@ pub struct TraceTick {
     pub torque: [f64; NUM_JOINTS],
     pub q: [f64; NUM_JOINTS],
     pub q_des: [f32; NUM_JOINTS],
+    /// The gait index g the controller's last tick ran at (the one `desired_contact` is from).
+    pub gait_index: f64,
+    /// Foot sole height above z = 0, SDK order [m].
+    pub foot_height: [f64; NUM_FEET],
+}
+
+impl TraceTick {
+    /// The footswing reward's target sole height per foot, SDK order [m]: footswing × the
+    /// swing shape of the foot's unwarped index (0 through stance, the command at mid-swing;
+    /// the training reward's foot-centre target is this + the 2 cm sole radius).
+    pub fn footswing_target(&self) -> [f64; NUM_FEET] {
+        let c = wtw_core::types::Command::from_array(self.cmd);
+        let timing = wtw_core::gait::GaitTiming {
+            phase: c.phase as f64,
+            offset: c.offset as f64,
+            bound: c.bound as f64,
+            duration: c.duration as f64,
+        };
+        let x = timing.foot_indices(self.gait_index);
+        sdk_feet(x.map(|x| c.footswing_height as f64 * wtw_core::gait::swing_shape(x)))
+    }
+}
+
+/// The trace as CSV, one row per control tick (`wtw-sim run --trace`): time, commanded and
+/// measured velocity, base height, gait index, per foot (SDK order FR, FL, RR, RL) the sole
+/// height, the footswing target, the desired and the measured contact, and per joint (SDK
+/// order) the angle, the target and the torque.
+pub fn trace_csv(trace: &[TraceTick]) -> String {
+    const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+    let mut h = vec![
+        "t",
+        "cmd_vx",
+        "cmd_vy",
+        "cmd_wz",
+        "vx",
+        "vy",
+        "wz",
+        "base_z",
+        "gait_index",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    for what in ["foot_z", "swing_target", "desired_contact", "contact"] {
+        h.extend(FEET.iter().map(|f| format!("{what}_{f}")));
+    }
+    for what in ["q", "q_des", "tau"] {
+        for f in FEET {
+            h.extend(["hip", "thigh", "calf"].map(|j| format!("{what}_{f}_{j}")));
+        }
+    }
+    let mut out = h.join(",") + "\n";
+    for r in trace {
+        let mut v = vec![
+            r.t,
+            r.cmd[0] as f64,
+            r.cmd[1] as f64,
+            r.cmd[2] as f64,
+            r.vx,
+            r.vy,
+            r.wz,
+            r.base_pos[2],
+            r.gait_index,
+        ];
+        v.extend(r.foot_height);
+        v.extend(r.footswing_target());
+        v.extend(r.desired_contact);
+        v.extend(r.measured_contact.map(|c| f64::from(u8::from(c))));
+        v.extend(r.q);
+        v.extend(r.q_des.map(f64::from));
+        v.extend(r.torque);
+        out += &v
+            .iter()
+            .map(|x| format!("{x:.5}"))
+            .collect::<Vec<_>>()
+            .join(",");
+        out.push('\n');
+    }
+    out
 }
 
 /// Timing of the controller's side of each tick (physics excluded: on a robot that is the world).
@@ -259,6 +338,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
     sim.write_targets(&first)?;
     let mut cmd = effective_command(scenario, &cfg.overrides, 0.0)?;
     let mut desired = [1.0; 4];
+    let mut gait_index = 0.0;
 
     for k in 0..ticks {
         let now = sim.time();
@@ -305,6 +385,8 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
                 torque: truth.torque,
                 q: std::array::from_fn(|j| qpos[7 + j]),
                 q_des: sim.applied_targets().q_des,
+                gait_index,
+                foot_height: truth.foot_height,
             });
         }
         if let Some(v) = viewer.as_mut() {
@@ -363,6 +445,7 @@ pub fn run<P: Policy>(policy: P, cfg: &RunConfig) -> Result<RunResult, String> {
             estimate_sum[1] += estimate[1];
         }
         desired = sdk_feet(report.desired_contacts);
+        gait_index = report.gait_index;
         if controller.fault().is_some() {
             // A latched fault puts the robot down (damping): the run ends there.
             fell_at = Some(sim.time());

@@ -191,3 +191,59 @@ fn run_flies_a_file_as_its_inference_mark_says() {
     assert!(stderr.contains("cannot be used with"), "{stderr}");
     std::fs::remove_file(&path).ok();
 }
+
+/// `run --trace` writes one CSV row per control tick: the footswing target rises to the
+/// command at mid-swing and is 0 through stance, and the default trot's feet leave the ground
+/// while the schedule swings them.
+#[test]
+fn run_trace_writes_every_tick_with_the_swing_targets() {
+    let path = std::env::temp_dir().join(format!("wtw-sim-trace-{}.csv", std::process::id()));
+    let path_s = path.to_str().unwrap();
+    let (ok, stdout) = wtw_sim(&[
+        "run",
+        "--scenario",
+        "trot",
+        "--seconds",
+        "3",
+        "--footswing",
+        "0.12",
+        "--trace",
+        path_s,
+    ]);
+    assert!(ok, "{stdout}");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 9 + 4 * 4 + 3 * 12);
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 150, "3 s at 50 Hz");
+    let mut peak: f64 = 0.0;
+    let (mut swing_ticks, mut lifted) = (0, 0);
+    for foot in ["FR", "FL", "RR", "RL"] {
+        let (target, desired, z) = (
+            col(&format!("swing_target_{foot}")),
+            col(&format!("desired_contact_{foot}")),
+            col(&format!("foot_z_{foot}")),
+        );
+        for r in &rows[50..] {
+            assert!(r[target] >= 0.0 && r[target] <= 0.12 + 1e-6);
+            if r[desired] > 0.9 {
+                assert_eq!(r[target], 0.0, "a target in stance");
+            }
+            if r[desired] < 0.05 {
+                swing_ticks += 1;
+                lifted += usize::from(r[z] > 0.02);
+            }
+            peak = peak.max(r[target]);
+        }
+    }
+    assert!(peak > 0.1, "the target peaks at the command: {peak}");
+    assert!(
+        lifted * 10 > swing_ticks * 8,
+        "{lifted} of {swing_ticks} swing ticks above 2 cm"
+    );
+}

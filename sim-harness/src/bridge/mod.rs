@@ -515,6 +515,8 @@ fn run_checked(
                     torque: truth.torque,
                     q: std::array::from_fn(|j| qpos[7 + j]),
                     q_des: targets.q_des,
+                    gait_index: 0.0,
+                    foot_height: truth.foot_height,
                 });
             }
             progress.set_position(k + 1);
