@@ -387,12 +387,7 @@ impl<P: Policy, const F: usize, O: ObservationModel<N>, const N: usize> Controll
             return Err(Fault::NonFiniteCommand);
         };
         self.report.clamped_commands = clamped;
-        let timing = GaitTiming {
-            phase: cmd.phase as f64,
-            offset: cmd.offset as f64,
-            bound: cmd.bound as f64,
-            duration: cmd.duration as f64,
-        };
+        let timing = GaitTiming::of_command(&cmd);
         let advance = |c: &mut Self| {
             c.clock.advance(c.config.clock_dt(), cmd.frequency as f64);
             c.clock_values = c.clock.clock_inputs(&timing);

@@ -5,7 +5,7 @@
 //! FL = g+θ1+θ2+θ3, FR = g+θ2, RL = g+θ3, RR = g+θ1 (policy foot order FL, FR, RL, RR).
 //! The index is kept in f64, as in the reference deploy, so that clock inputs round once to f32.
 
-use crate::types::NUM_FEET;
+use crate::types::{Command, NUM_FEET};
 
 /// σ of the normal CDF that smooths the desired contact schedule (`kappa_gait_probs`).
 pub const CONTACT_KAPPA: f64 = 0.07;
@@ -60,6 +60,16 @@ pub struct GaitTiming {
 }
 
 impl GaitTiming {
+    /// The timing a command asks for (its θ1, θ2, θ3 and duration).
+    pub fn of_command(c: &Command) -> Self {
+        GaitTiming {
+            phase: c.phase as f64,
+            offset: c.offset as f64,
+            bound: c.bound as f64,
+            duration: c.duration as f64,
+        }
+    }
+
     pub fn preset(gait: GaitPreset) -> Self {
         let (p, o, b) = gait.offsets();
         GaitTiming {
@@ -172,6 +182,15 @@ pub fn desired_contact(x: f64) -> f64 {
 pub fn swing_shape(x: f64) -> f64 {
     let s = (2.0 * wrap01(x) - 1.0).clamp(0.0, 1.0);
     1.0 - libm::fabs(1.0 - 2.0 * s)
+}
+
+/// The footswing reward's target sole height per foot at gait index `g`, policy foot order
+/// [m]: footswing × [`swing_shape`] of the foot's unwarped index (0 through stance, the command
+/// at mid-swing). The training reward's foot-centre target adds the 2 cm sole radius.
+pub fn footswing_targets(c: &Command, g: f64) -> [f64; NUM_FEET] {
+    GaitTiming::of_command(c)
+        .foot_indices(g)
+        .map(|x| c.footswing_height as f64 * swing_shape(x))
 }
 
 /// The gait clock: one f64 index advanced once per control step.

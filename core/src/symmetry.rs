@@ -35,6 +35,12 @@ const NEGATED_COMMANDS: [usize; 3] = [1, 2, 11];
 /// Gait offsets (policy order) that become −θ mod 1: θ1 ("phase") and θ3 ("bound").
 const WRAPPED_COMMANDS: [usize; 2] = [5, 7];
 
+/// Whether the mirror changes command `k` (policy order): vy, yaw rate and roll are negated,
+/// θ1 and θ3 wrapped; every other command is its own mirror.
+pub fn mirror_changes_command(k: usize) -> bool {
+    NEGATED_COMMANDS.contains(&k) || WRAPPED_COMMANDS.contains(&k)
+}
+
 /// −θ mod 1 in f32, in [0, 1): a tiny θ > 0 would otherwise round to 1.0.
 fn negated_offset(theta: f64) -> f32 {
     let x = wrap01(-theta) as f32;
@@ -353,6 +359,25 @@ mod tests {
             s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (s >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
         }
+    }
+
+    /// `mirror_changes_command` names exactly the commands `mirror_command` changes.
+    #[test]
+    fn mirror_changes_command_names_the_commands_the_mirror_changes() {
+        for k in 0..NUM_COMMANDS {
+            let changed = [0.3f32, 0.7].iter().any(|&v| {
+                let mut c = [0.0f32; NUM_COMMANDS];
+                c[k] = v;
+                mirror_command(&c)[k] != v
+            });
+            assert_eq!(mirror_changes_command(k), changed, "command {k}");
+        }
+        assert_eq!(
+            (0..NUM_COMMANDS)
+                .filter(|&k| mirror_changes_command(k))
+                .count(),
+            5
+        );
     }
 
     #[test]

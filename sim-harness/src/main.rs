@@ -822,8 +822,10 @@ fn run_legged_gym(args: &RunArgs) -> Result<(), String> {
         ));
     }
     let go1_policy_given = !matches!(args.policy.policy.as_str(), "default" | "zero");
-    if go1_policy_given || args.plot.is_some() {
-        return Err("--policy and --plot apply to go1; a robot file names its own policy".into());
+    if go1_policy_given || args.plot.is_some() || args.trace.is_some() {
+        return Err(
+            "--policy, --plot and --trace apply to go1; a robot file names its own policy".into(),
+        );
     }
     let robot = wtw_sim::legged_gym::LeggedGymRobot::load(&args.robot)?;
     let frame = wtw_sim::legged_gym::LinVelFrame::parse(&args.linvel_frame)?;

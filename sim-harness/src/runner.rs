@@ -102,19 +102,11 @@ pub struct TraceTick {
 }
 
 impl TraceTick {
-    /// The footswing reward's target sole height per foot, SDK order [m]: footswing × the
-    /// swing shape of the foot's unwarped index (0 through stance, the command at mid-swing;
-    /// the training reward's foot-centre target is this + the 2 cm sole radius).
+    /// The footswing reward's target sole height per foot, SDK order [m]
+    /// (`wtw_core::gait::footswing_targets`, the function the training reward uses).
     pub fn footswing_target(&self) -> [f64; NUM_FEET] {
-        let c = wtw_core::types::Command::from_array(self.cmd);
-        let timing = wtw_core::gait::GaitTiming {
-            phase: c.phase as f64,
-            offset: c.offset as f64,
-            bound: c.bound as f64,
-            duration: c.duration as f64,
-        };
-        let x = timing.foot_indices(self.gait_index);
-        sdk_feet(x.map(|x| c.footswing_height as f64 * wtw_core::gait::swing_shape(x)))
+        let c = Command::from_array(self.cmd);
+        sdk_feet(wtw_core::gait::footswing_targets(&c, self.gait_index))
     }
 }
 

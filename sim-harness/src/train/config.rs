@@ -643,14 +643,8 @@ impl TrainConfig {
         if !p.command_center.iter().all(|c| c.is_finite()) {
             return e("ppo.command_center: each centre must be a finite number");
         }
-        let mirror_keeps = |k: usize| {
-            [0.3f32, 0.7].iter().all(|&v| {
-                let mut c = [0.0f32; 15];
-                c[k] = v;
-                wtw_core::symmetry::mirror_command(&c)[k] == v
-            })
-        };
-        if let Some(k) = (0..15).find(|&k| p.command_center[k] != 0.0 && !mirror_keeps(k)) {
+        let mirrored = wtw_core::symmetry::mirror_changes_command;
+        if let Some(k) = (0..15).find(|&k| p.command_center[k] != 0.0 && mirrored(k)) {
             return e(&format!(
                 "ppo.command_center[{k}]: the mirror changes this command, so its centre must be 0"
             ));
@@ -862,7 +856,9 @@ mod tests {
     /// K20's with the teacher fading out, K23 K21's with the default teaching pronk and bound, K24
     /// K23's with a quarter of the envs on PD, K25 K23's with the commands resampled every 5 s; …
     /// K30 K28's with the velocity estimate, K31 K30's with a later wall limit, K32 K30's with the
-    /// teachers fading out.
+    /// teachers fading out, K33 K31's with footswing read centred and at K14's gain (two
+    /// changes, one question: can the policy condition on footswing), and its control
+    /// `footswing-fixed.json` K31's with footswing always 0.22 m.
     #[test]
     fn each_legs_config_differs_from_its_parent_only_in_its_variable() {
         let k12_path = format!(
@@ -1084,6 +1080,15 @@ mod tests {
         assert_eq!(
             k33, k31,
             "footswing-centre.json differs from K31's elsewhere"
+        );
+        // K33's control: K31's with footswing always 0.22 m, and its own wall limit.
+        let mut fixed = shipped("footswing-fixed.json");
+        assert_eq!(fixed.commands.footswing_height, [0.22, 0.22]);
+        fixed.commands.footswing_height = k31.commands.footswing_height;
+        fixed.run = k31.run.clone();
+        assert_eq!(
+            fixed, k31,
+            "footswing-fixed.json differs from K31's elsewhere"
         );
     }
 

@@ -1530,8 +1530,10 @@ mod tests {
         use wtw_core::observation::FRAME_LEN;
         let dir = std::env::temp_dir().join(format!("wtw-centre-{}", std::process::id()));
         let (parent_dir, child_dir) = (dir.join("parent"), dir.join("child"));
-        let mut cfg = TrainConfig::default();
-        cfg.network = two_frame_net();
+        let cfg = TrainConfig {
+            network: two_frame_net(),
+            ..TrainConfig::default()
+        };
         let obs_len = 2 * FRAME_LEN;
         let curricula = vec![GridCurriculum::new(&cfg.curriculum); 4];
         let parent = Ppo::new(
@@ -1548,7 +1550,10 @@ mod tests {
         .unwrap();
 
         let mut child_cfg = cfg.clone();
-        child_cfg.ppo.command_center[9] = 0.14;
+        (
+            child_cfg.ppo.command_center[4],
+            child_cfg.ppo.command_center[9],
+        ) = (2.75, 0.14);
         let shift = ppo::obs_shift(&child_cfg.ppo.command_center, obs_len);
         let mut child_model = ActorCritic::new(obs_len, &child_cfg.network, 4).unwrap();
         child_model.obs_shift = shift.clone();
@@ -1582,6 +1587,27 @@ mod tests {
         load_parameters(&child_dir, &mut reloaded, &load_state(&child_dir).unwrap()).unwrap();
         assert_eq!(reloaded.obs_shift, shift);
         assert!(close(&means(&parent.model), &means(&reloaded)));
+
+        // The centred run into an uncentred one that also widens to the velocity estimate.
+        let mut wide_cfg = cfg.clone();
+        wide_cfg.network.estimate_body_velocity = true;
+        let mut wide = Ppo::new(
+            ActorCritic::new(obs_len, &wide_cfg.network, 6).unwrap(),
+            &wide_cfg.ppo,
+            3,
+        );
+        init_parameters(&child_dir, &mut wide, &wide_cfg, &mut child_curricula).unwrap();
+        assert!(wide.model.obs_shift.is_empty());
+        let wide_privileged: Vec<f32> = privileged
+            .chunks(PRIVILEGED_LEN)
+            .flat_map(|r| [r[0], r[1], 0.3, -0.2, 0.1])
+            .collect();
+        let wide_means = wide
+            .model
+            .forward(&obs, &wide_privileged, rows)
+            .means()
+            .to_vec();
+        assert!(close(&means(&parent.model), &wide_means));
         let _ = std::fs::remove_dir_all(&dir);
     }
 

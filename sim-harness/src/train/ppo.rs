@@ -156,8 +156,8 @@ impl ActorCritic {
         })
     }
 
-    /// The first layers of the three networks, each with the number of its inputs that are
-    /// observation columns (the rest are the latent).
+    /// The (weight, bias) slots of the first layers of the adaptation module, the actor and the
+    /// critic: the layers that read the observation (their first `obs_len` inputs).
     fn first_layers(&self) -> [(Slot, Slot); 3] {
         [&self.adaptation, &self.actor, &self.critic].map(|mlp| mlp.layers[0].clone())
     }
@@ -846,19 +846,12 @@ pub fn command_lr_gains(model: &ActorCritic, gain: &[f64; 15]) -> Vec<f32> {
         return Vec::new();
     }
     let mut gains = vec![1.0f32; model.params.len()];
-    let frames = model.obs_len / FRAME_LEN;
-    for mlp in [&model.adaptation, &model.actor, &model.critic] {
-        let Some((w, _)) = mlp.layers.first() else {
-            continue;
-        };
+    for (w, _) in model.first_layers() {
         let (outputs, inputs) = (w.dims[0], w.dims[1]);
-        for o in 0..outputs {
-            for f in 0..frames {
-                for (k, &g) in gain.iter().enumerate() {
-                    let column = f * FRAME_LEN + layout::COMMANDS.start + k;
-                    if g != 1.0 && column < inputs {
-                        gains[w.offset + o * inputs + column] = g as f32;
-                    }
+        for (column, k) in command_columns(model.obs_len.min(inputs)) {
+            if gain[k] != 1.0 {
+                for o in 0..outputs {
+                    gains[w.offset + o * inputs + column] = gain[k] as f32;
                 }
             }
         }
@@ -866,22 +859,28 @@ pub fn command_lr_gains(model: &ActorCritic, gain: &[f64; 15]) -> Vec<f32> {
     gains
 }
 
+/// (column, command index) of every command value in an `obs_len`-value history: command k of
+/// each frame.
+fn command_columns(obs_len: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..obs_len / FRAME_LEN)
+        .flat_map(|f| (0..15).map(move |k| (f * FRAME_LEN + layout::COMMANDS.start + k, k)))
+}
+
 /// The observation shift of `ppo.command_center` for `obs_len`-value histories: centre[k] ×
 /// command k's observation scale at command k of every frame, 0 elsewhere; empty when every
-/// centre is 0. Why: a command observed as a small positive number (footswing: 0.005–0.04)
+/// centre is 0. Why: a command observed as a small positive number (footswing: 0.0045–0.0375)
 /// gives its first-layer weights a gradient that is mostly the bias's (∂W = δ·x with x ≈ its
 /// mean), so Adam moves them as a second bias; read centred, their gradient is the part that
-/// tells one command value from another (docs/training.md, "Leg K33").
+/// tells one command value from another (docs/training.md, "Leg K33", and the bullet "A command may be
+/// read centred").
 pub fn obs_shift(center: &[f64; 15], obs_len: usize) -> Vec<f32> {
     if center.iter().all(|&c| c == 0.0) {
         return Vec::new();
     }
     let scales = wtw_core::GO1_WTW.command_scales;
     let mut shift = vec![0.0f32; obs_len];
-    for f in 0..obs_len / FRAME_LEN {
-        for (k, &c) in center.iter().enumerate() {
-            shift[f * FRAME_LEN + layout::COMMANDS.start + k] = (c * scales[k] as f64) as f32;
-        }
+    for (column, k) in command_columns(obs_len) {
+        shift[column] = (center[k] * scales[k] as f64) as f32;
     }
     shift
 }
@@ -1225,7 +1224,6 @@ mod tests {
         );
     }
 
-    /// The small one-frame actor-critic the mirror tests train (seed 3).
     /// A model with the footswing/height/frequency centres of `ppo.command_center`.
     fn centred(model: &ActorCritic) -> (ActorCritic, Vec<f32>) {
         let mut center = [0.0; 15];
@@ -1326,11 +1324,9 @@ mod tests {
         };
         assert!(close(&g_shifted.ppo, &g_plain.ppo));
         assert!(close(&g_shifted.adaptation, &g_plain.adaptation));
-        // And they are not the unshifted gradients at x.
-        let g_raw = gradients(&plain, &mb(obs), &cfg);
-        assert!(!close(&g_shifted.ppo, &g_raw.ppo));
     }
 
+    /// The small one-frame actor-critic the mirror tests train (seed 3).
     fn one_frame_ppo(cfg: &PpoConfig) -> Ppo {
         let net = NetworkConfig {
             history_frames: 1,

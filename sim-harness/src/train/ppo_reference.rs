@@ -47,6 +47,7 @@ fn candle_gradients(
     let v = vars(model, &dev)?;
     let m = mb.rows;
     let t = |x: &[f32], w: usize| Tensor::from_slice(x, (m, w), &dev);
+    // The raw rows: this reference checks unshifted models only (`ppo.command_center` all 0).
     let obs = t(&mb.obs, model.obs_len)?;
     let privileged = t(&mb.privileged, model.priv_len)?;
     let actions = t(&mb.actions, NUM_JOINTS)?;

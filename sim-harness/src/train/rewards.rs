@@ -4,7 +4,7 @@
 
 use super::config::RewardConfig;
 use crate::sim::{quat_mul, rotate_inverse, rpy_from_quat, TrainState};
-use wtw_core::gait::{swing_shape, GaitTiming};
+use wtw_core::gait::{footswing_targets, GaitTiming};
 use wtw_core::types::{Command, NUM_FEET, NUM_JOINTS};
 use wtw_core::RobotConfig;
 
@@ -129,16 +129,11 @@ pub fn compute(s: &TrainState, inp: &StepInputs<'_>, rw: &RewardConfig) -> (Term
         .filter(|&i| contact[i] || inp.last_contact[i])
         .map(|i| vel[i][0] * vel[i][0] + vel[i][1] * vel[i][1])
         .sum();
-    let timing = GaitTiming {
-        phase: c.phase as f64,
-        offset: c.offset as f64,
-        bound: c.bound as f64,
-        duration: c.duration as f64,
-    };
-    let x = timing.foot_indices(inp.gait_index);
+    let x = GaitTiming::of_command(c).foot_indices(inp.gait_index);
+    let swing = footswing_targets(c, inp.gait_index);
     t[14] = (0..4)
         .map(|i| {
-            let target = c.footswing_height as f64 * swing_shape(x[i]) + 0.02;
+            let target = swing[i] + 0.02; // the foot centre, a sole radius above the target
             (target - pos[i][2]).powi(2) * (1.0 - cd[i])
         })
         .sum();
