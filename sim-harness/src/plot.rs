@@ -6,7 +6,7 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
 
-const FEET: [&str; 4] = ["FR", "FL", "RR", "RL"];
+use crate::sim::FEET;
 const JOINTS: [&str; 12] = [
     "FR hip", "FR thigh", "FR calf", "FL hip", "FL thigh", "FL calf", "RR hip", "RR thigh",
     "RR calf", "RL hip", "RL thigh", "RL calf",

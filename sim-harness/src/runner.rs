@@ -115,7 +115,7 @@ impl TraceTick {
 /// height, the footswing target, the desired and the measured contact, and per joint (SDK
 /// order) the angle, the target and the torque.
 pub fn trace_csv(trace: &[TraceTick]) -> String {
-    const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+    use crate::sim::FEET;
     let mut h = vec![
         "t",
         "cmd_vx",

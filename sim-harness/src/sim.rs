@@ -213,7 +213,8 @@ struct Ids {
     leg_slot: Vec<Option<u8>>,
 }
 
-const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
+/// The feet's names in SDK order, as the model, plots, videos and traces label them.
+pub const FEET: [&str; NUM_FEET] = ["FR", "FL", "RR", "RL"];
 /// Mixed into the seed of the sensor-noise generator.
 const NOISE_STREAM: u64 = 0x6e6f_6973_655f_7374;
 /// Mixed into the seed of [`RobotSim::perturb_start`]'s draws.

@@ -221,7 +221,7 @@ fn draw_caption(rgb: &mut [u8], w: u32, h: u32, c: &Caption) -> Result<(), Strin
     ))
     .map_err(err)?;
     // Feet, SDK order: grey fill = commanded stance probability, white frame = in contact.
-    let names = ["FR", "FL", "RR", "RL"];
+    let names = crate::sim::FEET;
     let y0 = h as i32 - px(22.0);
     for k in 0..4 {
         let x0 = px(4.0 + k as f64 * 30.0);
