@@ -60,6 +60,12 @@ pub struct KickstartConfig {
     /// than another: the turning teacher for trot against the bound's light hold (leg K7).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gait_coef: Option<[f64; 4]>,
+    /// [gain, base_m, lead_s]: every teacher's means with the swinging feet raised by gain ×
+    /// (footswing − base_m) at mid-swing, read lead_s ahead of the clock (`swing_lift`). Why:
+    /// the campaign's policies swing 7–9 cm whatever the footswing command (leg K34). Absent:
+    /// the teachers' own means.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub swing_lift: Option<[f64; 3]>,
 }
 
 impl KickstartConfig {
@@ -634,6 +640,16 @@ impl TrainConfig {
         if !(self.kickstart.coef.is_finite() && self.kickstart.coef >= 0.0) {
             return e("kickstart.coef must be a finite number ≥ 0");
         }
+        if let Some([gain, base, lead]) = self.kickstart.swing_lift {
+            if !(gain.is_finite() && gain >= 0.0)
+                || !(base.is_finite() && base >= 0.0)
+                || !(0.0..=0.1).contains(&lead)
+            {
+                return e(
+                    "kickstart.swing_lift: [gain ≥ 0, base_m ≥ 0, lead_s in 0…0.1], all finite",
+                );
+            }
+        }
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
             return e("ppo.bound_coef must be a finite number ≥ 0");
         }
@@ -1090,6 +1106,37 @@ mod tests {
             fixed, k31,
             "footswing-fixed.json differs from K31's elsewhere"
         );
+        // Leg K34: the control's fixed 0.22 m footswing on trot alone, trained from scratch
+        // (a start point, not a setting) without K31's teachers, and its own wall limit: does
+        // a policy that has not settled into the line's low swing learn a high one?
+        let mut k34 = shipped("high-swing-scratch.json");
+        assert_eq!(k34.commands.gait_weights, [0.0, 1.0, 0.0, 0.0]);
+        assert_eq!(k34.kickstart.teachers, [""; 4].map(String::from));
+        assert_eq!(k34.kickstart.coef_at(0), 0.0);
+        k34.commands.gait_weights = k31.commands.gait_weights;
+        k34.kickstart = k31.kickstart.clone();
+        k34.run = k31.run.clone();
+        let mut control = shipped("footswing-fixed.json");
+        control.run = k31.run.clone();
+        assert_eq!(
+            k34, control,
+            "high-swing-scratch.json differs from the control's elsewhere"
+        );
+        // Leg K35: K31's with K31's own checkpoint as every gait's teacher at 0.3, its swinging
+        // feet lifted towards the footswing command, and its own wall limit.
+        let mut k35 = shipped("lifted-teacher.json");
+        let k31_dir = "policies/go1-gaits-k31".to_string();
+        assert_eq!(
+            k35.kickstart.teachers,
+            std::array::from_fn(|_| k31_dir.clone())
+        );
+        assert_eq!(
+            (k35.kickstart.coef, k35.kickstart.swing_lift),
+            (0.3, Some([1.0, 0.085, 0.03]))
+        );
+        k35.kickstart = k31.kickstart.clone();
+        k35.run = k31.run.clone();
+        assert_eq!(k35, k31, "lifted-teacher.json differs from K31's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1264,6 +1311,14 @@ mod tests {
             ),
             (r#"{"ppo": {"gamma": 1.5}}"#, "gamma"),
             (r#"{"kickstart": {"coef": -1}}"#, "kickstart.coef"),
+            (
+                r#"{"kickstart": {"swing_lift": [1.0, 0.08, 0.5]}}"#,
+                "kickstart.swing_lift",
+            ),
+            (
+                r#"{"kickstart": {"swing_lift": [-1.0, 0.08, 0.03]}}"#,
+                "kickstart.swing_lift",
+            ),
             (
                 r#"{"ppo": {"command_center": [0,0.1,0,0,0,0,0,0,0,0,0,0,0,0,0]}}"#,
                 "command_center[1]",

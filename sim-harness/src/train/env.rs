@@ -261,6 +261,16 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         self.gait
     }
 
+    /// The command the next step runs under.
+    pub fn command(&self) -> &Command {
+        &self.command
+    }
+
+    /// The gait index the next step runs at (the clock as the last observation read it).
+    pub fn gait_index(&self) -> f64 {
+        self.controller.last_report().gait_index
+    }
+
     /// The simulated robot (tests, diagnostics).
     pub fn sim(&self) -> &RobotSim {
         &self.sim

@@ -13,6 +13,7 @@ pub mod env;
 pub mod nn;
 pub mod ppo;
 pub mod rewards;
+pub mod swing_lift;
 
 use crate::rng::SplitMix64;
 use config::TrainConfig;
@@ -28,6 +29,7 @@ use std::path::Path;
 use std::time::Instant;
 use wtw_core::types::NUM_JOINTS;
 use wtw_core::weights::owned::OwnedTensors;
+use wtw_core::GO1_WTW;
 
 /// Episodes the logged means run over.
 const EPISODE_WINDOW: usize = 400;
@@ -330,10 +332,39 @@ struct Collector<const F: usize, const LEN: usize> {
     teachers: [Option<ActorCritic>; 4],
     /// Per gait the multiplier of its teacher's loss (`kickstart.gait_coef`; None = 1 each).
     teacher_weights: Option<[f32; 4]>,
+    /// The teachers' swinging feet raised towards the footswing command (`kickstart.swing_lift`).
+    swing_lift: Option<swing_lift::SwingLift>,
     steps_per_env: usize,
 }
 
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
+    /// A collector over `venv` with `cfg`'s teachers, reward normaliser and rollout length.
+    fn new(cfg: &TrainConfig, venv: VecEnv<F, LEN>) -> Result<Self, String> {
+        let envs = venv.num_envs();
+        Ok(Collector {
+            venv,
+            action_rngs: Vec::new(),
+            obs: vec![0.0f32; envs * LEN],
+            privileged: vec![0.0f32; envs * cfg.network.privileged_len()],
+            reward_norm: cfg
+                .ppo
+                .normalize_rewards
+                .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma)),
+            episodes: VecDeque::new(),
+            gait_scores: Default::default(),
+            teachers: load_teachers(cfg, LEN)?,
+            teacher_weights: cfg
+                .kickstart
+                .gait_coef
+                .map(|_| std::array::from_fn(|g| cfg.kickstart.gait_weight(g) as f32)),
+            swing_lift: cfg
+                .kickstart
+                .swing_lift
+                .map(swing_lift::SwingLift::from_array),
+            steps_per_env: cfg.ppo.steps_per_env,
+        })
+    }
+
     /// Every env's mean action under the teacher of its current gait (`envs × 12`), NaN for an
     /// env whose gait has no teacher. Each teacher runs once, on its gait's rows.
     fn teacher_means(&self, envs: usize) -> Vec<f32> {
@@ -357,8 +388,13 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             let privileged = vec![0.0f32; rows.len() * teacher.priv_len];
             let f = teacher.forward(&obs, &privileged, rows.len());
             for (k, &e) in rows.iter().enumerate() {
-                out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS]
-                    .copy_from_slice(&f.means()[k * NUM_JOINTS..(k + 1) * NUM_JOINTS]);
+                let mut means: [f32; NUM_JOINTS] =
+                    std::array::from_fn(|j| f.means()[k * NUM_JOINTS + j]);
+                if let Some(lift) = &self.swing_lift {
+                    let env = &self.venv.envs[e];
+                    means = lift.lift(&GO1_WTW, &means, env.command(), env.gait_index());
+                }
+                out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS].copy_from_slice(&means);
             }
         }
         out
@@ -868,24 +904,7 @@ fn run<const F: usize, const LEN: usize>(
         state.curricula = venv.curricula.to_vec();
         state.init_from = Some(provenance);
     }
-    let mut collector = Collector {
-        venv,
-        action_rngs: Vec::new(),
-        obs: vec![0.0f32; envs * LEN],
-        privileged: vec![0.0f32; envs * cfg.network.privileged_len()],
-        reward_norm: cfg
-            .ppo
-            .normalize_rewards
-            .then(|| ReturnNormalizer::new(envs, cfg.ppo.gamma)),
-        episodes: VecDeque::new(),
-        gait_scores: Default::default(),
-        teachers: load_teachers(cfg, LEN)?,
-        teacher_weights: cfg
-            .kickstart
-            .gait_coef
-            .map(|_| std::array::from_fn(|g| cfg.kickstart.gait_weight(g) as f32)),
-        steps_per_env: cfg.ppo.steps_per_env,
-    };
+    let mut collector = Collector::new(cfg, venv)?;
     if resume {
         state = load_state(out)?;
         restore_checkpoint(out, &mut ppo, &state)?;
@@ -1249,6 +1268,45 @@ mod tests {
         }
     }
 
+    /// `kickstart.swing_lift` reaches the teachers' means: each env's is its teacher's, lifted
+    /// for that env's own command and gait index, and a 0.22 m footswing does move them.
+    #[test]
+    fn the_swing_lift_raises_each_envs_teacher_means_by_its_own_clock() {
+        use super::{swing_lift, Collector, VecEnv, GO1_WTW, NUM_JOINTS};
+        let mut cfg = TrainConfig::default();
+        cfg.env.num_envs = 4;
+        cfg.network = two_frame_net();
+        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
+        cfg.commands.footswing_height = [0.22, 0.22];
+        const LEN: usize = 2 * wtw_core::observation::FRAME_LEN;
+        let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
+        let mut collector = Collector::new(&cfg, venv).unwrap();
+        collector.teachers[1] = Some(ActorCritic::new(LEN, &cfg.network, 3).unwrap());
+        let plain = collector.teacher_means(4);
+        let lift = [1.0, 0.085, 0.03];
+        collector.swing_lift = Some(swing_lift::SwingLift::from_array(lift));
+        let lifted = collector.teacher_means(4);
+        let mut moved = 0;
+        for e in 0..4 {
+            let env = &collector.venv.envs[e];
+            assert_eq!(env.command().footswing_height, 0.22);
+            let mine: [f32; NUM_JOINTS] = std::array::from_fn(|j| plain[e * NUM_JOINTS + j]);
+            let want = swing_lift::SwingLift::from_array(lift).lift(
+                &GO1_WTW,
+                &mine,
+                env.command(),
+                env.gait_index(),
+            );
+            assert_eq!(
+                &lifted[e * NUM_JOINTS..(e + 1) * NUM_JOINTS],
+                &want[..],
+                "env {e}"
+            );
+            moved += usize::from(want != mine);
+        }
+        assert_eq!(moved, 4, "a trot always has a foot in swing");
+    }
+
     /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
     /// from, and its velocity estimate starts at 0; the new weights are free to train.
     #[test]
@@ -1406,7 +1464,7 @@ mod tests {
     /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
     /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export;
     /// `k10-teacher.json` and `more-switches.json` (legs K23, K25) the default's export for pronk
-    /// and bound.
+    /// and bound; `lifted-teacher.json` (leg K35) K31's checkpoint for all four.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1420,6 +1478,7 @@ mod tests {
             ("kickstart-turn-light.json", [false, true, true, false]),
             ("k10-teacher.json", [true, false, true, false]),
             ("more-switches.json", [true, false, true, false]),
+            ("lifted-teacher.json", [true; 4]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();

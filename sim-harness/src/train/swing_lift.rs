@@ -1,0 +1,156 @@
+//! The swing lift (`kickstart.swing_lift`): a kickstart teacher's actions with each swinging
+//! foot raised towards the footswing command, through two-link inverse kinematics of the thigh
+//! and calf in the leg's sagittal plane.
+//!
+//! Why: no export of the campaign follows footswing. Its policies swing to 7–9 cm whatever the
+//! command, and 8.8 M env-steps with footswing fixed at 0.22 m raised that only 2 cm (leg K33's
+//! control): per-step action noise rarely explores a coherent higher swing. A teacher that does
+//! swing high, by the command, shows the student the direction; the reward then decides what to
+//! keep. The lift is geometry, not learning: it needs no high-swing policy to exist first.
+//!
+//! Only the teacher's means change. The student, its observation and the deployed policy are
+//! the reference's.
+
+use wtw_core::gait::footswing_targets;
+use wtw_core::types::{Command, NUM_JOINTS};
+use wtw_core::RobotConfig;
+
+/// Go1 thigh and calf length [m] (hip → knee, knee → foot centre: the MJCF's calf body and
+/// foot sphere sit 0.213 m down their parent link).
+pub const LINK_M: f64 = 0.213;
+
+/// The foot centre relative to the thigh joint in the leg's sagittal plane (x forward, z up)
+/// [m], at thigh angle `thigh` and (relative) calf angle `calf` [rad].
+pub fn foot_position(thigh: f64, calf: f64) -> (f64, f64) {
+    (
+        -LINK_M * thigh.sin() - LINK_M * (thigh + calf).sin(),
+        -LINK_M * thigh.cos() - LINK_M * (thigh + calf).cos(),
+    )
+}
+
+/// The thigh and calf angles that put the foot centre at (x, z), knee bent backwards (calf < 0,
+/// the Go1's). A point out of reach is brought to the nearest reachable distance (0.12 m to
+/// 2 links) along its direction.
+pub fn leg_angles(x: f64, z: f64) -> (f64, f64) {
+    let r = (x * x + z * z).sqrt().clamp(0.12, 2.0 * LINK_M);
+    let cos_calf = ((r * r - 2.0 * LINK_M * LINK_M) / (2.0 * LINK_M * LINK_M)).clamp(-1.0, 1.0);
+    let calf = -cos_calf.acos();
+    let thigh = (-x).atan2(-z) - (LINK_M * calf.sin()).atan2(LINK_M + LINK_M * calf.cos());
+    (thigh, calf)
+}
+
+/// The lift's settings: `gain` × (footswing − `base_m`) at mid-swing, shaped as the footswing
+/// reward's target, read `lead_s` ahead of the clock (the drives lag their targets).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SwingLift {
+    pub gain: f64,
+    pub base_m: f64,
+    pub lead_s: f64,
+}
+
+impl SwingLift {
+    /// From `kickstart.swing_lift` = [gain, base_m, lead_s].
+    pub fn from_array([gain, base_m, lead_s]: [f64; 3]) -> Self {
+        SwingLift {
+            gain,
+            base_m,
+            lead_s,
+        }
+    }
+
+    /// The extra height [m] each foot (policy order) is raised by at gait index `g`.
+    pub fn heights(&self, c: &Command, g: f64) -> [f64; 4] {
+        let fs = c.footswing_height as f64;
+        if !(fs > self.base_m) || !fs.is_finite() {
+            return [0.0; 4];
+        }
+        let targets = footswing_targets(c, g + self.lead_s * c.frequency as f64);
+        targets.map(|t| self.gain * (fs - self.base_m) * t / fs)
+    }
+
+    /// `actions` (raw, policy order) with each swinging foot's thigh and calf targets moved so
+    /// the foot centre sits [`SwingLift::heights`] higher at the same fore-aft place. The hips
+    /// (abduction) are left alone.
+    pub fn lift(
+        &self,
+        cfg: &RobotConfig,
+        actions: &[f32; NUM_JOINTS],
+        c: &Command,
+        g: f64,
+    ) -> [f32; NUM_JOINTS] {
+        let mut out = *actions;
+        let scale = cfg.action_scale as f64;
+        for (leg, dz) in self.heights(c, g).into_iter().enumerate() {
+            if !(dz > 0.0) {
+                continue;
+            }
+            let [t, k] = [3 * leg + 1, 3 * leg + 2];
+            let angle = |j: usize| cfg.default_pose[j] as f64 + actions[j] as f64 * scale;
+            let (x, z) = foot_position(angle(t), angle(k));
+            let (thigh, calf) = leg_angles(x, z + dz);
+            out[t] = ((thigh - cfg.default_pose[t] as f64) / scale) as f32;
+            out[k] = ((calf - cfg.default_pose[k] as f64) / scale) as f32;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wtw_core::GO1_WTW;
+
+    #[test]
+    fn inverse_kinematics_inverts_the_forward_kinematics() {
+        for (thigh, calf) in [(0.8, -1.5), (0.3, -2.2), (1.2, -0.9), (-0.2, -1.8)] {
+            let (x, z) = foot_position(thigh, calf);
+            let (t, c) = leg_angles(x, z);
+            assert!(
+                (t - thigh).abs() < 1e-9 && (c - calf).abs() < 1e-9,
+                "{t} {c}"
+            );
+        }
+    }
+
+    fn trot(footswing: f32) -> Command {
+        Command {
+            footswing_height: footswing,
+            ..Command::IDLE_TROT
+        }
+    }
+
+    #[test]
+    fn a_swinging_foot_rises_by_the_lift_and_a_standing_one_stays() {
+        let lift = SwingLift::from_array([1.0, 0.08, 0.0]);
+        let c = trot(0.22);
+        let zero = [0.0f32; NUM_JOINTS];
+        // Trot: at g = 0.25 FL (policy leg 0, index g + 0.5) is at mid-swing and FR (leg 1,
+        // index g) at mid-stance.
+        let heights = lift.heights(&c, 0.25);
+        assert!((heights[0] - 0.14).abs() < 1e-6, "{heights:?}");
+        assert_eq!(heights[1], 0.0);
+        let lifted = lift.lift(&GO1_WTW, &zero, &c, 0.25);
+        let foot = |a: &[f32; NUM_JOINTS], leg: usize| {
+            let q = |j: usize| GO1_WTW.default_pose[j] as f64 + a[j] as f64 * 0.25;
+            foot_position(q(3 * leg + 1), q(3 * leg + 2))
+        };
+        let (x0, z0) = foot(&zero, 0);
+        let (x1, z1) = foot(&lifted, 0);
+        assert!((z1 - z0 - 0.14).abs() < 1e-5 && (x1 - x0).abs() < 1e-5);
+        assert_eq!(&lifted[3..6], &zero[3..6], "the standing leg moved");
+        assert_eq!(lifted[0], 0.0, "a hip moved");
+    }
+
+    #[test]
+    fn a_command_at_or_under_the_base_height_lifts_nothing() {
+        let lift = SwingLift::from_array([1.0, 0.08, 0.03]);
+        let a = [0.3f32; NUM_JOINTS];
+        for fs in [0.03, 0.08, f32::NAN] {
+            assert_eq!(
+                lift.lift(&GO1_WTW, &a, &trot(fs), 0.25),
+                a,
+                "footswing {fs}"
+            );
+        }
+    }
+}
