@@ -641,10 +641,11 @@ impl TrainConfig {
             return e("kickstart.coef must be a finite number ≥ 0");
         }
         if let Some([gain, base, lead]) = self.kickstart.swing_lift {
-            if !(gain.is_finite() && gain >= 0.0)
-                || !(base.is_finite() && base >= 0.0)
-                || !(0.0..=0.1).contains(&lead)
-            {
+            let finite_non_negative = |v: f64| v.is_finite() && v >= 0.0;
+            let valid = finite_non_negative(gain)
+                && finite_non_negative(base)
+                && (0.0..=0.1).contains(&lead);
+            if !valid {
                 return e(
                     "kickstart.swing_lift: [gain ≥ 0, base_m ≥ 0, lead_s in 0…0.1], all finite",
                 );
