@@ -60,12 +60,13 @@ pub struct KickstartConfig {
     /// than another: the turning teacher for trot against the bound's light hold (leg K7).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gait_coef: Option<[f64; 4]>,
-    /// [gain, base_m, lead_s]: every teacher's means with the swinging feet raised by gain ×
-    /// (footswing − base_m) at mid-swing, read lead_s ahead of the clock (`swing_lift`). Why:
-    /// the campaign's policies swing 7–9 cm whatever the footswing command (leg K34). Absent:
-    /// the teachers' own means.
+    /// [gain, base_m, lead_s] or [gain, base_m, lead_s, lower_gain]: every teacher's means
+    /// with the swinging feet raised by gain × (footswing − base_m) at mid-swing (a command
+    /// under base_m: lowered by lower_gain × its shortfall, 0 without), read lead_s ahead of
+    /// the clock (`swing_lift::SwingLift`). Why: the campaign's policies swing 7–9 cm whatever
+    /// the footswing command (legs K33–K35). Absent: the teachers' own means.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub swing_lift: Option<[f64; 3]>,
+    pub swing_lift: Option<Vec<f64>>,
 }
 
 impl KickstartConfig {
@@ -640,14 +641,14 @@ impl TrainConfig {
         if !(self.kickstart.coef.is_finite() && self.kickstart.coef >= 0.0) {
             return e("kickstart.coef must be a finite number ≥ 0");
         }
-        if let Some([gain, base, lead]) = self.kickstart.swing_lift {
-            let finite_non_negative = |v: f64| v.is_finite() && v >= 0.0;
-            let valid = finite_non_negative(gain)
-                && finite_non_negative(base)
-                && (0.0..=0.1).contains(&lead);
+        if let Some(lift) = &self.kickstart.swing_lift {
+            let finite_non_negative = |v: &f64| v.is_finite() && *v >= 0.0;
+            let valid = matches!(lift.len(), 3 | 4)
+                && lift.iter().all(finite_non_negative)
+                && lift[2] <= 0.1;
             if !valid {
                 return e(
-                    "kickstart.swing_lift: [gain ≥ 0, base_m ≥ 0, lead_s in 0…0.1], all finite",
+                    "kickstart.swing_lift: [gain, base_m, lead_s ≤ 0.1] or [gain, base_m, lead_s ≤ 0.1, lower_gain], each finite and ≥ 0",
                 );
             }
         }
@@ -1133,7 +1134,7 @@ mod tests {
         );
         assert_eq!(
             (k35.kickstart.coef, k35.kickstart.swing_lift),
-            (0.3, Some([1.0, 0.085, 0.03]))
+            (0.3, Some(vec![1.0, 0.085, 0.03]))
         );
         k35.kickstart = k31.kickstart.clone();
         k35.run = k31.run.clone();
@@ -1318,6 +1319,14 @@ mod tests {
             ),
             (
                 r#"{"kickstart": {"swing_lift": [-1.0, 0.08, 0.03]}}"#,
+                "kickstart.swing_lift",
+            ),
+            (
+                r#"{"kickstart": {"swing_lift": [1.0, 0.08]}}"#,
+                "kickstart.swing_lift",
+            ),
+            (
+                r#"{"kickstart": {"swing_lift": [1.0, 0.08, 0.03, -1.0]}}"#,
                 "kickstart.swing_lift",
             ),
             (

@@ -360,7 +360,8 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             swing_lift: cfg
                 .kickstart
                 .swing_lift
-                .map(swing_lift::SwingLift::from_array),
+                .as_deref()
+                .map(swing_lift::SwingLift::from_slice),
             steps_per_env: cfg.ppo.steps_per_env,
         })
     }
@@ -1284,14 +1285,14 @@ mod tests {
         collector.teachers[1] = Some(ActorCritic::new(LEN, &cfg.network, 3).unwrap());
         let plain = collector.teacher_means(4);
         let lift = [1.0, 0.085, 0.03];
-        collector.swing_lift = Some(swing_lift::SwingLift::from_array(lift));
+        collector.swing_lift = Some(swing_lift::SwingLift::from_slice(&lift));
         let lifted = collector.teacher_means(4);
         let mut moved = 0;
         for e in 0..4 {
             let env = &collector.venv.envs[e];
             assert_eq!(env.command().footswing_height, 0.22);
             let mine: [f32; NUM_JOINTS] = std::array::from_fn(|j| plain[e * NUM_JOINTS + j]);
-            let want = swing_lift::SwingLift::from_array(lift).lift(
+            let want = swing_lift::SwingLift::from_slice(&lift).lift(
                 &GO1_WTW,
                 &mine,
                 env.command(),

@@ -11,7 +11,7 @@
 //! Only the teacher's means change. The student, its observation and the deployed policy are
 //! the reference's.
 
-use wtw_core::gait::footswing_targets;
+use wtw_core::gait::{swing_shape, GaitTiming};
 use wtw_core::types::{Command, NUM_JOINTS};
 use wtw_core::RobotConfig;
 
@@ -39,38 +39,52 @@ pub fn leg_angles(x: f64, z: f64) -> (f64, f64) {
     (thigh, calf)
 }
 
-/// The lift's settings: `gain` × (footswing − `base_m`) at mid-swing, shaped as the footswing
-/// reward's target, read `lead_s` ahead of the clock (the drives lag their targets).
+/// The lift's settings: at mid-swing, `gain` × (footswing − `base_m`) for a command above
+/// `base_m`, and `lower_gain` × (footswing − `base_m`) (a drop) for one under it, shaped as the
+/// footswing reward's target and read `lead_s` ahead of the clock (the drives lag their
+/// targets). `base_m` is about where the untaught policy swings (7–9 cm), so the teacher asks
+/// the change the command calls for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SwingLift {
     pub gain: f64,
     pub base_m: f64,
     pub lead_s: f64,
+    pub lower_gain: f64,
 }
 
 impl SwingLift {
-    /// From `kickstart.swing_lift` = [gain, base_m, lead_s].
-    pub fn from_array([gain, base_m, lead_s]: [f64; 3]) -> Self {
+    /// From `kickstart.swing_lift` = [gain, base_m, lead_s] or [gain, base_m, lead_s,
+    /// lower_gain] (0 when absent: no drop). The config check has refused any other length.
+    pub fn from_slice(v: &[f64]) -> Self {
+        let at = |k: usize| v.get(k).copied().unwrap_or(0.0);
         SwingLift {
-            gain,
-            base_m,
-            lead_s,
+            gain: at(0),
+            base_m: at(1),
+            lead_s: at(2),
+            lower_gain: at(3),
         }
     }
 
-    /// The extra height [m] each foot (policy order) is raised by at gait index `g`.
+    /// The extra height [m] each foot (policy order) is raised by (negative: lowered by) at
+    /// gait index `g`.
     pub fn heights(&self, c: &Command, g: f64) -> [f64; 4] {
-        let fs = c.footswing_height as f64;
-        if !(fs > self.base_m) || !fs.is_finite() {
+        let d = c.footswing_height as f64 - self.base_m;
+        let amplitude = if d > 0.0 {
+            self.gain * d
+        } else {
+            self.lower_gain * d
+        };
+        if !amplitude.is_finite() {
             return [0.0; 4];
         }
-        let targets = footswing_targets(c, g + self.lead_s * c.frequency as f64);
-        targets.map(|t| self.gain * (fs - self.base_m) * t / fs)
+        GaitTiming::of_command(c)
+            .foot_indices(g + self.lead_s * c.frequency as f64)
+            .map(|x| amplitude * swing_shape(x))
     }
 
     /// `actions` (raw, policy order) with each swinging foot's thigh and calf targets moved so
-    /// the foot centre sits [`SwingLift::heights`] higher at the same fore-aft place. The hips
-    /// (abduction) are left alone.
+    /// the foot centre sits [`SwingLift::heights`] higher (or lower) at the same fore-aft place.
+    /// The hips (abduction) are left alone.
     pub fn lift(
         &self,
         cfg: &RobotConfig,
@@ -81,7 +95,7 @@ impl SwingLift {
         let mut out = *actions;
         let scale = cfg.action_scale as f64;
         for (leg, dz) in self.heights(c, g).into_iter().enumerate() {
-            if !(dz > 0.0) {
+            if dz == 0.0 {
                 continue;
             }
             let [t, k] = [3 * leg + 1, 3 * leg + 2];
@@ -121,7 +135,7 @@ mod tests {
 
     #[test]
     fn a_swinging_foot_rises_by_the_lift_and_a_standing_one_stays() {
-        let lift = SwingLift::from_array([1.0, 0.08, 0.0]);
+        let lift = SwingLift::from_slice(&[1.0, 0.08, 0.0]);
         let c = trot(0.22);
         let zero = [0.0f32; NUM_JOINTS];
         // Trot: at g = 0.25 FL (policy leg 0, index g + 0.5) is at mid-swing and FR (leg 1,
@@ -142,8 +156,8 @@ mod tests {
     }
 
     #[test]
-    fn a_command_at_or_under_the_base_height_lifts_nothing() {
-        let lift = SwingLift::from_array([1.0, 0.08, 0.03]);
+    fn a_command_at_or_under_the_base_height_lifts_nothing_without_a_lower_gain() {
+        let lift = SwingLift::from_slice(&[1.0, 0.08, 0.03]);
         let a = [0.3f32; NUM_JOINTS];
         for fs in [0.03, 0.08, f32::NAN] {
             assert_eq!(
@@ -152,5 +166,21 @@ mod tests {
                 "footswing {fs}"
             );
         }
+    }
+
+    #[test]
+    fn a_lower_gain_drops_the_swing_of_a_command_under_the_base_height() {
+        let lift = SwingLift::from_slice(&[1.0, 0.08, 0.0, 0.5]);
+        // FL at mid-swing: 0.5 × (0.04 − 0.08) = −2 cm; a command above the base is unchanged.
+        let heights = lift.heights(&trot(0.04), 0.25);
+        assert!((heights[0] + 0.02).abs() < 1e-6, "{heights:?}");
+        assert!((lift.heights(&trot(0.22), 0.25)[0] - 0.14).abs() < 1e-6);
+        let zero = [0.0f32; NUM_JOINTS];
+        let lowered = lift.lift(&GO1_WTW, &zero, &trot(0.04), 0.25);
+        let q =
+            |a: &[f32; NUM_JOINTS], j: usize| GO1_WTW.default_pose[j] as f64 + a[j] as f64 * 0.25;
+        let (_, z0) = foot_position(q(&zero, 1), q(&zero, 2));
+        let (_, z1) = foot_position(q(&lowered, 1), q(&lowered, 2));
+        assert!((z1 - z0 + 0.02).abs() < 1e-5, "{z0} {z1}");
     }
 }
