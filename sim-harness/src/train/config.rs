@@ -1139,6 +1139,33 @@ mod tests {
         k35.kickstart = k31.kickstart.clone();
         k35.run = k31.run.clone();
         assert_eq!(k35, k31, "lifted-teacher.json differs from K31's elsewhere");
+        // Leg K36: K35's with footswing read centred and stepped at K33's gain (its student
+        // does not learn the teacher's command-dependent lift), and its own wall limit.
+        let k35 = shipped("lifted-teacher.json");
+        let mut k36 = shipped("lifted-teacher-centred.json");
+        let k33 = shipped("footswing-centre.json");
+        assert_eq!(
+            (k36.ppo.command_center, k36.ppo.command_lr_gain),
+            (k33.ppo.command_center, k33.ppo.command_lr_gain)
+        );
+        k36.ppo = k35.ppo.clone();
+        k36.run = k35.run.clone();
+        assert_eq!(
+            k36, k35,
+            "lifted-teacher-centred.json differs from K35's elsewhere"
+        );
+        // Leg K37: K36's with a stronger lift (gain 1.5) and a drop for commands under the base
+        // (lower_gain 1: the apex must fall under 5 cm at a 0.04 m command for a slope of 0.7),
+        // and its own wall limit.
+        let k36 = shipped("lifted-teacher-centred.json");
+        let mut k37 = shipped("lifted-teacher-lower.json");
+        assert_eq!(k37.kickstart.swing_lift, Some(vec![1.5, 0.085, 0.03, 1.0]));
+        k37.kickstart.swing_lift = k36.kickstart.swing_lift.clone();
+        k37.run = k36.run.clone();
+        assert_eq!(
+            k37, k36,
+            "lifted-teacher-lower.json differs from K36's elsewhere"
+        );
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
