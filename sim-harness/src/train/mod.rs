@@ -367,9 +367,14 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     }
 
     /// Every env's mean action under the teacher of its current gait (`envs × 12`), NaN for an
-    /// env whose gait has no teacher. Each teacher runs once, on its gait's rows.
-    fn teacher_means(&self, envs: usize) -> Vec<f32> {
+    /// env whose gait has no teacher, and how many rows were left NaN because their teacher's
+    /// mean left the action clip. Each teacher runs once, on its gait's rows. Why the clip: a
+    /// teacher off its own state distribution can answer with means in the thousands, and one
+    /// such row outweighs the batch (leg K37's first start blew up so); the controller clips
+    /// at ±`action_clip` anyway, so a mean past it teaches nothing it could fly.
+    fn teacher_means(&self, envs: usize) -> (Vec<f32>, usize) {
         let mut out = vec![f32::NAN; envs * NUM_JOINTS];
+        let mut off_clip = 0;
         for (g, teacher) in self.teachers.iter().enumerate() {
             let Some(teacher) = teacher else { continue };
             let rows: Vec<usize> = (0..envs)
@@ -391,6 +396,10 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             for (k, &e) in rows.iter().enumerate() {
                 let mut means: [f32; NUM_JOINTS] =
                     std::array::from_fn(|j| f.means()[k * NUM_JOINTS + j]);
+                if !means.iter().all(|m| m.abs() <= GO1_WTW.action_clip) {
+                    off_clip += 1;
+                    continue;
+                }
                 if let Some(lift) = &self.swing_lift {
                     let env = &self.venv.envs[e];
                     means = lift.lift(&GO1_WTW, &means, env.command(), env.gait_index());
@@ -398,7 +407,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS].copy_from_slice(&means);
             }
         }
-        out
+        (out, off_clip)
     }
 
     /// Per gait, the mean (lin-vel, contact-force) score of its recent command intervals — each a
@@ -491,6 +500,9 @@ struct Collected {
     /// Learner updates the acting policy had had (compared with the learner's own count: a
     /// rollout from before the last update is stale).
     policy_updates: u64,
+    /// Rows whose teacher's mean left the action clip, which taught nothing
+    /// ([`Collector::teacher_means`]).
+    teacher_rows_off_clip: usize,
 }
 
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
@@ -502,6 +514,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
         let mut ro = Rollout::new();
         ro.log_std = acting.log_std().to_vec();
         let (mut reward_sum, mut inference_s) = (0.0f64, 0.0f64);
+        let mut teacher_rows_off_clip = 0;
         self.venv.take_timing();
         for _ in 0..self.steps_per_env {
             let ti = Instant::now();
@@ -513,7 +526,8 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 &mut self.action_rngs,
             );
             if self.teachers.iter().any(Option::is_some) {
-                let means = self.teacher_means(envs);
+                let (means, off_clip) = self.teacher_means(envs);
+                teacher_rows_off_clip += off_clip;
                 ro.teacher_means.extend_from_slice(&means);
                 if let Some(w) = self.teacher_weights {
                     ro.teacher_weights
@@ -566,6 +580,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             physics_cpu_s,
             env_cpu_s,
             policy_updates,
+            teacher_rows_off_clip,
         }
     }
 }
@@ -1107,7 +1122,17 @@ fn run<const F: usize, const LEN: usize>(
             [
                 (cfg.ppo.symmetry_coef > 0.0).then(|| format!(" | symmetry {:.4}", stats.symmetry)),
                 (ppo.kickstart_coef > 0.0).then(|| {
-                    format!(" | kickstart {:.3} (×{:.2})", stats.kickstart, ppo.kickstart_coef)
+                    let off = collected.teacher_rows_off_clip;
+                    format!(
+                        " | kickstart {:.3} (×{:.2}{})",
+                        stats.kickstart,
+                        ppo.kickstart_coef,
+                        if off > 0 {
+                            format!(", {off} teacher rows off the clip")
+                        } else {
+                            String::new()
+                        }
+                    )
                 }),
             ]
             .into_iter()
@@ -1270,7 +1295,8 @@ mod tests {
     }
 
     /// `kickstart.swing_lift` reaches the teachers' means: each env's is its teacher's, lifted
-    /// for that env's own command and gait index, and a 0.22 m footswing does move them.
+    /// for that env's own command and gait index, and a 0.22 m footswing does move them; a
+    /// teacher's mean past the action clip teaches nothing.
     #[test]
     fn the_swing_lift_raises_each_envs_teacher_means_by_its_own_clock() {
         use super::{swing_lift, Collector, VecEnv, GO1_WTW, NUM_JOINTS};
@@ -1283,10 +1309,11 @@ mod tests {
         let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
         let mut collector = Collector::new(&cfg, venv).unwrap();
         collector.teachers[1] = Some(ActorCritic::new(LEN, &cfg.network, 3).unwrap());
-        let plain = collector.teacher_means(4);
+        let (plain, off_clip) = collector.teacher_means(4);
+        assert_eq!(off_clip, 0);
         let lift = [1.0, 0.085, 0.03];
         collector.swing_lift = Some(swing_lift::SwingLift::from_slice(&lift));
-        let lifted = collector.teacher_means(4);
+        let (lifted, _) = collector.teacher_means(4);
         let mut moved = 0;
         for e in 0..4 {
             let env = &collector.venv.envs[e];
@@ -1306,6 +1333,14 @@ mod tests {
             moved += usize::from(want != mine);
         }
         assert_eq!(moved, 4, "a trot always has a foot in swing");
+        // A teacher whose last layer answers 50 (past the ±10 clip) on one joint teaches
+        // nothing: every row is left NaN and counted.
+        let teacher = collector.teachers[1].as_mut().unwrap();
+        let (_, bias) = teacher.actor.layers.last().unwrap().clone();
+        teacher.params[bias.offset + 4] = 50.0;
+        let (off, off_clip) = collector.teacher_means(4);
+        assert_eq!(off_clip, 4);
+        assert!(off.iter().all(|m| m.is_nan()));
     }
 
     /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
