@@ -651,6 +651,9 @@ impl TrainConfig {
                     "kickstart.swing_lift: [gain, base_m, lead_s ≤ 0.1] or [gain, base_m, lead_s ≤ 0.1, lower_gain], each finite and ≥ 0",
                 );
             }
+            if self.kickstart.teachers.iter().all(|t| t.is_empty()) {
+                return e("kickstart.swing_lift lifts the teachers' means: name a teacher");
+            }
         }
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
             return e("ppo.bound_coef must be a finite number ≥ 0");
@@ -1351,6 +1354,10 @@ mod tests {
             (
                 r#"{"kickstart": {"swing_lift": [1.0, 0.08]}}"#,
                 "kickstart.swing_lift",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["", "", "", ""], "swing_lift": [1.0, 0.08, 0.03]}}"#,
+                "name a teacher",
             ),
             (
                 r#"{"kickstart": {"swing_lift": [1.0, 0.08, 0.03, -1.0]}}"#,

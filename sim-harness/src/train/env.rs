@@ -266,7 +266,9 @@ impl<const F: usize, const LEN: usize> Env<F, LEN> {
         &self.command
     }
 
-    /// The gait index the next step runs at (the clock as the last observation read it).
+    /// The gait index the next step's reward scores the feet at (`report.gait_index`, set by
+    /// the last observe; under `ClockOrder::Deploy` the observation's clock inputs are one tick
+    /// behind it).
     pub fn gait_index(&self) -> f64 {
         self.controller.last_report().gait_index
     }

@@ -19,6 +19,15 @@ use wtw_core::RobotConfig;
 /// foot sphere sit 0.213 m down their parent link).
 pub const LINK_M: f64 = 0.213;
 
+/// The highest the lift takes a foot centre relative to the thigh joint [m]: the IK's nearest
+/// reach, straight below it (the calf then folded to −2.67 rad, inside the Go1's −2.82). At the
+/// line's 0.30 m stance that is ~0.18 m above the ground, so higher footswing commands are
+/// taught as this.
+pub const HIGHEST_Z_M: f64 = -NEAREST_REACH_M;
+
+/// The nearest the IK brings the foot centre to the thigh joint [m].
+pub const NEAREST_REACH_M: f64 = 0.12;
+
 /// The foot centre relative to the thigh joint in the leg's sagittal plane (x forward, z up)
 /// [m], at thigh angle `thigh` and (relative) calf angle `calf` [rad].
 pub fn foot_position(thigh: f64, calf: f64) -> (f64, f64) {
@@ -30,9 +39,9 @@ pub fn foot_position(thigh: f64, calf: f64) -> (f64, f64) {
 
 /// The thigh and calf angles that put the foot centre at (x, z), knee bent backwards (calf < 0,
 /// the Go1's). A point out of reach is brought to the nearest reachable distance (0.12 m to
-/// 2 links) along its direction.
+/// 2 links) along its direction ([`SwingLift::lift`] keeps its targets within reach).
 pub fn leg_angles(x: f64, z: f64) -> (f64, f64) {
-    let r = (x * x + z * z).sqrt().clamp(0.12, 2.0 * LINK_M);
+    let r = (x * x + z * z).sqrt().clamp(NEAREST_REACH_M, 2.0 * LINK_M);
     let cos_calf = ((r * r - 2.0 * LINK_M * LINK_M) / (2.0 * LINK_M * LINK_M)).clamp(-1.0, 1.0);
     let calf = -cos_calf.acos();
     let thigh = (-x).atan2(-z) - (LINK_M * calf.sin()).atan2(LINK_M + LINK_M * calf.cos());
@@ -83,8 +92,10 @@ impl SwingLift {
     }
 
     /// `actions` (raw, policy order) with each swinging foot's thigh and calf targets moved so
-    /// the foot centre sits [`SwingLift::heights`] higher (or lower) at the same fore-aft place.
-    /// The hips (abduction) are left alone.
+    /// the foot centre sits [`SwingLift::heights`] higher (or lower) at the same fore-aft place,
+    /// but never above [`HIGHEST_Z_M`]. The foot is placed from the angles the robot would be
+    /// sent (clipped, limit-clamped), and the lifted angles and actions stay within the joint
+    /// limits and the action clip. The hips (abduction) are left alone.
     pub fn lift(
         &self,
         cfg: &RobotConfig,
@@ -94,16 +105,30 @@ impl SwingLift {
     ) -> [f32; NUM_JOINTS] {
         let mut out = *actions;
         let scale = cfg.action_scale as f64;
+        let clip = cfg.action_clip as f64;
+        // The angle the robot would be sent for joint j: the action clipped, the target clamped
+        // to the joint's limits (the controller's order).
+        let sent = |j: usize, a: f64| {
+            (cfg.default_pose[j] as f64 + a.clamp(-clip, clip) * scale)
+                .clamp(cfg.q_min[j] as f64, cfg.q_max[j] as f64)
+        };
         for (leg, dz) in self.heights(c, g).into_iter().enumerate() {
             if dz == 0.0 {
                 continue;
             }
             let [t, k] = [3 * leg + 1, 3 * leg + 2];
-            let angle = |j: usize| cfg.default_pose[j] as f64 + actions[j] as f64 * scale;
-            let (x, z) = foot_position(angle(t), angle(k));
-            let (thigh, calf) = leg_angles(x, z + dz);
-            out[t] = ((thigh - cfg.default_pose[t] as f64) / scale) as f32;
-            out[k] = ((calf - cfg.default_pose[k] as f64) / scale) as f32;
+            let (thigh, calf) = (sent(t, actions[t] as f64), sent(k, actions[k] as f64));
+            let (x, z) = foot_position(thigh, calf);
+            // Never above the highest point the IK reaches along the vertical, where the
+            // nearest-reach clamp would push the foot outwards and the thigh's atan2 would wrap.
+            let lifted_z = (z + dz).min(HIGHEST_Z_M.max(z));
+            // The change the lift asks, added to the sent angles: exactly none at no lift.
+            let (t0, k0) = leg_angles(x, z);
+            let (t1, k1) = leg_angles(x, lifted_z);
+            for (j, q) in [(t, thigh + t1 - t0), (k, calf + k1 - k0)] {
+                let q = q.clamp(cfg.q_min[j] as f64, cfg.q_max[j] as f64);
+                out[j] = ((q - cfg.default_pose[j] as f64) / scale).clamp(-clip, clip) as f32;
+            }
         }
         out
     }
@@ -123,6 +148,57 @@ mod tests {
                 (t - thigh).abs() < 1e-9 && (c - calf).abs() < 1e-9,
                 "{t} {c}"
             );
+        }
+    }
+
+    #[test]
+    fn the_forward_kinematics_put_the_default_pose_under_the_hip() {
+        // Go1's default thigh 0.8 and calf −1.5 rad: the foot 1.6 cm behind the thigh joint
+        // and 0.311 m below it (the MJCF: thigh axis +y, calf and foot 0.213 m down the links).
+        let (x, z) = foot_position(0.8, -1.5);
+        assert!(
+            (x + 0.01558).abs() < 1e-4 && (z + 0.31131).abs() < 1e-4,
+            "{x} {z}"
+        );
+        // A positive thigh angle swings the foot backwards.
+        assert!(foot_position(1.0, -1.5).0 < x);
+    }
+
+    #[test]
+    fn every_lift_stays_within_reach_the_joint_limits_and_the_clip() {
+        let lift = SwingLift::from_slice(&[3.0, 0.0, 0.0, 3.0]);
+        let mut rng = crate::rng::SplitMix64::new(7);
+        for _ in 0..2000 {
+            let actions: [f32; NUM_JOINTS] =
+                std::array::from_fn(|_| (rng.uniform() * 30.0 - 15.0) as f32);
+            let c = trot((rng.uniform() * 0.35) as f32);
+            let g = rng.uniform();
+            let out = lift.lift(&GO1_WTW, &actions, &c, g);
+            // A leg the lift does not move keeps its actions as given (the clip is then the
+            // controller's); a moved one is checked.
+            for leg in (0..4).filter(|&leg| lift.heights(&c, g)[leg] != 0.0) {
+                let [t, k] = [3 * leg + 1, 3 * leg + 2];
+                let q = |j: usize| GO1_WTW.default_pose[j] as f64 + out[j] as f64 * 0.25;
+                for j in [t, k] {
+                    assert!(out[j].abs() <= 10.0, "{actions:?} → {out:?}");
+                    let (lo, hi) = (GO1_WTW.q_min[j] as f64, GO1_WTW.q_max[j] as f64);
+                    assert!(
+                        q(j) >= lo - 1e-5 && q(j) <= hi + 1e-5,
+                        "joint {j}: {}",
+                        q(j)
+                    );
+                }
+                if lift.heights(&c, g)[leg] > 0.0 {
+                    let (_, z) = foot_position(q(t), q(k));
+                    let before = |j: usize| {
+                        (GO1_WTW.default_pose[j] as f64
+                            + (actions[j] as f64).clamp(-10.0, 10.0) * 0.25)
+                            .clamp(GO1_WTW.q_min[j] as f64, GO1_WTW.q_max[j] as f64)
+                    };
+                    let (_, z0) = foot_position(before(t), before(k));
+                    assert!(z <= HIGHEST_Z_M.max(z0) + 1e-3, "foot at {z} (from {z0})");
+                }
+            }
         }
     }
 
