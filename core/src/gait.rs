@@ -184,13 +184,17 @@ pub fn swing_shape(x: f64) -> f64 {
     1.0 - libm::fabs(1.0 - 2.0 * s)
 }
 
+/// [`swing_shape`] of each foot's unwarped index under `c`'s gait timing at gait index `g`,
+/// policy foot order: 0 through stance, 1 at mid-swing.
+pub fn swing_shapes(c: &Command, g: f64) -> [f64; NUM_FEET] {
+    GaitTiming::of_command(c).foot_indices(g).map(swing_shape)
+}
+
 /// The footswing reward's target sole height per foot at gait index `g`, policy foot order
-/// [m]: footswing × [`swing_shape`] of the foot's unwarped index (0 through stance, the command
-/// at mid-swing). The training reward's foot-centre target adds the 2 cm sole radius.
+/// [m]: footswing × [`swing_shapes`] (0 through stance, the command at mid-swing). The training
+/// reward's foot-centre target adds the 2 cm sole radius.
 pub fn footswing_targets(c: &Command, g: f64) -> [f64; NUM_FEET] {
-    GaitTiming::of_command(c)
-        .foot_indices(g)
-        .map(|x| c.footswing_height as f64 * swing_shape(x))
+    swing_shapes(c, g).map(|s| c.footswing_height as f64 * s)
 }
 
 /// The gait clock: one f64 index advanced once per control step.

@@ -11,7 +11,7 @@
 //! Only the teacher's means change. The student, its observation and the deployed policy are
 //! the reference's.
 
-use wtw_core::gait::{swing_shape, GaitTiming};
+use wtw_core::gait::swing_shapes;
 use wtw_core::types::{Command, NUM_JOINTS};
 use wtw_core::RobotConfig;
 
@@ -86,9 +86,7 @@ impl SwingLift {
         if !amplitude.is_finite() {
             return [0.0; 4];
         }
-        GaitTiming::of_command(c)
-            .foot_indices(g + self.lead_s * c.frequency as f64)
-            .map(|x| amplitude * swing_shape(x))
+        swing_shapes(c, g + self.lead_s * c.frequency as f64).map(|s| amplitude * s)
     }
 
     /// `actions` (raw, policy order) with each swinging foot's thigh and calf targets moved so
