@@ -67,6 +67,12 @@ pub struct KickstartConfig {
     /// the footswing command (legs K33–K35). Absent: the teachers' own means.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub swing_lift: Option<Vec<f64>>,
+    /// Every teacher's means with all four feet lowered by this × the body-height command
+    /// (a negative command raises them), and the teachers reading that command as 0
+    /// (`swing_lift::SwingLift`). Why: no export has followed body height (legs K14–K16), and
+    /// the teachers were trained at height 0 only. Absent: no height lift.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub height_lift: Option<f64>,
 }
 
 impl KickstartConfig {
@@ -528,9 +534,14 @@ impl TrainConfig {
     /// The one path from parsed JSON to a checked config, for [`TrainConfig::from_json`] and
     /// [`TrainConfig::load`] alike.
     fn from_value(value: serde_json::Value) -> Result<Self, String> {
-        let cfg: TrainConfig =
+        let mut cfg: TrainConfig =
             serde_json::from_value(value).map_err(|e| format!("training config: {e}"))?;
         cfg.validate()?;
+        // One form for one lift: [gain, base_m, lead_s] is [gain, base_m, lead_s, 0], so a
+        // `--resume` does not refuse a checkpoint written in the other form.
+        if let Some(lift) = cfg.kickstart.swing_lift.as_mut() {
+            lift.resize(4, 0.0);
+        }
         Ok(cfg)
     }
 
@@ -653,6 +664,14 @@ impl TrainConfig {
             }
             if self.kickstart.teachers.iter().all(|t| t.is_empty()) {
                 return e("kickstart.swing_lift lifts the teachers' means: name a teacher");
+            }
+        }
+        if let Some(gain) = self.kickstart.height_lift {
+            if !(gain.is_finite() && (0.0..=2.0).contains(&gain)) {
+                return e("kickstart.height_lift must be a finite gain in [0, 2]");
+            }
+            if self.kickstart.teachers.iter().all(|t| t.is_empty()) {
+                return e("kickstart.height_lift lifts the teachers' means: name a teacher");
             }
         }
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
@@ -1137,7 +1156,7 @@ mod tests {
         );
         assert_eq!(
             (k35.kickstart.coef, k35.kickstart.swing_lift),
-            (0.3, Some(vec![1.0, 0.085, 0.03]))
+            (0.3, Some(vec![1.0, 0.085, 0.03, 0.0]))
         );
         k35.kickstart = k31.kickstart.clone();
         k35.run = k31.run.clone();
@@ -1169,6 +1188,24 @@ mod tests {
             k37, k36,
             "lifted-teacher-lower.json differs from K36's elsewhere"
         );
+        // Leg K40: K38's with body height commanded over the goal's range, the teachers' feet
+        // lowered by it (reading it as 0), height read centred at a gain of 2, and its own wall
+        // limit.
+        let k38 = shipped("lifted-teacher-lower.json");
+        let mut k40 = shipped("height-lift.json");
+        assert_eq!(k40.commands.body_height, [-0.15, 0.10]);
+        assert_eq!(k40.kickstart.height_lift, Some(1.0));
+        let (mut centre, mut gain) = (k38.ppo.command_center, k38.ppo.command_lr_gain);
+        (centre[3], gain[3]) = (-0.025, 2.0);
+        assert_eq!(
+            (k40.ppo.command_center, k40.ppo.command_lr_gain),
+            (centre, gain)
+        );
+        k40.commands.body_height = k38.commands.body_height;
+        k40.kickstart.height_lift = None;
+        k40.ppo = k38.ppo.clone();
+        k40.run = k38.run.clone();
+        assert_eq!(k40, k38, "height-lift.json differs from K38's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1311,6 +1348,26 @@ mod tests {
         assert_eq!(k.coef_at(1000), 2.0);
     }
 
+    /// A swing lift without its lower gain loads as the same lift with 0, so the two forms
+    /// compare equal (as `--resume` compares a config with its checkpoint's).
+    #[test]
+    fn a_swing_lift_without_a_lower_gain_loads_as_one_with_zero() {
+        let load = TrainConfig::from_json;
+        let short = load(
+            r#"{"kickstart": {"teachers": ["a", "", "", ""], "swing_lift": [1.0, 0.08, 0.03]}}"#,
+        );
+        let long = load(
+            r#"{"kickstart": {"teachers": ["a", "", "", ""], "swing_lift": [1.0, 0.08, 0.03, 0.0]}}"#,
+        );
+        let other = load(
+            r#"{"kickstart": {"teachers": ["a", "", "", ""], "swing_lift": [1.0, 0.08, 0.03, 0.5]}}"#,
+        );
+        let short = short.unwrap();
+        assert_eq!(short.kickstart.swing_lift, Some(vec![1.0, 0.08, 0.03, 0.0]));
+        assert_eq!(short, long.unwrap());
+        assert_ne!(short, other.unwrap());
+    }
+
     #[test]
     fn bad_configs_are_refused_with_the_key_named() {
         for (text, key) in [
@@ -1362,6 +1419,18 @@ mod tests {
             (
                 r#"{"kickstart": {"swing_lift": [1.0, 0.08, 0.03, -1.0]}}"#,
                 "kickstart.swing_lift",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "height_lift": -1.0}}"#,
+                "kickstart.height_lift",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "height_lift": 3.0}}"#,
+                "kickstart.height_lift",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["", "", "", ""], "height_lift": 1.0}}"#,
+                "kickstart.height_lift lifts",
             ),
             (
                 r#"{"ppo": {"command_center": [0,0.1,0,0,0,0,0,0,0,0,0,0,0,0,0]}}"#,

@@ -332,7 +332,8 @@ struct Collector<const F: usize, const LEN: usize> {
     teachers: [Option<ActorCritic>; 4],
     /// Per gait the multiplier of its teacher's loss (`kickstart.gait_coef`; None = 1 each).
     teacher_weights: Option<[f32; 4]>,
-    /// The teachers' swinging feet raised towards the footswing command (`kickstart.swing_lift`).
+    /// The teachers' swinging feet raised towards the footswing command (`kickstart.swing_lift`)
+    /// and every foot lowered by the body-height command (`kickstart.height_lift`).
     swing_lift: Option<swing_lift::SwingLift>,
     steps_per_env: usize,
 }
@@ -357,11 +358,10 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 .kickstart
                 .gait_coef
                 .map(|_| std::array::from_fn(|g| cfg.kickstart.gait_weight(g) as f32)),
-            swing_lift: cfg
-                .kickstart
-                .swing_lift
-                .as_deref()
-                .map(swing_lift::SwingLift::from_slice),
+            swing_lift: swing_lift::SwingLift::from_config(
+                cfg.kickstart.swing_lift.as_deref(),
+                cfg.kickstart.height_lift,
+            ),
             steps_per_env: cfg.ppo.steps_per_env,
         })
     }
@@ -388,6 +388,14 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             let mut obs = Vec::with_capacity(rows.len() * len);
             for &e in &rows {
                 obs.extend_from_slice(&self.obs[(e + 1) * LEN - len..(e + 1) * LEN]);
+            }
+            // With the height lift on, the teachers (trained at height 0) read a height of 0
+            // in every frame, and the lift supplies the height.
+            if self.swing_lift.is_some_and(|l| l.blanks_height()) {
+                let at = wtw_core::observation::layout::COMMANDS.start + 3;
+                for frame in obs.chunks_mut(wtw_core::observation::FRAME_LEN) {
+                    frame[at] = 0.0;
+                }
             }
             // Only the teacher's means are read (its actor runs on its own estimated latent);
             // its critic gets zeros, so a teacher's privileged layout need not be the student's.
@@ -1343,6 +1351,62 @@ mod tests {
         assert!(off.iter().all(|m| m.is_nan()));
     }
 
+    /// `kickstart.height_lift`: the teacher reads every frame's body-height command as 0 (it
+    /// was trained at 0) while the lift lowers each foot by the env's own command, so its
+    /// means are those of the blanked observation, lifted.
+    #[test]
+    fn the_height_lift_blanks_the_teachers_height_and_lowers_every_foot() {
+        use super::{swing_lift, Collector, VecEnv, GO1_WTW, NUM_JOINTS};
+        use wtw_core::observation::{layout, FRAME_LEN};
+        let mut cfg = TrainConfig::default();
+        cfg.env.num_envs = 4;
+        cfg.network = two_frame_net();
+        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
+        cfg.commands.body_height = [0.08, 0.08];
+        const LEN: usize = 2 * FRAME_LEN;
+        let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
+        let mut collector = Collector::new(&cfg, venv).unwrap();
+        let teacher = ActorCritic::new(LEN, &cfg.network, 3).unwrap();
+        collector.teachers[1] = Some(teacher.clone());
+        // Observations that are not all zero, with the height slot of every frame set.
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let height_at = layout::COMMANDS.start + 3;
+        for (k, x) in collector.obs.iter_mut().enumerate() {
+            *x = if k % FRAME_LEN == height_at {
+                0.16
+            } else {
+                rng.uniform() as f32 - 0.5
+            };
+        }
+        let lift = swing_lift::SwingLift::from_config(None, Some(1.0)).unwrap();
+        collector.swing_lift = Some(lift);
+        let (lifted, off_clip) = collector.teacher_means(4);
+        assert_eq!(off_clip, 0);
+        let mut blanked = collector.obs.clone();
+        for frame in blanked.chunks_mut(FRAME_LEN) {
+            frame[height_at] = 0.0;
+        }
+        let f = teacher.forward(&blanked, &vec![0.0; 4 * teacher.priv_len], 4);
+        let seen = teacher.forward(&collector.obs, &vec![0.0; 4 * teacher.priv_len], 4);
+        assert_ne!(
+            f.means(),
+            seen.means(),
+            "the height input changes nothing here"
+        );
+        for e in 0..4 {
+            let env = &collector.venv.envs[e];
+            assert_eq!(env.command().body_height, 0.08);
+            let mine: [f32; NUM_JOINTS] = std::array::from_fn(|j| f.means()[e * NUM_JOINTS + j]);
+            let want = lift.lift(&GO1_WTW, &mine, env.command(), env.gait_index());
+            assert_ne!(want, mine);
+            assert_eq!(
+                &lifted[e * NUM_JOINTS..(e + 1) * NUM_JOINTS],
+                &want[..],
+                "env {e}"
+            );
+        }
+    }
+
     /// A run widened to estimate the velocity acts, and values, exactly as the run it starts
     /// from, and its velocity estimate starts at 0; the new weights are free to train.
     #[test]
@@ -1500,7 +1564,7 @@ mod tests {
     /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
     /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export;
     /// `k10-teacher.json` and `more-switches.json` (legs K23, K25) the default's export for pronk
-    /// and bound; `lifted-teacher.json` (leg K35) K31's checkpoint for all four.
+    /// and bound; `lifted-teacher.json` (leg K35) and `height-lift.json` (K40) K31's checkpoint for all four.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1515,6 +1579,7 @@ mod tests {
             ("k10-teacher.json", [true, false, true, false]),
             ("more-switches.json", [true, false, true, false]),
             ("lifted-teacher.json", [true; 4]),
+            ("height-lift.json", [true; 4]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();

@@ -1,12 +1,17 @@
 //! The swing lift (`kickstart.swing_lift`): a kickstart teacher's actions with each swinging
 //! foot raised towards the footswing command, through two-link inverse kinematics of the thigh
-//! and calf in the leg's sagittal plane.
+//! and calf in the leg's sagittal plane. The height lift (`kickstart.height_lift`) uses the
+//! same IK to lower every foot by the body-height command, so the trunk stands that much taller.
 //!
 //! Why: no export of the campaign follows footswing. Its policies swing to 7–9 cm whatever the
 //! command, and 8.8 M env-steps with footswing fixed at 0.22 m raised that only 2 cm (leg K33's
 //! control): per-step action noise rarely explores a coherent higher swing. A teacher that does
 //! swing high, by the command, shows the student the direction; the reward then decides what to
 //! keep. The lift is geometry, not learning: it needs no high-swing policy to exist first.
+//!
+//! Body height is the same story (legs K14–K16: the height command never moved the trunk by a
+//! millimetre), and the teachers were trained at height 0 only: they read the command as 0 (the
+//! collector blanks it) and the lift supplies the height.
 //!
 //! Only the teacher's means change. The student, its observation and the deployed policy are
 //! the reference's.
@@ -53,12 +58,16 @@ pub fn leg_angles(x: f64, z: f64) -> (f64, f64) {
 /// footswing reward's target and read `lead_s` ahead of the clock (the drives lag their
 /// targets). `base_m` is about where the untaught policy swings (7–9 cm), so the teacher asks
 /// the change the command calls for.
+///
+/// `height_gain` (`kickstart.height_lift`) lowers every foot, swinging or standing, by
+/// `height_gain` × the body-height command (a negative command raises them: a crouch).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SwingLift {
     pub gain: f64,
     pub base_m: f64,
     pub lead_s: f64,
     pub lower_gain: f64,
+    pub height_gain: f64,
 }
 
 impl SwingLift {
@@ -71,11 +80,30 @@ impl SwingLift {
             base_m: at(1),
             lead_s: at(2),
             lower_gain: at(3),
+            height_gain: 0.0,
         }
     }
 
+    /// The config's lifts: `kickstart.swing_lift` (absent: no swing lift) and
+    /// `kickstart.height_lift` (absent: no height lift); None when neither is set.
+    pub fn from_config(swing: Option<&[f64]>, height_gain: Option<f64>) -> Option<Self> {
+        if swing.is_none() && height_gain.is_none() {
+            return None;
+        }
+        Some(SwingLift {
+            height_gain: height_gain.unwrap_or(0.0),
+            ..Self::from_slice(swing.unwrap_or(&[]))
+        })
+    }
+
+    /// Whether the teachers should read a body-height command of 0 (the height lift is on).
+    pub fn blanks_height(&self) -> bool {
+        self.height_gain != 0.0
+    }
+
     /// The extra height [m] each foot (policy order) is raised by (negative: lowered by) at
-    /// gait index `g`.
+    /// gait index `g`: the swing lift's plus the height lift's. A non-finite command lifts
+    /// nothing.
     pub fn heights(&self, c: &Command, g: f64) -> [f64; 4] {
         let d = c.footswing_height as f64 - self.base_m;
         let amplitude = if d > 0.0 {
@@ -83,15 +111,19 @@ impl SwingLift {
         } else {
             self.lower_gain * d
         };
-        if !amplitude.is_finite() {
-            return [0.0; 4];
-        }
-        swing_shapes(c, g + self.lead_s * c.frequency as f64).map(|s| amplitude * s)
+        let swing = if amplitude.is_finite() && amplitude != 0.0 {
+            swing_shapes(c, g + self.lead_s * c.frequency as f64).map(|s| amplitude * s)
+        } else {
+            [0.0; 4]
+        };
+        let stand = -self.height_gain * c.body_height as f64;
+        let stand = if stand.is_finite() { stand } else { 0.0 };
+        swing.map(|dz| dz + stand)
     }
 
-    /// `actions` (raw, policy order) with each swinging foot's thigh and calf targets moved so
-    /// the foot centre sits [`SwingLift::heights`] higher (or lower) at the same fore-aft place,
-    /// but never above [`HIGHEST_Z_M`]. The foot is placed from the angles the robot would be
+    /// `actions` (raw, policy order) with each foot's thigh and calf targets moved so the foot
+    /// centre sits [`SwingLift::heights`] higher (or lower) at the same fore-aft place, but
+    /// never above [`HIGHEST_Z_M`], and no further than the joint limits allow in place. The foot is placed from the angles the robot would be
     /// sent (clipped, limit-clamped), and the lifted angles and actions stay within the joint
     /// limits and the action clip. The hips (abduction) are left alone.
     pub fn lift(
@@ -117,14 +149,36 @@ impl SwingLift {
             let [t, k] = [3 * leg + 1, 3 * leg + 2];
             let (thigh, calf) = (sent(t, actions[t] as f64), sent(k, actions[k] as f64));
             let (x, z) = foot_position(thigh, calf);
-            // Never above the highest point the IK reaches along the vertical, where the
-            // nearest-reach clamp would push the foot outwards and the thigh's atan2 would wrap.
-            let lifted_z = (z + dz).min(HIGHEST_Z_M.max(z));
-            // The change the lift asks, added to the sent angles: exactly none at no lift.
             let (t0, k0) = leg_angles(x, z);
-            let (t1, k1) = leg_angles(x, lifted_z);
-            for (j, q) in [(t, thigh + t1 - t0), (k, calf + k1 - k0)] {
-                let q = q.clamp(cfg.q_min[j] as f64, cfg.q_max[j] as f64);
+            let limited = |j: usize, q: f64| q.clamp(cfg.q_min[j] as f64, cfg.q_max[j] as f64);
+            // The angles for a lift of dz: the change the IK asks, added to the sent angles
+            // (exactly none at no lift), within the joint limits. Never above the highest point
+            // the IK reaches along the vertical, where the nearest-reach clamp would push the
+            // foot outwards and the thigh's atan2 would wrap.
+            let place = |dz: f64| {
+                let lifted_z = (z + dz).min(HIGHEST_Z_M.max(z));
+                let (t1, k1) = leg_angles(x, lifted_z);
+                (limited(t, thigh + t1 - t0), limited(k, calf + k1 - k0))
+            };
+            // A joint limit (a calf straightened past its stop by a tall stance, a thigh at its
+            // end) would turn the rest of the lift into a fore-aft step the teacher never
+            // meant (leg K40's first start walked backwards at a tall command so): the lift is
+            // shortened, by bisection, to the most the limits carry out in place.
+            let in_place = |(qt, qk): (f64, f64)| (foot_position(qt, qk).0 - x).abs() <= 1e-3;
+            let mut angles = place(dz);
+            if !in_place(angles) {
+                let (mut ok, mut bad) = (0.0, 1.0);
+                for _ in 0..12 {
+                    let mid = 0.5 * (ok + bad);
+                    if in_place(place(mid * dz)) {
+                        ok = mid;
+                    } else {
+                        bad = mid;
+                    }
+                }
+                angles = place(ok * dz);
+            }
+            for (j, q) in [(t, angles.0), (k, angles.1)] {
                 out[j] = ((q - cfg.default_pose[j] as f64) / scale).clamp(-clip, clip) as f32;
             }
         }
@@ -164,12 +218,15 @@ mod tests {
 
     #[test]
     fn every_lift_stays_within_reach_the_joint_limits_and_the_clip() {
-        let lift = SwingLift::from_slice(&[3.0, 0.0, 0.0, 3.0]);
+        let lift = SwingLift::from_config(Some(&[3.0, 0.0, 0.0, 3.0]), Some(1.5)).unwrap();
         let mut rng = crate::rng::SplitMix64::new(7);
         for _ in 0..2000 {
             let actions: [f32; NUM_JOINTS] =
                 std::array::from_fn(|_| (rng.uniform() * 30.0 - 15.0) as f32);
-            let c = trot((rng.uniform() * 0.35) as f32);
+            let c = Command {
+                body_height: (rng.uniform() * 0.4 - 0.25) as f32,
+                ..trot((rng.uniform() * 0.35) as f32)
+            };
             let g = rng.uniform();
             let out = lift.lift(&GO1_WTW, &actions, &c, g);
             // A leg the lift does not move keeps its actions as given (the clip is then the
@@ -186,16 +243,23 @@ mod tests {
                         q(j)
                     );
                 }
+                let (x, z) = foot_position(q(t), q(k));
+                let before = |j: usize| {
+                    (GO1_WTW.default_pose[j] as f64 + (actions[j] as f64).clamp(-10.0, 10.0) * 0.25)
+                        .clamp(GO1_WTW.q_min[j] as f64, GO1_WTW.q_max[j] as f64)
+                };
+                let (x0, z0) = foot_position(before(t), before(k));
                 if lift.heights(&c, g)[leg] > 0.0 {
-                    let (_, z) = foot_position(q(t), q(k));
-                    let before = |j: usize| {
-                        (GO1_WTW.default_pose[j] as f64
-                            + (actions[j] as f64).clamp(-10.0, 10.0) * 0.25)
-                            .clamp(GO1_WTW.q_min[j] as f64, GO1_WTW.q_max[j] as f64)
-                    };
-                    let (_, z0) = foot_position(before(t), before(k));
                     assert!(z <= HIGHEST_Z_M.max(z0) + 1e-3, "foot at {z} (from {z0})");
                 }
+                // The foot moves up or down, not fore or aft, unless the action clip stopped it
+                // (a joint limit must not: the lift stays within the leg's reach).
+                let clipped = [t, k].iter().any(|&j| out[j].abs() >= 10.0 - 1e-4);
+                assert!(
+                    clipped || (x - x0).abs() < 2e-3,
+                    "leg {leg} moved fore-aft {x0} → {x} (z {z0} → {z}, heights {:?})",
+                    lift.heights(&c, g)
+                );
             }
         }
     }
@@ -256,5 +320,77 @@ mod tests {
         let (_, z0) = foot_position(q(&zero, 1), q(&zero, 2));
         let (_, z1) = foot_position(q(&lowered, 1), q(&lowered, 2));
         assert!((z1 - z0 + 0.02).abs() < 1e-5, "{z0} {z1}");
+    }
+
+    #[test]
+    fn the_height_lift_lowers_every_foot_by_the_body_height_command() {
+        let lift = SwingLift::from_config(None, Some(1.0)).unwrap();
+        assert!(lift.blanks_height());
+        let tall = Command {
+            body_height: 0.05,
+            ..trot(0.22)
+        };
+        // Without a swing lift every foot, swinging or standing, goes 5 cm down.
+        let h = lift.heights(&tall, 0.25);
+        assert!(h.iter().all(|dz| (dz + 0.05).abs() < 1e-6), "{h:?}");
+        let zero = [0.0f32; NUM_JOINTS];
+        let out = lift.lift(&GO1_WTW, &zero, &tall, 0.25);
+        let foot = |a: &[f32; NUM_JOINTS], leg: usize| {
+            let q = |j: usize| GO1_WTW.default_pose[j] as f64 + a[j] as f64 * 0.25;
+            foot_position(q(3 * leg + 1), q(3 * leg + 2))
+        };
+        for leg in 0..4 {
+            let ((x0, z0), (x1, z1)) = (foot(&zero, leg), foot(&out, leg));
+            assert!(
+                (z1 - z0 + 0.05).abs() < 1e-5 && (x1 - x0).abs() < 1e-5,
+                "leg {leg}: {z0} → {z1}"
+            );
+            assert_eq!(out[3 * leg], 0.0, "a hip moved");
+        }
+        // A crouch raises them; with the swing lift on, the swinging foot gets both.
+        let both = SwingLift::from_config(Some(&[1.0, 0.08, 0.0]), Some(1.0)).unwrap();
+        let crouch = Command {
+            body_height: -0.1,
+            ..trot(0.22)
+        };
+        let h = both.heights(&crouch, 0.25);
+        assert!(
+            (h[0] - 0.24).abs() < 1e-6 && (h[1] - 0.1).abs() < 1e-6,
+            "{h:?}"
+        );
+        // No height command, or none that is a number, moves nothing; neither key: no lift.
+        for bh in [0.0, f32::NAN] {
+            let c = Command {
+                body_height: bh,
+                ..trot(0.22)
+            };
+            assert_eq!(
+                lift.lift(&GO1_WTW, &[0.3; NUM_JOINTS], &c, 0.25),
+                [0.3; NUM_JOINTS]
+            );
+        }
+        assert!(!SwingLift::from_slice(&[1.0, 0.08, 0.0]).blanks_height());
+        assert_eq!(SwingLift::from_config(None, None), None);
+    }
+
+    #[test]
+    fn a_tall_command_is_cut_to_what_the_calf_reaches_in_place() {
+        // 0.15 m down from the default stance (0.311 m under the thigh joint) is past the reach
+        // of a calf straightened to its −0.916 rad stop (0.382 m): the foot goes as deep as the
+        // stop allows, straight down, rather than being swung fore or aft by the clamped calf.
+        let lift = SwingLift::from_config(None, Some(1.0)).unwrap();
+        let tall = Command {
+            body_height: 0.15,
+            ..trot(0.08)
+        };
+        let zero = [0.0f32; NUM_JOINTS];
+        let out = lift.lift(&GO1_WTW, &zero, &tall, 0.25);
+        let q =
+            |a: &[f32; NUM_JOINTS], j: usize| GO1_WTW.default_pose[j] as f64 + a[j] as f64 * 0.25;
+        let (x0, z0) = foot_position(q(&zero, 1), q(&zero, 2));
+        let (x1, z1) = foot_position(q(&out, 1), q(&out, 2));
+        assert!((x1 - x0).abs() <= 1e-3, "fore-aft {x0} → {x1}");
+        assert!(z1 < z0 - 0.06 && z1 > z0 - 0.15, "{z0} → {z1}");
+        assert!(q(&out, 2) <= GO1_WTW.q_max[2] as f64 + 1e-6);
     }
 }
