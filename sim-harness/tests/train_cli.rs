@@ -441,6 +441,73 @@ fn kickstart_trains_towards_a_teacher_and_refuses_a_bad_one() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `kickstart.teacher_acts` end to end, at `kickstart.coef` 0: the flown rollout is the
+/// teacher's (lifted, so that it differs from any fresh network's near-zero means): a student
+/// flying it scores (in its first rollout) what the teacher scores flying it, and not what the
+/// student scores itself; without a pinned learning rate the config is refused.
+#[test]
+fn flying_the_teacher_scores_the_teacher_not_the_student() {
+    let dir = std::env::temp_dir().join(format!("wtw-train-fly-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (teacher, student) = (dir.join("teacher"), dir.join("student"));
+    let (ok, _, stderr) = train_no_eval(&tiny_config(&dir, 2), &teacher, &[]);
+    assert!(ok, "{stderr}");
+    let other_seed = dir.join("student.json");
+    let text = std::fs::read_to_string(tiny_config(&dir, 2)).unwrap();
+    std::fs::write(&other_seed, text.replace("\"seed\": 3", "\"seed\": 9")).unwrap();
+    let (ok, _, stderr) = train_no_eval(other_seed.to_str().unwrap(), &student, &[]);
+    assert!(ok, "{stderr}");
+    // Frozen: the learning rates pinned, the teacher's loss weight 0.
+    let frozen = |name: &str, kickstart: &str| {
+        let path = dir.join(format!("{name}.json"));
+        let text = std::fs::read_to_string(tiny_config(&dir, 1)).unwrap().replace(
+            "\"ppo\": {",
+            &format!(
+                "{kickstart}\"ppo\": {{ \"learning_rate\": 1e-5, \"lr_bounds\": [1e-5, 1e-5], \"adaptation_lr\": 1e-5,"
+            ),
+        );
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let t = teacher.to_str().unwrap();
+    let flying = format!(
+        "\"kickstart\": {{ \"teachers\": [\"\", \"{t}\", \"\", \"\"], \"coef\": 0.0, \"teacher_acts\": true, \"swing_lift\": [2.0, 0.0, 0.0] }},\n  "
+    );
+    let reward = |cfg: &str, init: &Path, out: &str| {
+        let out = dir.join(out);
+        let (ok, _, stderr) = train_no_eval(cfg, &out, &["--init-from", init.to_str().unwrap()]);
+        assert!(ok, "{stderr}");
+        let header = std::fs::read_to_string(out.join("log.csv")).unwrap();
+        let header = header.lines().next().unwrap().split(',');
+        let column = header.clone().position(|h| h == "reward_per_step").unwrap();
+        log_rows(&out)[0][column]
+    };
+    let teacher_flying = reward(&frozen("self", &flying), &teacher, "a");
+    let student_itself = reward(&frozen("plain", ""), &student, "b");
+    let student_flying = reward(&frozen("fly", &flying), &student, "c");
+    assert!(
+        (student_flying - teacher_flying).abs() <= 2e-2 * teacher_flying.abs().max(1e-6),
+        "the student flying the teacher: {student_flying}, the teacher flying it: {teacher_flying}"
+    );
+    assert!(
+        (student_itself - student_flying).abs() > 0.2 * student_flying.abs(),
+        "the student scores alike flying itself and the teacher ({student_itself} / {student_flying})"
+    );
+    // Unpinned, the flown rollout would train the student off-policy: refused.
+    let unpinned = dir.join("unpinned.json");
+    let text = std::fs::read_to_string(tiny_config(&dir, 1))
+        .unwrap()
+        .replace("\"run\":", &format!("{flying}\"run\":"));
+    std::fs::write(&unpinned, text).unwrap();
+    let (ok, _, stderr) = train_no_eval(unpinned.to_str().unwrap(), &dir.join("d"), &[]);
+    assert!(
+        !ok && stderr.contains("teacher_acts is a diagnostic"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `network.estimate_body_velocity` end to end: a 15-frame run without the estimate is
 /// continued with it (`--init-from` widens the networks and says so), trains, resumes, and
 /// exports a policy the core loads as the velocity-estimating shape, whose estimate

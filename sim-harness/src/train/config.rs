@@ -73,6 +73,12 @@ pub struct KickstartConfig {
     /// the teachers were trained at height 0 only. Absent: no height lift.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub height_lift: Option<f64>,
+    /// A diagnostic: the rollout flies each teacher's (lifted) means with the student's
+    /// noise, so the log scores the teacher, term by term, in the training envs. The
+    /// learner's update is then off-policy, so the learning rates must be pinned (at most
+    /// 1e-5). Why: whether a lifted teacher walks well is what its student will copy.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub teacher_acts: bool,
 }
 
 impl KickstartConfig {
@@ -674,6 +680,16 @@ impl TrainConfig {
                 return e("kickstart.height_lift lifts the teachers' means: name a teacher");
             }
         }
+        if self.kickstart.teacher_acts {
+            if self.kickstart.teachers.iter().all(|t| t.is_empty()) {
+                return e("kickstart.teacher_acts flies the teachers: name a teacher");
+            }
+            if p.lr_bounds[1] > 1e-5 || p.adaptation_lr > 1e-5 {
+                return e(
+                    "kickstart.teacher_acts is a diagnostic (an off-policy rollout): pin ppo.lr_bounds and ppo.adaptation_lr at ≤ 1e-5",
+                );
+            }
+        }
         if !(p.bound_coef.is_finite() && p.bound_coef >= 0.0) {
             return e("ppo.bound_coef must be a finite number ≥ 0");
         }
@@ -1206,6 +1222,25 @@ mod tests {
         k40.ppo = k38.ppo.clone();
         k40.run = k38.run.clone();
         assert_eq!(k40, k38, "height-lift.json differs from K38's elsewhere");
+        // Leg K41: K40's with the height range cut to the reachable −0.15…0.05 (centred at
+        // −0.05).
+        let k40 = shipped("height-lift.json");
+        let mut k41 = shipped("height-lift-short.json");
+        assert_eq!(k41.commands.body_height, [-0.15, 0.05]);
+        assert_eq!(k41.ppo.command_center[3], -0.05);
+        k41.commands.body_height = k40.commands.body_height;
+        k41.ppo.command_center[3] = k40.ppo.command_center[3];
+        assert_eq!(
+            k41, k40,
+            "height-lift-short.json differs from K40's elsewhere"
+        );
+        // Leg K42: K38's with the lift that tracked the footswing target best when the teacher
+        // was flown (gain 1, lead 0.06 s, lower_gain 0.5), and its own wall limit.
+        let mut k42 = shipped("matched-lift.json");
+        assert_eq!(k42.kickstart.swing_lift, Some(vec![1.0, 0.085, 0.06, 0.5]));
+        k42.kickstart.swing_lift = k38.kickstart.swing_lift.clone();
+        k42.run = k38.run.clone();
+        assert_eq!(k42, k38, "matched-lift.json differs from K38's elsewhere");
     }
 
     /// The staged line and the one-gait teachers (docs/training.md) are a campaign
@@ -1427,6 +1462,14 @@ mod tests {
             (
                 r#"{"kickstart": {"teachers": ["a", "", "", ""], "height_lift": 3.0}}"#,
                 "kickstart.height_lift",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "teacher_acts": true}}"#,
+                "kickstart.teacher_acts is a diagnostic",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["", "", "", ""], "teacher_acts": true}}"#,
+                "kickstart.teacher_acts flies",
             ),
             (
                 r#"{"kickstart": {"teachers": ["", "", "", ""], "height_lift": 1.0}}"#,

@@ -335,6 +335,8 @@ struct Collector<const F: usize, const LEN: usize> {
     /// The teachers' swinging feet raised towards the footswing command (`kickstart.swing_lift`)
     /// and every foot lowered by the body-height command (`kickstart.height_lift`).
     swing_lift: Option<swing_lift::SwingLift>,
+    /// The rollout flies the teachers' means (`kickstart.teacher_acts`, a diagnostic).
+    teacher_acts: bool,
     steps_per_env: usize,
 }
 
@@ -362,6 +364,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 cfg.kickstart.swing_lift.as_deref(),
                 cfg.kickstart.height_lift,
             ),
+            teacher_acts: cfg.kickstart.teacher_acts,
             steps_per_env: cfg.ppo.steps_per_env,
         })
     }
@@ -513,6 +516,24 @@ struct Collected {
     teacher_rows_off_clip: usize,
 }
 
+/// `actions` (the student's means plus its noise) moved onto the teacher's means, row by row,
+/// with the same noise; a row without a teacher mean (NaN: no teacher, or off the clip) keeps
+/// the student's. For `kickstart.teacher_acts`: the training envs then score the teacher
+/// itself, lifts included, term by term.
+fn act_as_teacher(actions: &mut [f32], student: &[f32], teacher: &[f32]) {
+    for ((a, s), t) in actions
+        .chunks_mut(NUM_JOINTS)
+        .zip(student.chunks(NUM_JOINTS))
+        .zip(teacher.chunks(NUM_JOINTS))
+    {
+        if t.iter().all(|m| m.is_finite()) {
+            for j in 0..NUM_JOINTS {
+                a[j] += t[j] - s[j];
+            }
+        }
+    }
+}
+
 impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     /// `steps_per_env` steps of every environment with the policy `acting` (which has had
     /// `policy_updates` learner updates).
@@ -526,7 +547,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
         self.venv.take_timing();
         for _ in 0..self.steps_per_env {
             let ti = Instant::now();
-            let (actions, lp, means, values) = ppo::act(
+            let (mut actions, lp, means, values) = ppo::act(
                 acting,
                 &self.obs,
                 &self.privileged,
@@ -534,8 +555,12 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 &mut self.action_rngs,
             );
             if self.teachers.iter().any(Option::is_some) {
-                let (means, off_clip) = self.teacher_means(envs);
+                let (teacher, off_clip) = self.teacher_means(envs);
                 teacher_rows_off_clip += off_clip;
+                if self.teacher_acts {
+                    act_as_teacher(&mut actions, &means, &teacher);
+                }
+                let means = teacher;
                 ro.teacher_means.extend_from_slice(&means);
                 if let Some(w) = self.teacher_weights {
                     ro.teacher_weights
@@ -1002,9 +1027,9 @@ fn run<const F: usize, const LEN: usize>(
         }
         let updates = state.iteration;
         ppo.kickstart_coef = cfg.kickstart.coef_at(state.iteration);
-        if ppo.kickstart_coef == 0.0 {
+        if ppo.kickstart_coef == 0.0 && !cfg.kickstart.teacher_acts {
             // The weight never rises again (`coef_at` does not increase), so the teachers'
-            // forward passes would only cost time from here on.
+            // forward passes would only cost time from here on (unless they fly the rollout).
             collector.teachers = Default::default();
         }
         let collected = match pending.take() {
@@ -1302,30 +1327,57 @@ mod tests {
         }
     }
 
-    /// `kickstart.swing_lift` reaches the teachers' means: each env's is its teacher's, lifted
-    /// for that env's own command and gait index, and a 0.22 m footswing does move them; a
+    /// `kickstart.swing_lift` reaches the teachers' means: each env's is its own gait's
+    /// teacher's, lifted for that env's own command and gait index (all four gaits, clocks run
+    /// on from 0, observations of stepped robots), and a 0.22 m footswing does move them; a
     /// teacher's mean past the action clip teaches nothing.
     #[test]
     fn the_swing_lift_raises_each_envs_teacher_means_by_its_own_clock() {
         use super::{swing_lift, Collector, VecEnv, GO1_WTW, NUM_JOINTS};
+        const ENVS: usize = 8;
         let mut cfg = TrainConfig::default();
-        cfg.env.num_envs = 4;
+        cfg.env.num_envs = ENVS;
         cfg.network = two_frame_net();
-        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
+        cfg.commands.gait_weights = [0.25; 4];
         cfg.commands.footswing_height = [0.22, 0.22];
         const LEN: usize = 2 * wtw_core::observation::FRAME_LEN;
         let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
         let mut collector = Collector::new(&cfg, venv).unwrap();
-        collector.teachers[1] = Some(ActorCritic::new(LEN, &cfg.network, 3).unwrap());
-        let (plain, off_clip) = collector.teacher_means(4);
+        // One teacher per gait, each a different network, so a row read by the wrong gait's
+        // teacher shows.
+        for (g, seed) in [(0, 3), (1, 4), (2, 5), (3, 6)] {
+            collector.teachers[g] = Some(ActorCritic::new(LEN, &cfg.network, seed).unwrap());
+        }
+        for _ in 0..7 {
+            collector.venv.step(&[0.0; ENVS * NUM_JOINTS]);
+        }
+        let (mut obs, mut privileged) = (
+            std::mem::take(&mut collector.obs),
+            std::mem::take(&mut collector.privileged),
+        );
+        collector.venv.observe(&mut obs, &mut privileged);
+        (collector.obs, collector.privileged) = (obs, privileged);
+        let gaits: std::collections::BTreeSet<usize> =
+            collector.venv.envs.iter().map(|e| e.gait()).collect();
+        assert!(gaits.len() >= 2, "one gait only: {gaits:?}");
+        assert!(collector.venv.envs.iter().all(|e| e.gait_index() != 0.0));
+        let (plain, off_clip) = collector.teacher_means(ENVS);
         assert_eq!(off_clip, 0);
         let lift = [1.0, 0.085, 0.03];
         collector.swing_lift = Some(swing_lift::SwingLift::from_slice(&lift));
-        let (lifted, _) = collector.teacher_means(4);
+        let (lifted, _) = collector.teacher_means(ENVS);
         let mut moved = 0;
-        for e in 0..4 {
+        for e in 0..ENVS {
             let env = &collector.venv.envs[e];
             assert_eq!(env.command().footswing_height, 0.22);
+            // The plain means are the env's own gait's teacher's on its own observation.
+            let teacher = collector.teachers[env.gait()].as_ref().unwrap();
+            let own = teacher.forward(
+                &collector.obs[e * LEN..(e + 1) * LEN],
+                &vec![0.0; teacher.priv_len],
+                1,
+            );
+            assert_eq!(own.means(), &plain[e * NUM_JOINTS..(e + 1) * NUM_JOINTS]);
             let mine: [f32; NUM_JOINTS] = std::array::from_fn(|j| plain[e * NUM_JOINTS + j]);
             let want = swing_lift::SwingLift::from_slice(&lift).lift(
                 &GO1_WTW,
@@ -1340,15 +1392,34 @@ mod tests {
             );
             moved += usize::from(want != mine);
         }
-        assert_eq!(moved, 4, "a trot always has a foot in swing");
+        assert!(moved > 0, "no env's feet were lifted");
         // A teacher whose last layer answers 50 (past the ±10 clip) on one joint teaches
         // nothing: every row is left NaN and counted.
-        let teacher = collector.teachers[1].as_mut().unwrap();
-        let (_, bias) = teacher.actor.layers.last().unwrap().clone();
-        teacher.params[bias.offset + 4] = 50.0;
-        let (off, off_clip) = collector.teacher_means(4);
-        assert_eq!(off_clip, 4);
+        for teacher in collector.teachers.iter_mut().flatten() {
+            let (_, bias) = teacher.actor.layers.last().unwrap().clone();
+            teacher.params[bias.offset + 4] = 50.0;
+        }
+        let (off, off_clip) = collector.teacher_means(ENVS);
+        assert_eq!(off_clip, ENVS);
         assert!(off.iter().all(|m| m.is_nan()));
+    }
+
+    /// `kickstart.teacher_acts`: a row with a teacher flies the teacher's mean with the
+    /// student's noise; a row without one (NaN) keeps the student's action.
+    #[test]
+    fn acting_as_the_teacher_keeps_the_noise_and_skips_rows_without_a_teacher() {
+        use super::{act_as_teacher, NUM_JOINTS};
+        let student = [0.5f32; 2 * NUM_JOINTS];
+        let mut actions: Vec<f32> = (0..2 * NUM_JOINTS).map(|k| 0.5 + 0.01 * k as f32).collect();
+        let before = actions.clone();
+        let mut teacher = vec![-1.0f32; 2 * NUM_JOINTS];
+        teacher[NUM_JOINTS + 3] = f32::NAN;
+        act_as_teacher(&mut actions, &student, &teacher);
+        for j in 0..NUM_JOINTS {
+            let noise = before[j] - student[j];
+            assert!((actions[j] - (-1.0 + noise)).abs() < 1e-6, "joint {j}");
+        }
+        assert_eq!(&actions[NUM_JOINTS..], &before[NUM_JOINTS..]);
     }
 
     /// `kickstart.height_lift`: the teacher reads every frame's body-height command as 0 (it
@@ -1564,7 +1635,8 @@ mod tests {
     /// `kickstart-bound.json`, `kickstart-bound-light.json` and `kickstart-bound-sigma.json` the
     /// bound's only; `kickstart-turn.json` the bound's and, for trot, trot-small's export;
     /// `k10-teacher.json` and `more-switches.json` (legs K23, K25) the default's export for pronk
-    /// and bound; `lifted-teacher.json` (leg K35) and `height-lift.json` (K40) K31's checkpoint for all four.
+    /// and bound; `lifted-teacher.json` (leg K35) and its descendants (K40–K42) K31's checkpoint for
+    /// all four.
     #[test]
     fn the_kickstart_configs_load_their_committed_teachers() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
@@ -1580,6 +1652,8 @@ mod tests {
             ("more-switches.json", [true, false, true, false]),
             ("lifted-teacher.json", [true; 4]),
             ("height-lift.json", [true; 4]),
+            ("height-lift-short.json", [true; 4]),
+            ("matched-lift.json", [true; 4]),
         ] {
             let mut cfg =
                 TrainConfig::load(&Path::new(root).join("sim-harness/configs").join(name)).unwrap();
