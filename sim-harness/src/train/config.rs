@@ -73,10 +73,16 @@ pub struct KickstartConfig {
     /// the teachers were trained at height 0 only. Absent: no height lift.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub height_lift: Option<f64>,
+    /// The height lift's body height follows the command at most this fast [m/s], from 0 at
+    /// every reset (`Collector`'s per-env teacher height). Why: flown, the height-lifted
+    /// teacher fell within 0.8 s at a −0.15 m command: a reset or a resample asks the whole
+    /// change at once. Absent: the command at once (legs K40–K41). Needs `height_lift`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub height_rate: Option<f64>,
     /// A diagnostic: the rollout flies each teacher's (lifted) means with the student's
     /// noise, so the log scores the teacher, term by term, in the training envs. The
-    /// learner's update is then off-policy, so the learning rates must be pinned (at most
-    /// 1e-5). Why: whether a lifted teacher walks well is what its student will copy.
+    /// learner's update is then off-policy, so the learning rate, its bounds and the
+    /// adaptation module's must be pinned (at most 1e-5). Why: whether a lifted teacher walks well is what its student will copy.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub teacher_acts: bool,
 }
@@ -543,11 +549,7 @@ impl TrainConfig {
         let mut cfg: TrainConfig =
             serde_json::from_value(value).map_err(|e| format!("training config: {e}"))?;
         cfg.validate()?;
-        // One form for one lift: [gain, base_m, lead_s] is [gain, base_m, lead_s, 0], so a
-        // `--resume` does not refuse a checkpoint written in the other form.
-        if let Some(lift) = cfg.kickstart.swing_lift.as_mut() {
-            lift.resize(4, 0.0);
-        }
+        cfg.normalize();
         Ok(cfg)
     }
 
@@ -594,6 +596,15 @@ impl TrainConfig {
         let mut base = Self::resolve(&parent_path, depth + 1)?;
         merge_patch(&mut base, &value);
         Ok(base)
+    }
+
+    /// One form for settings with two spellings: a `swing_lift` of [gain, base_m, lead_s] is
+    /// [gain, base_m, lead_s, 0]. Applied to every loaded config and to a checkpoint's, so
+    /// `--resume` does not refuse a checkpoint written in the other form.
+    pub fn normalize(&mut self) {
+        if let Some(lift) = self.kickstart.swing_lift.as_mut() {
+            lift.resize(4, 0.0);
+        }
     }
 
     /// Rejects settings that would crash or silently do nothing.
@@ -680,13 +691,23 @@ impl TrainConfig {
                 return e("kickstart.height_lift lifts the teachers' means: name a teacher");
             }
         }
+        if let Some(rate) = self.kickstart.height_rate {
+            if !(rate.is_finite() && rate > 0.0) {
+                return e("kickstart.height_rate must be a finite rate > 0 [m/s]");
+            }
+            if self.kickstart.height_lift.is_none() {
+                return e(
+                    "kickstart.height_rate limits the height lift: set kickstart.height_lift",
+                );
+            }
+        }
         if self.kickstart.teacher_acts {
             if self.kickstart.teachers.iter().all(|t| t.is_empty()) {
                 return e("kickstart.teacher_acts flies the teachers: name a teacher");
             }
-            if p.lr_bounds[1] > 1e-5 || p.adaptation_lr > 1e-5 {
+            if p.learning_rate > 1e-5 || p.lr_bounds[1] > 1e-5 || p.adaptation_lr > 1e-5 {
                 return e(
-                    "kickstart.teacher_acts is a diagnostic (an off-policy rollout): pin ppo.lr_bounds and ppo.adaptation_lr at ≤ 1e-5",
+                    "kickstart.teacher_acts is a diagnostic (an off-policy rollout): pin ppo.learning_rate, ppo.lr_bounds and ppo.adaptation_lr at ≤ 1e-5",
                 );
             }
         }
@@ -1464,7 +1485,19 @@ mod tests {
                 "kickstart.height_lift",
             ),
             (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "height_lift": 1.0, "height_rate": 0}}"#,
+                "kickstart.height_rate must be",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "height_rate": 0.3}}"#,
+                "set kickstart.height_lift",
+            ),
+            (
                 r#"{"kickstart": {"teachers": ["a", "", "", ""], "teacher_acts": true}}"#,
+                "kickstart.teacher_acts is a diagnostic",
+            ),
+            (
+                r#"{"kickstart": {"teachers": ["a", "", "", ""], "teacher_acts": true}, "ppo": {"lr_bounds": [1e-5, 1e-5], "adaptation_lr": 1e-5}}"#,
                 "kickstart.teacher_acts is a diagnostic",
             ),
             (

@@ -18,7 +18,7 @@ pub mod swing_lift;
 use crate::rng::SplitMix64;
 use config::TrainConfig;
 use curriculum::GridCurriculum;
-use env::{EpisodeRecord, VecEnv, PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY};
+use env::{EpisodeRecord, StepResult, VecEnv, PRIVILEGED_LEN, PRIVILEGED_WITH_VELOCITY};
 use nn::Slot;
 use ppo::{ActorCritic, Ppo, Rollout};
 use rewards::TERM_NAMES;
@@ -122,7 +122,11 @@ fn load_state(out: &Path) -> Result<CheckpointState, String> {
     let path = out.join("checkpoint.json");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| format!("train: --resume needs {}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("train: {}: {e}", path.display()))
+    let mut state: CheckpointState =
+        serde_json::from_str(&text).map_err(|e| format!("train: {}: {e}", path.display()))?;
+    // A checkpoint's config is compared with the config file's on `--resume`: both in one form.
+    state.config.normalize();
+    Ok(state)
 }
 
 /// The blob format's directory is bounded (a deploy format), so the checkpoint is one blob per
@@ -337,6 +341,10 @@ struct Collector<const F: usize, const LEN: usize> {
     swing_lift: Option<swing_lift::SwingLift>,
     /// The rollout flies the teachers' means (`kickstart.teacher_acts`, a diagnostic).
     teacher_acts: bool,
+    /// Per env, the body height the height lift teaches now [m]: the command approached at
+    /// `kickstart.height_rate`, from 0 at every reset (unused without a rate).
+    teacher_heights: Vec<f64>,
+    height_rate: Option<f64>,
     steps_per_env: usize,
 }
 
@@ -365,6 +373,8 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 cfg.kickstart.height_lift,
             ),
             teacher_acts: cfg.kickstart.teacher_acts,
+            teacher_heights: vec![0.0; envs],
+            height_rate: cfg.kickstart.height_rate,
             steps_per_env: cfg.ppo.steps_per_env,
         })
     }
@@ -395,9 +405,12 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             // With the height lift on, the teachers (trained at height 0) read a height of 0
             // in every frame, and the lift supplies the height.
             if self.swing_lift.is_some_and(|l| l.blanks_height()) {
-                let at = wtw_core::observation::layout::COMMANDS.start + 3;
-                for frame in obs.chunks_mut(wtw_core::observation::FRAME_LEN) {
-                    frame[at] = 0.0;
+                let columns: Vec<usize> = ppo::command_columns(len)
+                    .filter(|&(_, k)| k == swing_lift::BODY_HEIGHT)
+                    .map(|(column, _)| column)
+                    .collect();
+                for row in obs.chunks_mut(len) {
+                    columns.iter().for_each(|&c| row[c] = 0.0);
                 }
             }
             // Only the teacher's means are read (its actor runs on its own estimated latent);
@@ -413,12 +426,39 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
                 }
                 if let Some(lift) = &self.swing_lift {
                     let env = &self.venv.envs[e];
-                    means = lift.lift(&GO1_WTW, &means, env.command(), env.gait_index());
+                    let mut command = *env.command();
+                    if self.height_rate.is_some() {
+                        command.body_height = self.teacher_heights[e] as f32;
+                    }
+                    means = lift.lift(&GO1_WTW, &means, &command, env.gait_index());
                 }
                 out[e * NUM_JOINTS..(e + 1) * NUM_JOINTS].copy_from_slice(&means);
             }
         }
         (out, off_clip)
+    }
+
+    /// After a step: each env's teacher height moves towards its command by at most
+    /// `kickstart.height_rate` × the control period, and restarts at 0 where the env was reset
+    /// (it stands at the nominal height then). A command that is not a number leaves it.
+    fn follow_teacher_heights(&mut self, results: &[StepResult]) {
+        let Some(rate) = self.height_rate else { return };
+        let max_step = rate * GO1_WTW.dt as f64;
+        for ((h, env), r) in self
+            .teacher_heights
+            .iter_mut()
+            .zip(&self.venv.envs)
+            .zip(results)
+        {
+            let target = env.command().body_height as f64;
+            *h = if r.done {
+                0.0
+            } else if target.is_finite() {
+                *h + (target - *h).clamp(-max_step, max_step)
+            } else {
+                *h
+            };
+        }
     }
 
     /// Per gait, the mean (lin-vel, contact-force) score of its recent command intervals — each a
@@ -446,7 +486,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
     fn write_state(&self, ppo_rng: u64) -> Vec<u8> {
         let mut w = crate::snapshot::Writer::default();
         w.0.extend_from_slice(b"WTWE");
-        w.u32(1);
+        w.u32(2);
         w.u64(ppo_rng);
         self.venv.write_state(&mut w);
         w.f32s(&self.obs);
@@ -458,6 +498,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             w.f64s(&n.returns);
             w.f64s(&[n.count, n.mean, n.m2]);
         }
+        w.f64s(&self.teacher_heights);
         w.0
     }
 
@@ -467,7 +508,9 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             return Err(err("envs.bin: not an environment snapshot"));
         }
         let mut r = crate::snapshot::Reader::new(&bytes[4..]);
-        if r.u32()? != 1 {
+        // Version 1 (before `kickstart.height_rate`) has no teacher heights: they start at 0.
+        let version = r.u32()?;
+        if !matches!(version, 1 | 2) {
             return Err(err("envs.bin: unknown version"));
         }
         let ppo_rng = r.u64()?;
@@ -489,6 +532,9 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             }
             (false, None) => {}
             _ => return Err(err("envs.bin: reward normalisation differs")),
+        }
+        if version >= 2 {
+            r.f64s_into(&mut self.teacher_heights)?;
         }
         r.finish()?;
         Ok(ppo_rng)
@@ -575,6 +621,7 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             ro.means.extend_from_slice(&means);
             ro.values.extend_from_slice(&values);
             let (results, finished) = self.venv.step(&actions);
+            self.follow_teacher_heights(&results);
             for (e, r) in results.iter().enumerate() {
                 let scaled = match &mut self.reward_norm {
                     Some(n) => n.scale(e, r.reward, r.done),
@@ -1404,6 +1451,28 @@ mod tests {
         assert!(off.iter().all(|m| m.is_nan()));
     }
 
+    /// A checkpoint written with the 3-value `swing_lift` loads in the 4-value form a config
+    /// file loads in, so `--resume` compares like with like (legs K35 and K36 wrote 3 values).
+    #[test]
+    fn a_checkpoints_short_swing_lift_loads_in_the_config_files_form() {
+        let dir = std::env::temp_dir().join(format!("wtw-short-lift-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let committed = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../policies/go1-gaits-k38/checkpoint.json"
+        );
+        let mut json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(committed).unwrap()).unwrap();
+        json["config"]["kickstart"]["swing_lift"] = serde_json::json!([1.0, 0.085, 0.03]);
+        std::fs::write(dir.join("checkpoint.json"), json.to_string()).unwrap();
+        let state = super::load_state(&dir).unwrap();
+        assert_eq!(
+            state.config.kickstart.swing_lift,
+            Some(vec![1.0, 0.085, 0.03, 0.0])
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// `kickstart.teacher_acts`: a row with a teacher flies the teacher's mean with the
     /// student's noise; a row without one (NaN) keeps the student's action.
     #[test]
@@ -1420,6 +1489,79 @@ mod tests {
             assert!((actions[j] - (-1.0 + noise)).abs() < 1e-6, "joint {j}");
         }
         assert_eq!(&actions[NUM_JOINTS..], &before[NUM_JOINTS..]);
+    }
+
+    /// `kickstart.height_rate`: each env's taught height walks towards its command at the rate
+    /// (0.5 m/s: 1 cm per 20 ms step) from 0, stops there, restarts at 0 where the env was
+    /// reset, is what the lift is computed for, and survives the environment snapshot (a
+    /// version-1 snapshot, from before it, starts it at 0).
+    #[test]
+    fn the_rate_limited_height_lift_walks_to_the_command_and_restarts_at_a_reset() {
+        use super::{Collector, StepResult, VecEnv, GO1_WTW, NUM_JOINTS};
+        use wtw_core::observation::FRAME_LEN;
+        let mut cfg = TrainConfig::default();
+        cfg.env.num_envs = 4;
+        cfg.network = two_frame_net();
+        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
+        cfg.commands.body_height = [-0.12, -0.12];
+        // The lift and its rate; the teacher is set below (the config names none to load).
+        cfg.kickstart.height_lift = Some(1.0);
+        cfg.kickstart.height_rate = Some(0.5);
+        const LEN: usize = 2 * FRAME_LEN;
+        let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
+        let mut collector = Collector::new(&cfg, venv).unwrap();
+        let teacher = ActorCritic::new(LEN, &cfg.network, 3).unwrap();
+        collector.teachers[1] = Some(teacher.clone());
+        let step = |c: &mut Collector<2, LEN>, done: [bool; 4]| {
+            c.venv.step(&[0.0; 4 * NUM_JOINTS]);
+            let results = done.map(|d| StepResult {
+                done: d,
+                ..StepResult::default()
+            });
+            c.follow_teacher_heights(&results);
+        };
+        for _ in 0..5 {
+            step(&mut collector, [false; 4]);
+        }
+        for h in &collector.teacher_heights {
+            assert!((h + 0.05).abs() < 1e-6, "{:?}", collector.teacher_heights);
+        }
+        // The lift is computed for the taught height, not the command.
+        let (lifted, _) = collector.teacher_means(4);
+        let f = teacher.forward(&collector.obs, &vec![0.0; 4 * teacher.priv_len], 4);
+        let lift = collector.swing_lift.unwrap();
+        for e in 0..4 {
+            let env = &collector.venv.envs[e];
+            assert_eq!(env.command().body_height, -0.12);
+            let taught = wtw_core::types::Command {
+                body_height: collector.teacher_heights[e] as f32,
+                ..*env.command()
+            };
+            let mine: [f32; NUM_JOINTS] = std::array::from_fn(|j| f.means()[e * NUM_JOINTS + j]);
+            let want = lift.lift(&GO1_WTW, &mine, &taught, env.gait_index());
+            assert_eq!(&lifted[e * NUM_JOINTS..(e + 1) * NUM_JOINTS], &want[..]);
+        }
+        // It stops at the command; a reset takes it back to 0.
+        for _ in 0..10 {
+            step(&mut collector, [false; 4]);
+        }
+        step(&mut collector, [true, false, false, false]);
+        assert_eq!(collector.teacher_heights[0], 0.0);
+        for h in &collector.teacher_heights[1..] {
+            assert!((h + 0.12).abs() < 1e-6, "{:?}", collector.teacher_heights);
+        }
+        // The snapshot carries it; a version-1 snapshot (no heights) starts it at 0.
+        let bytes = collector.write_state(7);
+        let fresh =
+            |cfg: &TrainConfig| Collector::new(cfg, VecEnv::<2, LEN>::new(cfg).unwrap()).unwrap();
+        let mut back = fresh(&cfg);
+        assert_eq!(back.read_state(&bytes), Ok(7));
+        assert_eq!(back.teacher_heights, collector.teacher_heights);
+        let mut v1 = bytes[..bytes.len() - 8 * (1 + 4)].to_vec();
+        v1[4..8].copy_from_slice(&1u32.to_le_bytes());
+        let mut old = fresh(&cfg);
+        assert_eq!(old.read_state(&v1), Ok(7));
+        assert_eq!(old.teacher_heights, vec![0.0; 4]);
     }
 
     /// `kickstart.height_lift`: the teacher reads every frame's body-height command as 0 (it

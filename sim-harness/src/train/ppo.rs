@@ -861,7 +861,7 @@ pub fn command_lr_gains(model: &ActorCritic, gain: &[f64; 15]) -> Vec<f32> {
 
 /// (column, command index) of every command value in an `obs_len`-value history: command k of
 /// each frame.
-fn command_columns(obs_len: usize) -> impl Iterator<Item = (usize, usize)> {
+pub(crate) fn command_columns(obs_len: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..obs_len / FRAME_LEN)
         .flat_map(|f| (0..15).map(move |k| (f * FRAME_LEN + layout::COMMANDS.start + k, k)))
 }

@@ -20,12 +20,16 @@ use wtw_core::gait::swing_shapes;
 use wtw_core::types::{Command, NUM_JOINTS};
 use wtw_core::RobotConfig;
 
+/// The body-height command's index in the policy's command order (`Command::to_array`).
+pub const BODY_HEIGHT: usize = 3;
+
 /// Go1 thigh and calf length [m] (hip → knee, knee → foot centre: the MJCF's calf body and
 /// foot sphere sit 0.213 m down their parent link).
 pub const LINK_M: f64 = 0.213;
 
 /// The highest the lift takes a foot centre relative to the thigh joint [m]: the IK's nearest
-/// reach, straight below it (the calf then folded to −2.67 rad, inside the Go1's −2.82). At the
+/// reach, straight below it (the calf then folded to −2.67 rad: inside the Go1's −2.697 stop,
+/// past the reward's soft limit of −2.607, so the joint-limit term pays for it). At the
 /// line's 0.30 m stance that is ~0.18 m above the ground, so higher footswing commands are
 /// taught as this.
 pub const HIGHEST_Z_M: f64 = -NEAREST_REACH_M;
@@ -68,6 +72,8 @@ pub struct SwingLift {
     pub lead_s: f64,
     pub lower_gain: f64,
     pub height_gain: f64,
+    /// The height lift is configured (even at gain 0): the teachers read the height as 0.
+    pub blank_height: bool,
 }
 
 impl SwingLift {
@@ -81,6 +87,7 @@ impl SwingLift {
             lead_s: at(2),
             lower_gain: at(3),
             height_gain: 0.0,
+            blank_height: false,
         }
     }
 
@@ -92,13 +99,15 @@ impl SwingLift {
         }
         Some(SwingLift {
             height_gain: height_gain.unwrap_or(0.0),
+            blank_height: height_gain.is_some(),
             ..Self::from_slice(swing.unwrap_or(&[]))
         })
     }
 
-    /// Whether the teachers should read a body-height command of 0 (the height lift is on).
+    /// Whether the teachers should read a body-height command of 0 (a height lift is set, at
+    /// any gain: at 0 it is the control that blanks without lifting).
     pub fn blanks_height(&self) -> bool {
-        self.height_gain != 0.0
+        self.blank_height
     }
 
     /// The extra height [m] each foot (policy order) is raised by (negative: lowered by) at
@@ -370,6 +379,9 @@ mod tests {
             );
         }
         assert!(!SwingLift::from_slice(&[1.0, 0.08, 0.0]).blanks_height());
+        assert!(SwingLift::from_config(None, Some(0.0))
+            .unwrap()
+            .blanks_height());
         assert_eq!(SwingLift::from_config(None, None), None);
     }
 
@@ -390,7 +402,9 @@ mod tests {
         let (x0, z0) = foot_position(q(&zero, 1), q(&zero, 2));
         let (x1, z1) = foot_position(q(&out, 1), q(&out, 2));
         assert!((x1 - x0).abs() <= 1e-3, "fore-aft {x0} → {x1}");
-        assert!(z1 < z0 - 0.06 && z1 > z0 - 0.15, "{z0} → {z1}");
+        // The stop's reach: 2 · 0.213 · cos(0.916 / 2) = 0.382 m from the thigh joint, 7.0 cm
+        // below the default stance.
+        assert!((z0 - z1 - 0.0704).abs() < 3e-3, "{z0} → {z1}");
         assert!(q(&out, 2) <= GO1_WTW.q_max[2] as f64 + 1e-6);
     }
 }
