@@ -261,11 +261,11 @@ mod tests {
                 if lift.heights(&c, g)[leg] > 0.0 {
                     assert!(z <= HIGHEST_Z_M.max(z0) + 1e-3, "foot at {z} (from {z0})");
                 }
-                // The foot moves up or down, not fore or aft, unless the action clip stopped it
-                // (a joint limit must not: the lift stays within the leg's reach).
-                let clipped = [t, k].iter().any(|&j| out[j].abs() >= 10.0 - 1e-4);
+                // The foot moves up or down, not fore or aft. (The ±10 action clip, ±2.5 rad,
+                // is wider than every thigh and calf range, so only the joint limits can stop
+                // a lift, and the lift stays within them in place.)
                 assert!(
-                    clipped || (x - x0).abs() < 2e-3,
+                    (x - x0).abs() < 2e-3,
                     "leg {leg} moved fore-aft {x0} → {x} (z {z0} → {z}, heights {:?})",
                     lift.heights(&c, g)
                 );
