@@ -405,12 +405,12 @@ impl<const F: usize, const LEN: usize> Collector<F, LEN> {
             // With the height lift on, the teachers (trained at height 0) read a height of 0
             // in every frame, and the lift supplies the height.
             if self.swing_lift.is_some_and(|l| l.blanks_height()) {
-                let columns: Vec<usize> = ppo::command_columns(len)
-                    .filter(|&(_, k)| k == swing_lift::BODY_HEIGHT)
-                    .map(|(column, _)| column)
-                    .collect();
                 for row in obs.chunks_mut(len) {
-                    columns.iter().for_each(|&c| row[c] = 0.0);
+                    for (column, k) in ppo::command_columns(len) {
+                        if k == swing_lift::BODY_HEIGHT {
+                            row[column] = 0.0;
+                        }
+                    }
                 }
             }
             // Only the teacher's means are read (its actor runs on its own estimated latent);
@@ -1491,6 +1491,17 @@ mod tests {
         assert_eq!(&actions[NUM_JOINTS..], &before[NUM_JOINTS..]);
     }
 
+    /// Four two-frame trotting envs, every one commanded `body_height` [m]: the height lift's
+    /// tests.
+    fn four_trotters_at_height(body_height: f64) -> TrainConfig {
+        let mut cfg = TrainConfig::default();
+        cfg.env.num_envs = 4;
+        cfg.network = two_frame_net();
+        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
+        cfg.commands.body_height = [body_height, body_height];
+        cfg
+    }
+
     /// `kickstart.height_rate`: each env's taught height walks towards its command at the rate
     /// (0.5 m/s: 1 cm per 20 ms step) from 0, stops there, restarts at 0 where the env was
     /// reset, is what the lift is computed for, and survives the environment snapshot (a
@@ -1499,11 +1510,7 @@ mod tests {
     fn the_rate_limited_height_lift_walks_to_the_command_and_restarts_at_a_reset() {
         use super::{Collector, StepResult, VecEnv, GO1_WTW, NUM_JOINTS};
         use wtw_core::observation::FRAME_LEN;
-        let mut cfg = TrainConfig::default();
-        cfg.env.num_envs = 4;
-        cfg.network = two_frame_net();
-        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
-        cfg.commands.body_height = [-0.12, -0.12];
+        let mut cfg = four_trotters_at_height(-0.12);
         // The lift and its rate; the teacher is set below (the config names none to load).
         cfg.kickstart.height_lift = Some(1.0);
         cfg.kickstart.height_rate = Some(0.5);
@@ -1571,11 +1578,7 @@ mod tests {
     fn the_height_lift_blanks_the_teachers_height_and_lowers_every_foot() {
         use super::{swing_lift, Collector, VecEnv, GO1_WTW, NUM_JOINTS};
         use wtw_core::observation::{layout, FRAME_LEN};
-        let mut cfg = TrainConfig::default();
-        cfg.env.num_envs = 4;
-        cfg.network = two_frame_net();
-        cfg.commands.gait_weights = [0.0, 1.0, 0.0, 0.0];
-        cfg.commands.body_height = [0.08, 0.08];
+        let cfg = four_trotters_at_height(0.08);
         const LEN: usize = 2 * FRAME_LEN;
         let venv = VecEnv::<2, LEN>::new(&cfg).unwrap();
         let mut collector = Collector::new(&cfg, venv).unwrap();

@@ -71,9 +71,8 @@ pub struct SwingLift {
     pub base_m: f64,
     pub lead_s: f64,
     pub lower_gain: f64,
-    pub height_gain: f64,
-    /// The height lift is configured (even at gain 0): the teachers read the height as 0.
-    pub blank_height: bool,
+    /// `kickstart.height_lift`; None: no height lift (and the teachers read the height).
+    pub height_gain: Option<f64>,
 }
 
 impl SwingLift {
@@ -86,8 +85,7 @@ impl SwingLift {
             base_m: at(1),
             lead_s: at(2),
             lower_gain: at(3),
-            height_gain: 0.0,
-            blank_height: false,
+            height_gain: None,
         }
     }
 
@@ -98,8 +96,7 @@ impl SwingLift {
             return None;
         }
         Some(SwingLift {
-            height_gain: height_gain.unwrap_or(0.0),
-            blank_height: height_gain.is_some(),
+            height_gain,
             ..Self::from_slice(swing.unwrap_or(&[]))
         })
     }
@@ -107,7 +104,7 @@ impl SwingLift {
     /// Whether the teachers should read a body-height command of 0 (a height lift is set, at
     /// any gain: at 0 it is the control that blanks without lifting).
     pub fn blanks_height(&self) -> bool {
-        self.blank_height
+        self.height_gain.is_some()
     }
 
     /// The extra height [m] each foot (policy order) is raised by (negative: lowered by) at
@@ -125,7 +122,7 @@ impl SwingLift {
         } else {
             [0.0; 4]
         };
-        let stand = -self.height_gain * c.body_height as f64;
+        let stand = -self.height_gain.unwrap_or(0.0) * c.body_height as f64;
         let stand = if stand.is_finite() { stand } else { 0.0 };
         swing.map(|dz| dz + stand)
     }
